@@ -1,0 +1,103 @@
+"""Environment throughput: ``jit(scan(vmap(step)))`` with random actions (``make bench``).
+
+For each scenario, current mode and batch size: compile time (``lower().compile()``) apart from
+run time, run time the median of ``--repeats`` calls of ``--steps`` decision steps after a warm-up,
+each blocked with ``jax.block_until_ready``. Auto-reset is on (as in training and in the reference
+JaxMARL benchmark of ``shared/reference``) through :class:`jaxauv.VecEnv`, whose reset runs under a
+``lax.cond`` only on steps where an episode ends. Observations
+and rewards are folded into a checksum so XLA cannot drop them. Prints a table; writes JSON.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import statistics
+import time
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+
+import jaxauv
+
+
+def make_rollout(env, params, num_envs: int, num_steps: int):
+    vec = jaxauv.VecEnv(env, num_envs)
+
+    def run(state, key):
+        def body(carry, _):
+            state, key, checksum = carry
+            key, k_act, k_step = jax.random.split(key, 3)
+            actions = jax.random.randint(k_act, (num_envs, env.num_agents), 0, env.num_actions)
+            obs, state, reward, done, _ = vec.step(k_step, state, actions, params)
+            checksum = checksum + jnp.sum(obs) * 1e-6 + jnp.sum(reward) + jnp.sum(done)
+            return (state, key, checksum), None
+
+        (state, _, checksum), _ = jax.lax.scan(body, (state, key, jnp.float32(0.0)), None,
+                                               length=num_steps)
+        return state, checksum
+
+    return run
+
+
+def bench_one(name: str, current: str, num_envs: int, num_steps: int, repeats: int) -> dict:
+    env, params = jaxauv.make(name, current=current)
+    key = jax.random.PRNGKey(0)
+    _, state = jax.jit(jaxauv.VecEnv(env, num_envs).reset)(key, params)
+    run = make_rollout(env, params, num_envs, num_steps)
+    start = time.perf_counter()
+    compiled = jax.jit(run).lower(state, key).compile()
+    compile_s = time.perf_counter() - start
+    jax.block_until_ready(compiled(state, key))
+    times = []
+    for i in range(repeats):
+        start = time.perf_counter()
+        jax.block_until_ready(compiled(state, jax.random.PRNGKey(i + 1)))
+        times.append(time.perf_counter() - start)
+    run_s = statistics.median(times)
+    env_steps = num_envs * num_steps / run_s
+    return {"scenario": name, "current": current, "num_envs": num_envs, "steps": num_steps,
+            "substeps": env.config.substeps, "compile_s": compile_s, "run_s": run_s,
+            "env_steps_per_s": env_steps, "agent_steps_per_s": env_steps * env.num_agents}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--scenarios", nargs="+", default=["4v2", "6v3", "12v4"])
+    parser.add_argument("--currents", nargs="+", default=["none", "analytic"])
+    parser.add_argument("--batches", nargs="+", type=int, default=[1, 64, 1024, 4096])
+    parser.add_argument("--steps", type=int, default=128)
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--quick", action="store_true", help="12v4, current off, batch 1024 only")
+    parser.add_argument("--json", default=None, help="write the results here")
+    args = parser.parse_args()
+    if args.quick:
+        args.scenarios, args.currents, args.batches = ["12v4"], ["none"], [1024]
+
+    print(f"jax {jax.__version__} on {jax.devices()[0].platform} ({platform.processor() or '?'}), "
+          f"{args.steps} decision steps, median of {args.repeats}")
+    header = (f"{'scenario':>8} {'current':>9} {'envs':>6} {'compile s':>10} {'run s':>8} "
+              f"{'env-steps/s':>12} {'agent-steps/s':>14}")
+    print(header)
+    rows = []
+    for name in args.scenarios:
+        for current in args.currents:
+            for batch in args.batches:
+                row = bench_one(name, current, batch, args.steps, args.repeats)
+                rows.append(row)
+                print(f"{name:>8} {current:>9} {batch:>6} {row['compile_s']:>10.2f} "
+                      f"{row['run_s']:>8.3f} {row['env_steps_per_s']:>12,.0f} "
+                      f"{row['agent_steps_per_s']:>14,.0f}", flush=True)
+    if args.json:
+        path = Path(args.json)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        meta = {"jax": jax.__version__, "backend": jax.devices()[0].platform,
+                "device": str(jax.devices()[0])}
+        path.write_text(json.dumps({"meta": meta, "results": rows}, indent=2))
+        print(f"wrote {path}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,55 @@
+"""`make demo`: one random-policy and one scripted-pursuit episode of 12v4 with current.
+
+Prints a summary and writes 3D trajectory PNGs under ``results/demo/``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import jax
+import numpy as np
+
+import jaxauv
+from jaxauv.render import plot_trajectories_3d
+from jaxauv.rollout import pursuit_policy, random_policy, rollout
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--scenario", default="12v4", choices=sorted(jaxauv.SCENARIOS))
+    parser.add_argument("--current", default="on", choices=["on", "off"])
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--out", default="results/demo")
+    args = parser.parse_args()
+
+    env, params = jaxauv.make(args.scenario, current=args.current == "on")
+    cfg = env.config
+    print(f"{args.scenario}: {env.num_agents} AUVs, {env.num_targets} targets, current="
+          f"{cfg.current}, {cfg.episode_length} decisions x {cfg.decision_dt:.1f} s "
+          f"({cfg.episode_length * cfg.decision_dt / 60:.0f} min), obs_dim={env.obs_dim}")
+    key = jax.random.PRNGKey(args.seed)
+    for name, policy in (("random", random_policy(env)), ("pursuit", pursuit_policy(env))):
+        run = jax.jit(lambda k, p=policy: rollout(env, params, p, k))
+        start = time.perf_counter()
+        traj = jax.block_until_ready(run(key))
+        seconds = time.perf_counter() - start
+        dist = np.asarray(traj["distance"])
+        energy = np.asarray(traj["energy"])
+        ret = np.asarray(traj["reward"]).sum(0)
+        sizes = np.bincount(np.asarray(traj["assignment"]), minlength=env.num_targets)
+        print(f"\n[{name} policy] episode in {seconds:.2f} s (incl. compile)")
+        print(f"  formation sizes: {sizes.tolist()}")
+        print(f"  mean AUV-target distance: start {dist[0].mean():7.1f} m, "
+              f"middle {dist[len(dist) // 2].mean():7.1f} m, end {dist[-1].mean():7.1f} m")
+        print(f"  mean episode return per AUV: {ret.mean():9.1f}")
+        print(f"  remaining system energy at the end: {energy[-1].sum() / 1e3:8.1f} kJ")
+        path = plot_trajectories_3d(
+            traj, f"{args.out}/trajectory_{args.scenario}_{name}.png",
+            title=f"{args.scenario}, current {cfg.current}, {name} policy")
+        print(f"  3D trajectories: {path}")
+
+
+if __name__ == "__main__":
+    main()

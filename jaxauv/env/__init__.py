@@ -1,0 +1,20 @@
+"""The 3D multi-AUV multi-target tracking environment (paper Sec. III and V-B)."""
+
+from jaxauv.env.dynamics import ACTION_NAMES, NUM_ACTIONS
+from jaxauv.env.observation import obs_dim
+from jaxauv.env.scenarios import SCENARIOS, make
+from jaxauv.env.tracking import TrackingEnv
+from jaxauv.env.types import EnvConfig, EnvParams, EnvState, VehicleAttributes
+from jaxauv.env.wrappers import (
+    AutoResetWrapper,
+    LogWrapper,
+    MultiAgentEnv,
+    VecEnv,
+    check_actions,
+)
+
+__all__ = [
+    "ACTION_NAMES", "NUM_ACTIONS", "SCENARIOS", "AutoResetWrapper", "EnvConfig", "EnvParams",
+    "EnvState", "LogWrapper", "MultiAgentEnv", "TrackingEnv", "VecEnv", "VehicleAttributes",
+    "check_actions", "make", "obs_dim",
+]

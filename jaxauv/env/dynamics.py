@@ -1,0 +1,87 @@
+"""Vehicle dynamics: discrete action -> thrust, physics sub-steps, speed limit, walls, energy.
+
+Each AUV is a point mass ``m`` in the world frame (the paper's MPE-style particle model):
+
+    m dv/dt = T(a) + F_hydro(u - v, du/dt) - m D (v - u),     dp/dt = v
+
+with thrust ``T`` along the axis of the chosen action, the Eq. 4-6 forces of
+:mod:`jaxauv.env.hydro` and the linear damping ``D`` of Table 2 acting on the velocity through the
+water. One sub-step of ``physics_dt``: the damping term is integrated exactly (exponential decay)
+and the forces explicitly (semi-implicit Euler for the position). The speed through the water is
+limited to the AUV's maximum speed. Positions are kept inside the domain; a wall stops the velocity
+component that points out of it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import jax
+import jax.numpy as jnp
+
+from jaxauv.env import hydro
+from jaxauv.env.types import EnvConfig, EnvParams
+
+NUM_ACTIONS = 7
+ACTION_NAMES = ("up", "down", "left", "right", "forward", "backward", "stay")
+STAY = 6
+# World-frame unit thrust directions, in the order of the paper's action list (Sec. III-C):
+# up = +z, down = -z, left = +y, right = -y, forward = +x, backward = -x, stay = no thrust.
+ACTION_DIRECTIONS = jnp.asarray(
+    [[0, 0, 1], [0, 0, -1], [0, 1, 0], [0, -1, 0], [1, 0, 0], [-1, 0, 0], [0, 0, 0]], jnp.float32)
+
+
+def terminal_thrust(max_speed: jnp.ndarray, params: EnvParams) -> jnp.ndarray:
+    """Thrust in N whose still-water terminal speed is ``max_speed``: m D v + 1/2 rho C_D A v^2."""
+    area = hydro.frontal_area(params.diameter)
+    return (params.mass * params.damping * max_speed
+            + 0.5 * params.rho * params.drag_coef * area * jnp.square(max_speed))
+
+
+def thrust(actions: jnp.ndarray, max_thrust: jnp.ndarray, can_move: jnp.ndarray) -> jnp.ndarray:
+    """Thrust vectors ``[N, 3]`` in N for int actions ``[N]``; zero where ``can_move`` is False."""
+    return ACTION_DIRECTIONS[actions] * (max_thrust * can_move)[:, None]
+
+
+def _limit_speed(relative: jnp.ndarray, max_speed: jnp.ndarray) -> jnp.ndarray:
+    speed = jnp.sqrt(jnp.sum(jnp.square(relative), axis=-1) + 1e-12)
+    return relative * jnp.minimum(1.0, max_speed / speed)[:, None]
+
+
+def _walls(config: EnvConfig, pos: jnp.ndarray, vel: jnp.ndarray):
+    lo = jnp.asarray([-config.domain_half_width, -config.domain_half_width, -config.domain_depth])
+    hi = jnp.asarray([config.domain_half_width, config.domain_half_width, 0.0])
+    clipped = jnp.clip(pos, lo, hi)
+    outward = ((pos <= lo) & (vel < 0)) | ((pos >= hi) & (vel > 0))
+    return clipped, jnp.where(outward, 0.0, vel)
+
+
+CurrentSampler = Callable[[jnp.ndarray, jnp.ndarray], tuple[jnp.ndarray, jnp.ndarray]]
+
+
+def integrate(config: EnvConfig, params: EnvParams, pos: jnp.ndarray, vel: jnp.ndarray,
+              thrust_n: jnp.ndarray, max_speed: jnp.ndarray,
+              sample_current: CurrentSampler) -> tuple[jnp.ndarray, jnp.ndarray]:
+    """Run ``config.substeps`` physics steps; ``sample_current(pos, t_offset) -> (u, du/dt)``."""
+    dt = config.physics_dt
+    decay = jnp.exp(-params.damping * dt)
+
+    def substep(carry, k):
+        pos, vel = carry
+        u, dudt = sample_current(pos, k * dt)
+        force = thrust_n + hydro.net_force(u, dudt, vel, params)
+        relative = (vel - u) * decay + force / params.mass * dt
+        vel = u + _limit_speed(relative, max_speed)
+        pos, vel = _walls(config, pos + vel * dt, vel)
+        return (pos, vel), None
+
+    steps = jnp.arange(config.substeps, dtype=jnp.float32)
+    (pos, vel), _ = jax.lax.scan(substep, (pos, vel), steps)
+    return pos, vel
+
+
+def energy_used(actions: jnp.ndarray, power: jnp.ndarray, can_move: jnp.ndarray,
+                duration: float) -> jnp.ndarray:
+    """Energy in J drawn over ``duration`` s: ``power`` for a moving action, nothing for ``stay``."""
+    moving = (actions != STAY) & can_move
+    return jnp.where(moving, power * duration, 0.0)

@@ -1,0 +1,70 @@
+"""Hydrodynamic forces of the current on a vehicle (paper Eq. 4-6).
+
+All forces use the velocity of the water relative to the vehicle, ``u_rel = u_water - v_vehicle``:
+
+* drag (Eq. 4): ``F_D = 1/2 rho C_D A |u_rel| u_rel``, along the relative flow;
+* lift (Eq. 5): ``F_L = 1/2 rho C_L A |u_rel|^2``, perpendicular to the relative flow. The
+  particle model has no attitude, so the hull is taken to point along its ground velocity: in
+  still water the flow meets it head-on and there is no lift; crabbing across a current gives an
+  incidence ``a`` and ``C_L = c_L_alpha sin(a) cos(a)``, the force lying in the plane of heading
+  and flow (see :func:`lift_force`);
+* virtual mass (Eq. 6): ``F_VM = rho C_VM V du/dt`` with ``du/dt`` the time derivative of the
+  current at the vehicle.
+
+Default coefficients are those of a REMUS-100 (see :class:`jaxauv.env.types.EnvParams`):
+frontal area ``A = pi d^2 / 4`` and displaced volume ``V = m / rho`` (neutral buoyancy).
+"""
+
+from __future__ import annotations
+
+import jax.numpy as jnp
+
+_TINY = 1e-6  # m/s; keeps norms differentiable at zero relative velocity
+
+
+def frontal_area(diameter: jnp.ndarray) -> jnp.ndarray:
+    """Frontal area in m^2 of a hull of the given diameter in m."""
+    return jnp.pi * jnp.square(diameter) / 4.0
+
+
+def drag_force(u_rel: jnp.ndarray, rho, drag_coef, area) -> jnp.ndarray:
+    """Drag of Eq. 4 in N, ``[..., 3]``, along ``u_rel`` (m/s)."""
+    speed = jnp.sqrt(jnp.sum(jnp.square(u_rel), axis=-1, keepdims=True) + _TINY**2) - _TINY
+    return 0.5 * rho * drag_coef * area * speed * u_rel
+
+
+def heading(vehicle_vel: jnp.ndarray) -> jnp.ndarray:
+    """Unit heading along the ground velocity; fades to 0 below ~1 mm/s where it is undefined."""
+    speed = jnp.sqrt(jnp.sum(jnp.square(vehicle_vel), axis=-1, keepdims=True) + 1e-6)
+    return vehicle_vel / speed
+
+
+def lift_force(u_rel: jnp.ndarray, head: jnp.ndarray, rho, lift_slope, area) -> jnp.ndarray:
+    """Lift of Eq. 5 in N, ``[..., 3]``, perpendicular to ``u_rel``.
+
+    ``C_L = c_L_alpha sin(a) cos(a)`` for the incidence ``a`` between the heading and the relative
+    flow (Hoerner's cross-flow form); the force lies in their common plane, on the heading's side:
+    ``F_L = 1/2 rho A c_L_alpha |u_rel|^2 |h.u_hat| (h - (h.u_hat) u_hat)``, where the last factor
+    has length ``sin(a)``. Zero in still water (the vehicle points where it goes).
+    """
+    speed2 = jnp.sum(jnp.square(u_rel), axis=-1, keepdims=True)
+    unit = u_rel / jnp.sqrt(speed2 + _TINY**2)
+    along = jnp.sum(head * unit, axis=-1, keepdims=True)  # cos(a), signed
+    perpendicular = head - along * unit  # length sin(a)
+    return 0.5 * rho * lift_slope * area * speed2 * jnp.abs(along) * perpendicular
+
+
+def virtual_mass_force(dudt: jnp.ndarray, rho, virtual_mass_coef, volume) -> jnp.ndarray:
+    """Virtual-mass force of Eq. 6 in N from the current's acceleration ``dudt`` (m/s^2)."""
+    return rho * virtual_mass_coef * volume * dudt
+
+
+def net_force(u_water: jnp.ndarray, dudt: jnp.ndarray, vehicle_vel: jnp.ndarray,
+              params) -> jnp.ndarray:
+    """Sum of Eq. 4-6 on each vehicle, ``[N, 3]`` N (Algorithm 1 lines 9-10)."""
+    area = frontal_area(params.diameter)
+    volume = params.mass / params.rho
+    u_rel = u_water - vehicle_vel
+    return (drag_force(u_rel, params.rho, params.drag_coef, area)
+            + lift_force(u_rel, heading(vehicle_vel), params.rho, params.lift_slope, area)
+            + virtual_mass_force(dudt, params.rho, params.virtual_mass_coef, volume))

@@ -1,0 +1,106 @@
+"""Sonar-based observations ``s_i = (eta_i, phi_i, o_i)`` (paper Sec. III-C).
+
+Layout of one AUV's observation vector (N AUVs, M targets), all float32:
+
+==========================  =========  =========================================================
+block                       size       content
+==========================  =========  =========================================================
+``eta`` own state           11         position / 1 km (3), velocity / 2.5 m/s (3), water velocity
+                                       at own position / 2.5 m/s (3, from the vehicle's ADCP),
+                                       remaining energy fraction (1), episode time fraction (1)
+``phi`` targets             8 M        per target: relative position / 1 km (3), relative
+                                       velocity / 2.5 m/s (3), detected flag (1), is-my-target (1)
+``phi`` other AUVs          8 (N-1)    per other AUV (index order, self skipped): relative position
+                                       (3), relative velocity (3), detected flag (1),
+                                       same-formation flag (1)
+``o = (kappa, sigma)``      M + N-1    echo signal excess / 50 dB from each target (kappa) and each
+                                       other AUV (sigma); 0 when not detected
+==========================  =========  =========================================================
+
+``obs_dim = 11 + 9 M + 9 (N - 1)``. A detected echo gives a relative position and (Doppler)
+velocity with range and radial-velocity errors along the line of sight that shrink with signal
+excess: sigma = sigma_0 10^(-EM / 20), sigma_0 (at EM = 0 dB) from
+:class:`~jaxauv.env.types.EnvParams`. Undetected entries are zero with flag 0.
+Dead AUVs are neither heard nor hear.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jaxauv.env import sonar
+from jaxauv.env.types import EnvParams, EnvState
+
+POSITION_SCALE = 1000.0  # m: the paper's normalised distance unit (tracking accuracy 0.005 = 5 m)
+VELOCITY_SCALE = 2.5  # m/s: top speed of the fastest AUV class
+ECHO_SCALE = 50.0  # dB
+OWN_DIM = 11
+
+
+def obs_dim(num_agents: int, num_targets: int) -> int:
+    """Length of one AUV's observation vector."""
+    return OWN_DIM + 9 * num_targets + 9 * (num_agents - 1)
+
+
+def other_indices(n: int) -> np.ndarray:
+    """``[N, N-1]`` indices of the other AUVs, in index order, for each AUV."""
+    return np.asarray([[k for k in range(n) if k != i] for i in range(n)], np.int32).reshape(n, n - 1)
+
+
+def _echo_measurements(key, rel_pos, rel_vel, signal_excess, detected, params):
+    """Noisy relative position / velocity of detected echoes; zero where undetected.
+
+    Active sonar measures range (time of flight) and radial velocity (Doppler) with errors that
+    grow as the echo weakens; a beamforming array resolves bearing far better, so it is taken as
+    exact. Both errors therefore lie along the line of sight: two normals per echo.
+    """
+    distance = jnp.sqrt(jnp.sum(jnp.square(rel_pos), axis=-1, keepdims=True) + 1e-6)
+    line_of_sight = rel_pos / distance
+    scale = 10.0 ** (-jnp.maximum(signal_excess, 0.0) / 20.0)
+    noise = jax.random.normal(key, (2, *signal_excess.shape)) * scale
+    noisy_pos = rel_pos + (params.position_noise_m * noise[0])[..., None] * line_of_sight
+    noisy_vel = rel_vel + (params.velocity_noise_ms * noise[1])[..., None] * line_of_sight
+    mask = detected[..., None]
+    return jnp.where(mask, noisy_pos, 0.0), jnp.where(mask, noisy_vel, 0.0)
+
+
+def sense(key: jax.Array, state: EnvState, params: EnvParams, water_velocity: jnp.ndarray,
+          episode_length: int) -> tuple[jnp.ndarray, dict]:
+    """Observations ``[N, obs_dim]`` and the raw detections (for ``info``)."""
+    n, m = state.auv_pos.shape[0], state.target_pos.shape[0]
+    key_t, key_a = jax.random.split(key)
+    source = state.attrs.source_level[:, None]
+
+    rel_t = state.target_pos[None] - state.auv_pos[:, None]  # [N, M, 3]
+    relv_t = state.target_vel[None] - state.auv_vel[:, None]
+    em_t = sonar.signal_excess_db(jnp.linalg.norm(rel_t, axis=-1), source,
+                                  params.target_strength_target, params)
+    det_t = (em_t > 0) & state.alive[:, None]
+    pos_t, vel_t = _echo_measurements(key_t, rel_t, relv_t, em_t, det_t, params)
+    mine = jax.nn.one_hot(state.assignment, m, dtype=jnp.float32)
+
+    idx = other_indices(n)
+    rel_a = state.auv_pos[idx] - state.auv_pos[:, None]  # [N, N-1, 3]
+    relv_a = state.auv_vel[idx] - state.auv_vel[:, None]
+    em_a = sonar.signal_excess_db(jnp.linalg.norm(rel_a, axis=-1), source,
+                                  params.target_strength_auv, params)
+    det_a = (em_a > 0) & state.alive[:, None] & state.alive[idx]
+    pos_a, vel_a = _echo_measurements(key_a, rel_a, relv_a, em_a, det_a, params)
+    same = (state.assignment[idx] == state.assignment[:, None]).astype(jnp.float32)
+
+    energy_fraction = state.energy / jnp.maximum(state.attrs.energy_capacity, 1.0)
+    time_fraction = jnp.full((n,), state.step / episode_length, jnp.float32)
+    own = jnp.concatenate([state.auv_pos / POSITION_SCALE, state.auv_vel / VELOCITY_SCALE,
+                           water_velocity / VELOCITY_SCALE, energy_fraction[:, None],
+                           time_fraction[:, None]], axis=-1)
+    targets = jnp.concatenate([pos_t / POSITION_SCALE, vel_t / VELOCITY_SCALE,
+                               det_t[..., None].astype(jnp.float32), mine[..., None]], axis=-1)
+    others = jnp.concatenate([pos_a / POSITION_SCALE, vel_a / VELOCITY_SCALE,
+                              det_a[..., None].astype(jnp.float32), same[..., None]], axis=-1)
+    kappa = jnp.where(det_t, em_t, 0.0) / ECHO_SCALE
+    sigma = jnp.where(det_a, em_a, 0.0) / ECHO_SCALE
+    obs = jnp.concatenate([own, targets.reshape(n, -1), others.reshape(n, -1), kappa, sigma], -1)
+    return obs.astype(jnp.float32), {"detected_targets": det_t, "detected_auvs": det_a,
+                                     "echo_targets_db": em_t, "echo_auvs_db": em_a}

@@ -1,0 +1,174 @@
+"""Wrappers: auto-reset, episode statistics, a JaxMARL-style dict API, host-side input checks."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from flax import struct
+
+from jaxauv.env.tracking import TrackingEnv
+from jaxauv.env.types import EnvParams
+
+
+def _select(done, new, old):
+    return jax.tree.map(lambda a, b: jnp.where(done, a, b), new, old)
+
+
+class AutoResetWrapper:
+    """Resets an environment when its episode ends, inside jit.
+
+    ``step`` returns the first observation of the new episode when ``done``; the last observation
+    of the finished episode is ``info["final_observation"]``. ``info["terminated"]`` and
+    ``info["truncated"]`` stay distinct, so a learner can bootstrap through truncation.
+    """
+
+    def __init__(self, env: TrackingEnv):
+        self.env = env
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.env, name)
+
+    def reset(self, key, params: EnvParams):
+        return self.env.reset(key, params)
+
+    def step(self, key, state, actions, params: EnvParams):
+        k_step, k_reset = jax.random.split(key)
+        obs, next_state, rewards, done, info = self.env.step(k_step, state, actions, params)
+        reset_obs, reset_state = self.env.reset(k_reset, params)
+        info = {**info, "final_observation": obs}
+        return (_select(done, reset_obs, obs), _select(done, reset_state, next_state), rewards,
+                done, info)
+
+
+class VecEnv:
+    """``num_envs`` copies of an environment, vmapped, with a batch-level auto-reset.
+
+    ``reset(key, params) -> (obs [B, N, D], states)``;
+    ``step(key, states, actions [B, N], params) -> (obs, states, rewards [B, N], dones [B], info)``.
+    Finished environments restart exactly as with :class:`AutoResetWrapper`
+    (``info["final_observation"]`` holds their last observation), but the reset is computed under a
+    ``lax.cond`` on "any environment done", so the steps of an episode don't pay for it. (Under an
+    outer ``vmap`` with a batched predicate the cond becomes a select and both branches run; that
+    is correct, only slower.)
+    """
+
+    def __init__(self, env: TrackingEnv, num_envs: int):
+        if not isinstance(num_envs, int) or num_envs < 1:
+            raise ValueError(f"num_envs={num_envs!r} must be a positive integer")
+        self.env = env
+        self.num_envs = num_envs
+        self._reset = jax.vmap(env.reset, in_axes=(0, None))
+        self._step = jax.vmap(env.step, in_axes=(0, 0, 0, None))
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.env, name)
+
+    def reset(self, key, params: EnvParams):
+        return self._reset(jax.random.split(key, self.num_envs), params)
+
+    def step(self, key, states, actions, params: EnvParams):
+        k_step, k_reset = jax.random.split(key)
+        obs, next_states, rewards, dones, info = self._step(
+            jax.random.split(k_step, self.num_envs), states, actions, params)
+
+        def restart(carry):
+            obs, next_states = carry
+            fresh_obs, fresh_states = self.reset(k_reset, params)
+            select = jax.vmap(_select)
+            return select(dones, fresh_obs, obs), select(dones, fresh_states, next_states)
+
+        new_obs, new_states = jax.lax.cond(jnp.any(dones), restart, lambda carry: carry,
+                                           (obs, next_states))
+        return new_obs, new_states, rewards, dones, {**info, "final_observation": obs}
+
+
+@struct.dataclass
+class LogState:
+    env_state: Any
+    episode_return: jnp.ndarray  # [N] running return of the current episode
+    episode_length: jnp.ndarray  # [] int32
+    returned_episode_return: jnp.ndarray  # [N] return of the last finished episode
+    returned_episode_length: jnp.ndarray  # [] int32
+
+
+class LogWrapper:
+    """Auto-resetting environment that also keeps per-AUV episode returns (for training logs)."""
+
+    def __init__(self, env: TrackingEnv):
+        self.env = AutoResetWrapper(env)
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.env, name)
+
+    def reset(self, key, params: EnvParams):
+        obs, state = self.env.reset(key, params)
+        zeros = jnp.zeros((self.env.num_agents,), jnp.float32)
+        return obs, LogState(state, zeros, jnp.zeros((), jnp.int32), zeros,
+                             jnp.zeros((), jnp.int32))
+
+    def step(self, key, state: LogState, actions, params: EnvParams):
+        obs, env_state, rewards, done, info = self.env.step(key, state.env_state, actions, params)
+        ret = state.episode_return + rewards
+        length = state.episode_length + 1
+        state = LogState(
+            env_state=env_state,
+            episode_return=jnp.where(done, 0.0, ret),
+            episode_length=jnp.where(done, 0, length),
+            returned_episode_return=jnp.where(done, ret, state.returned_episode_return),
+            returned_episode_length=jnp.where(done, length, state.returned_episode_length),
+        )
+        info = {**info, "returned_episode_return": state.returned_episode_return,
+                "returned_episode_length": state.returned_episode_length,
+                "returned_episode": done}
+        return obs, state, rewards, done, info
+
+
+class MultiAgentEnv:
+    """JaxMARL-style view: dicts keyed by agent name, ``dones["__all__"]``, auto-reset.
+
+    ``reset(key, params) -> (obs_dict, state)``;
+    ``step(key, state, actions_dict, params) -> (obs_dict, state, rewards, dones, infos)``.
+    """
+
+    def __init__(self, env: TrackingEnv):
+        self._env = AutoResetWrapper(env)
+        self.agents = list(env.agents)
+        self.num_agents = env.num_agents
+
+    def _split(self, array):
+        return {name: array[i] for i, name in enumerate(self.agents)}
+
+    def reset(self, key, params: EnvParams):
+        obs, state = self._env.reset(key, params)
+        return self._split(obs), state
+
+    def step(self, key, state, actions: dict, params: EnvParams):
+        stacked = jnp.stack([jnp.asarray(actions[name], jnp.int32) for name in self.agents])
+        obs, state, rewards, done, info = self._env.step(key, state, stacked, params)
+        dones = {name: done for name in self.agents}
+        dones["__all__"] = done
+        return self._split(obs), state, self._split(rewards), dones, info
+
+    def action_space_size(self, agent: str) -> int:
+        """Number of discrete actions of ``agent`` (7)."""
+        if agent not in self.agents:
+            raise ValueError(f"agent={agent!r} is unknown: choose one of {self.agents}")
+        return self._env.num_actions
+
+
+def check_actions(env: TrackingEnv, actions) -> np.ndarray:
+    """Host-side validation of an action array; returns it as int32 ``[N]`` or raises ValueError."""
+    array = np.asarray(actions)
+    if array.shape != (env.num_agents,):
+        raise ValueError(f"actions.shape={array.shape} must be ({env.num_agents},)")
+    if not np.issubdtype(array.dtype, np.integer):
+        raise ValueError(f"actions.dtype={array.dtype} must be an integer type")
+    bad = (array < 0) | (array >= env.num_actions)
+    if bad.any():
+        raise ValueError(f"actions={array.tolist()} out of range: each must be in "
+                         f"[0, {env.num_actions}) (0 up, 1 down, 2 left, 3 right, 4 forward, "
+                         f"5 backward, 6 stay)")
+    return array.astype(np.int32)

@@ -1,0 +1,163 @@
+"""Sonar equation, hydrodynamic forces and reward terms against hand-computed values."""
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import jaxauv
+from jaxauv.env import hydro, reward, sonar
+
+PARAMS = jaxauv.EnvParams()
+
+
+def test_thorp_absorption_at_20_khz():
+    # 0.11*400/401 + 44*400/4500 + 2.75e-4*400 + 0.003 = 4.1338 dB/kyd -> * 1.0936 dB/km
+    assert float(sonar.thorp_absorption_db_per_km(20.0)) == pytest.approx(4.1338 * 1.0936133,
+                                                                          rel=1e-4)
+
+
+def test_transmission_loss_hand_value():
+    alpha = float(sonar.thorp_absorption_db_per_km(20.0))
+    assert float(sonar.transmission_loss_db(1000.0, 20.0)) == pytest.approx(60.0 + alpha,
+                                                                            rel=1e-5)
+
+
+def test_ambient_noise_is_dominated_by_wind_at_20_khz():
+    nl = float(sonar.ambient_noise_db(20.0, 0.5, 5.0, 1000.0))
+    # wind: 50 + 7.5 sqrt(5) + 20 log10 20 - 40 log10 20.4 = 40.40 dB/Hz; +30 dB for 1 kHz
+    assert nl == pytest.approx(70.4, abs=0.3)
+    assert float(sonar.noise_level_db(PARAMS.replace(noise_level_db=80.0))) == 80.0
+
+
+def test_signal_excess_monotonic_and_detection_around_1km():
+    ranges = jnp.linspace(10.0, 5000.0, 200)
+    em = sonar.signal_excess_db(ranges, 210.0, PARAMS.target_strength_target, PARAMS)
+    assert bool(jnp.all(jnp.diff(em) < 0))
+    lo, hi = PARAMS.source_level_range
+    for sl in (float(lo), float(hi)):  # the weakest and strongest sonar of the fleet
+        assert float(sonar.signal_excess_db(1000.0, sl, PARAMS.target_strength_target,
+                                            PARAMS)) > 0
+        assert float(sonar.signal_excess_db(1000.0, sl, PARAMS.target_strength_auv, PARAMS)) > 0
+        r = float(sonar.detection_range(jnp.float32(sl), PARAMS.target_strength_target, PARAMS))
+        assert 1500.0 < r < 4000.0
+        assert float(sonar.signal_excess_db(r, sl, PARAMS.target_strength_target,
+                                            PARAMS)) == pytest.approx(0.0, abs=1e-2)
+
+
+def test_undetected_echoes_are_masked(env4):
+    far = PARAMS.replace(noise_level_db=150.0)  # drowns every echo
+    obs, state = env4.reset(jnp.zeros(2, jnp.uint32), far)
+    n, m = 4, 2
+    targets = obs[:, 11:11 + 8 * m].reshape(n, m, 8)
+    assert float(jnp.abs(targets[..., :7]).sum()) == 0.0  # positions, velocities and flags
+    assert float(jnp.abs(obs[:, -(m + n - 1):]).sum()) == 0.0  # echo intensities
+    obs, state = env4.reset(jnp.zeros(2, jnp.uint32), PARAMS)
+    targets = obs[:, 11:11 + 8 * m].reshape(n, m, 8)
+    assert bool(jnp.all(targets[..., 6] == 1.0))  # all detected at ~1 km
+
+
+# --------------------------------------------------------------------------------- forces
+AREA = float(hydro.frontal_area(PARAMS.diameter))
+
+
+def test_zero_relative_velocity_gives_zero_drag_and_lift():
+    v = jnp.asarray([[0.3, -0.2, 0.1]])
+    f = hydro.net_force(v, jnp.zeros_like(v), v, PARAMS)
+    np.testing.assert_allclose(f, 0.0, atol=1e-7)
+
+
+def test_drag_quadratic_and_along_flow():
+    u1 = jnp.asarray([[0.5, 0.0, 0.0]])
+    f1 = hydro.drag_force(u1, 1000.0, 0.2, AREA)
+    f2 = hydro.drag_force(2 * u1, 1000.0, 0.2, AREA)
+    np.testing.assert_allclose(f2, 4 * f1, rtol=1e-4)
+    # hand value: 0.5 * 1000 * 0.2 * (pi 0.191^2 / 4) * 0.5^2 = 0.7163 N
+    assert float(f1[0, 0]) == pytest.approx(0.5 * 1000 * 0.2 * AREA * 0.25, rel=1e-4)
+    u = jnp.asarray([[0.3, -0.4, 0.2]])
+    f = hydro.drag_force(u, 1000.0, 0.2, AREA)
+    cos = jnp.sum(f * u) / (jnp.linalg.norm(f) * jnp.linalg.norm(u))
+    assert float(cos) == pytest.approx(1.0, abs=1e-6)
+
+
+def test_lift_perpendicular_zero_head_on_and_hand_value():
+    u = jnp.asarray([[1.0, 0.0, 0.0], [-0.5, 0.3, 0.2], [-2.0, 0.0, 0.0]])
+    head = hydro.heading(jnp.asarray([[0.0, 1.0, 0.0], [1.0, 0.4, 0.0], [2.0, 0.0, 0.0]]))
+    f = hydro.lift_force(u, head, 1000.0, 1.2, AREA)
+    np.testing.assert_allclose(jnp.sum(f * u, axis=-1), 0.0, atol=1e-5)  # perpendicular
+    np.testing.assert_allclose(f[2], 0.0, atol=1e-6)  # flow head-on: no incidence, no lift
+    # heading (0, 1, 0) in flow (1, 0, 0): incidence 90 deg -> sin cos = 0 -> no lift
+    np.testing.assert_allclose(f[0], 0.0, atol=1e-5)
+    # incidence 30 deg: 1/2 rho A 1.2 |u|^2 sin30 cos30, along the heading's perpendicular part
+    u30 = jnp.asarray([[-1.0, 0.0, 0.0]])
+    h30 = jnp.asarray([[np.cos(np.pi / 6), 0.0, np.sin(np.pi / 6)]])
+    f30 = hydro.lift_force(u30, h30, 1000.0, 1.2, AREA)
+    expected = 0.5 * 1000 * 1.2 * AREA * np.sin(np.pi / 6) * np.cos(np.pi / 6)
+    np.testing.assert_allclose(f30[0], [0.0, 0.0, expected], rtol=1e-4, atol=1e-6)
+    still = hydro.net_force(jnp.zeros((1, 3)), jnp.zeros((1, 3)), jnp.asarray([[2.0, 0, 0]]),
+                            PARAMS)
+    np.testing.assert_allclose(still[0, 1:], 0.0, atol=1e-6)  # only drag in still water
+
+
+def test_virtual_mass_zero_in_steady_flow_and_hand_value():
+    volume = float(PARAMS.mass / PARAMS.rho)
+    assert float(jnp.abs(hydro.virtual_mass_force(jnp.zeros((1, 3)), 1000.0, 1.0,
+                                                  volume)).max()) == 0.0
+    f = hydro.virtual_mass_force(jnp.asarray([[0.01, 0.0, 0.0]]), 1000.0, 1.0, volume)
+    assert float(f[0, 0]) == pytest.approx(1000.0 * volume * 0.01, rel=1e-5)
+
+
+# --------------------------------------------------------------------------------- rewards
+def _two_auvs_one_target():
+    pos = jnp.asarray([[100.0, 0.0, -50.0], [0.0, 50.0, -50.0]])
+    vel = jnp.asarray([[-1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+    prev = jnp.asarray([[-0.5, 0.0, 0.0], [0.0, 1.0, 0.0]])
+    tpos = jnp.asarray([[0.0, 0.0, -50.0]])
+    tvel = jnp.asarray([[0.0, 0.5, 0.0]])
+    return pos, vel, prev, tpos, tvel, jnp.zeros(2, jnp.int32), jnp.ones(2, bool)
+
+
+def test_reward_terms_hand_computed():
+    p = PARAMS
+    total, terms = reward.compute(p, "formation", *_two_auvs_one_target())
+    # tracking: d = 100 and 50 -> -|100-80|/80 = -0.25, -|50-80|/80 = -0.375
+    np.testing.assert_allclose(terms["track"], [-0.25, -0.375], rtol=1e-5)
+    # collision (same formation): pair distance sqrt(100^2 + 50^2) = 111.80 -> |111.80-80|/80
+    d = np.hypot(100.0, 50.0)
+    np.testing.assert_allclose(terms["collision"], -0.5 * abs(d - 80) / 80 * np.ones(2), rtol=1e-5)
+    # current stability: |dv| / (|v_pre| + 0.1) = 0.5 / 0.6 and 0
+    np.testing.assert_allclose(terms["current"], [-0.05 * 0.5 / 0.6, 0.0], atol=1e-6)
+    # velocity matching: |v - v_t| / (|v_t| + 0.1): sqrt(1 + 0.25)/0.6 and 0.5/0.6
+    np.testing.assert_allclose(terms["velocity"], [-0.1 * np.sqrt(1.25) / 0.6, -0.1 * 0.5 / 0.6],
+                               rtol=1e-5)
+    # reshaping: AUV 0 heads straight at the target: cos = 1 * |v| / (|v| + eps) = 1 / 1.1;
+    # AUV 1 moves away along +y from a target below it in y: cos = -1 / 1.1
+    np.testing.assert_allclose(terms["reshape"], [1 / 1.1, -1 / 1.1], rtol=1e-5)
+    np.testing.assert_allclose(total, sum(terms.values()), rtol=1e-6)
+    off, off_terms = reward.compute(p.replace(reshape_weight=0.0), "formation",
+                                    *_two_auvs_one_target())
+    np.testing.assert_allclose(off, total - terms["reshape"], rtol=1e-5)
+
+
+def test_collision_modes():
+    far = jnp.asarray([[0.0, 200.0], [200.0, 0.0]])
+    near = jnp.asarray([[0.0, 40.0], [40.0, 0.0]])
+    alive = jnp.ones(2, bool)
+    same, other = jnp.ones((2, 2), bool), jnp.eye(2, dtype=bool)
+    r = lambda d, s, mode: reward.collision_reward(d, s, alive, PARAMS, mode)  # noqa: E731
+    np.testing.assert_allclose(r(far, same, "all_pairs"), -0.5 * 120 / 80, rtol=1e-5)
+    np.testing.assert_allclose(r(far, other, "all_pairs"), -0.5 * 120 / 80, rtol=1e-5)
+    np.testing.assert_allclose(r(far, other, "formation"), 0.0, atol=1e-7)  # other formation
+    np.testing.assert_allclose(r(far, same, "formation"), -0.5 * 120 / 80, rtol=1e-5)
+    np.testing.assert_allclose(r(near, other, "formation"), -0.5 * 40 / 80, rtol=1e-5)
+    np.testing.assert_allclose(r(far, same, "repulsive"), 0.0, atol=1e-7)
+    np.testing.assert_allclose(r(near, same, "repulsive"), -0.5 * 40 / 80, rtol=1e-5)
+    dead = reward.collision_reward(near, same, jnp.asarray([True, False]), PARAMS, "repulsive")
+    assert float(dead[0]) == 0.0
+
+
+def test_reward_finite_at_rest():
+    pos = jnp.zeros((2, 3)).at[1, 0].set(1e-3)
+    zero = jnp.zeros((2, 3))
+    total, _ = reward.compute(PARAMS, "all_pairs", pos, zero, zero, jnp.zeros((1, 3)),
+                              jnp.zeros((1, 3)), jnp.zeros(2, jnp.int32), jnp.ones(2, bool))
+    assert bool(jnp.all(jnp.isfinite(total)))
