@@ -215,3 +215,11 @@ def test_vec_env_auto_reset_matches_single_env_wrapper(env4_short):
     assert not np.allclose(info["final_observation"], obs)
     with pytest.raises(ValueError, match="num_envs"):
         jaxauv.VecEnv(env, 0)
+
+
+def test_drop_diagonal_matches_index_gather():
+    from jaxauv.env.observation import drop_diagonal, other_indices
+    for n in (1, 2, 5):
+        pairs = jnp.arange(n * n * 2.0).reshape(n, n, 2)
+        gathered = pairs[jnp.arange(n)[:, None], other_indices(n)]
+        np.testing.assert_array_equal(drop_diagonal(pairs), gathered)

@@ -68,8 +68,13 @@ def integrate(config: EnvConfig, params: EnvParams, pos: jnp.ndarray, vel: jnp.n
 
     def substep(carry, k):
         pos, vel = carry
-        u, dudt = sample_current(pos, k * dt)
-        force = thrust_n + hydro.net_force(u, dudt, vel, params)
+        if config.current == "none":  # still water: lift and virtual mass vanish identically
+            u = jnp.zeros_like(vel)
+            area = hydro.frontal_area(params.diameter)
+            force = thrust_n + hydro.drag_force(-vel, params.rho, params.drag_coef, area)
+        else:
+            u, dudt = sample_current(pos, k * dt)
+            force = thrust_n + hydro.net_force(u, dudt, vel, params)
         relative = (vel - u) * decay + force / params.mass * dt
         vel = u + _limit_speed(relative, max_speed)
         pos, vel = _walls(config, pos + vel * dt, vel)

@@ -49,6 +49,18 @@ def other_indices(n: int) -> np.ndarray:
     return np.asarray([[k for k in range(n) if k != i] for i in range(n)], np.int32).reshape(n, n - 1)
 
 
+def drop_diagonal(pairs: jnp.ndarray) -> jnp.ndarray:
+    """``[N, N, ...] -> [N, N-1, ...]`` without the ``i == k`` entries, by slicing (no gather).
+
+    Row-major, the diagonal entries are every (N+1)-th element from the first; dropping the first
+    element leaves N-1 rows of N+1 whose last entry is the next diagonal one.
+    """
+    n = pairs.shape[0]
+    rest = pairs.shape[2:]
+    flat = pairs.reshape(n * n, *rest)[1:]
+    return flat.reshape(n - 1, n + 1, *rest)[:, :n].reshape(n, n - 1, *rest)
+
+
 def _echo_measurements(key, rel_pos, rel_vel, signal_excess, detected, params):
     """Noisy relative position / velocity of detected echoes; zero where undetected.
 
@@ -59,7 +71,10 @@ def _echo_measurements(key, rel_pos, rel_vel, signal_excess, detected, params):
     distance = jnp.sqrt(jnp.sum(jnp.square(rel_pos), axis=-1, keepdims=True) + 1e-6)
     line_of_sight = rel_pos / distance
     scale = 10.0 ** (-jnp.maximum(signal_excess, 0.0) / 20.0)
-    noise = jax.random.normal(key, (2, *signal_excess.shape)) * scale
+    # XLA's RngBitGenerator is ~2.5x faster than threefry on CPU for this many draws; its key is
+    # derived from the caller's threefry key, so the result stays a pure function of that key.
+    fast_key = jax.random.wrap_key_data(jax.random.bits(key, (4,), jnp.uint32), impl="unsafe_rbg")
+    noise = jax.random.normal(fast_key, (2, *signal_excess.shape)) * scale
     noisy_pos = rel_pos + (params.position_noise_m * noise[0])[..., None] * line_of_sight
     noisy_vel = rel_vel + (params.velocity_noise_ms * noise[1])[..., None] * line_of_sight
     mask = detected[..., None]
@@ -81,14 +96,13 @@ def sense(key: jax.Array, state: EnvState, params: EnvParams, water_velocity: jn
     pos_t, vel_t = _echo_measurements(key_t, rel_t, relv_t, em_t, det_t, params)
     mine = jax.nn.one_hot(state.assignment, m, dtype=jnp.float32)
 
-    idx = other_indices(n)
-    rel_a = state.auv_pos[idx] - state.auv_pos[:, None]  # [N, N-1, 3]
-    relv_a = state.auv_vel[idx] - state.auv_vel[:, None]
+    rel_a = drop_diagonal(state.auv_pos[None] - state.auv_pos[:, None])  # [N, N-1, 3]
+    relv_a = drop_diagonal(state.auv_vel[None] - state.auv_vel[:, None])
     em_a = sonar.signal_excess_db(jnp.linalg.norm(rel_a, axis=-1), source,
                                   params.target_strength_auv, params)
-    det_a = (em_a > 0) & state.alive[:, None] & state.alive[idx]
+    det_a = (em_a > 0) & drop_diagonal(state.alive[:, None] & state.alive[None, :])
     pos_a, vel_a = _echo_measurements(key_a, rel_a, relv_a, em_a, det_a, params)
-    same = (state.assignment[idx] == state.assignment[:, None]).astype(jnp.float32)
+    same = drop_diagonal(state.assignment[None] == state.assignment[:, None]).astype(jnp.float32)
 
     energy_fraction = state.energy / jnp.maximum(state.attrs.energy_capacity, 1.0)
     time_fraction = jnp.full((n,), state.step / episode_length, jnp.float32)
