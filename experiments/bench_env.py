@@ -23,8 +23,8 @@ import jax.numpy as jnp
 import jaxauv
 
 
-def make_rollout(env, params, num_envs: int, num_steps: int):
-    vec = jaxauv.VecEnv(env, num_envs)
+def make_rollout(env, params, num_envs: int, num_steps: int, num_currents: int | None):
+    vec = jaxauv.VecEnv(env, num_envs, num_currents)
 
     def run(state, key):
         def body(carry, _):
@@ -42,11 +42,20 @@ def make_rollout(env, params, num_envs: int, num_steps: int):
     return run
 
 
+def parse_current(spec: str) -> tuple[str, int | None]:
+    """``"rans:8"`` -> ("rans", 8 shared realisations); ``"rans"`` -> one per environment."""
+    mode, _, shared = spec.partition(":")
+    return mode, int(shared) if shared else None
+
+
 def bench_one(name: str, current: str, num_envs: int, num_steps: int, repeats: int) -> dict:
-    env, params = jaxauv.make(name, current=current)
+    mode, num_currents = parse_current(current)
+    if num_currents is not None:
+        num_currents = min(num_currents, num_envs)
+    env, params = jaxauv.make(name, current=mode)
     key = jax.random.PRNGKey(0)
-    _, state = jax.jit(jaxauv.VecEnv(env, num_envs).reset)(key, params)
-    run = make_rollout(env, params, num_envs, num_steps)
+    _, state = jax.jit(jaxauv.VecEnv(env, num_envs, num_currents).reset)(key, params)
+    run = make_rollout(env, params, num_envs, num_steps, num_currents)
     start = time.perf_counter()
     compiled = jax.jit(run).lower(state, key).compile()
     compile_s = time.perf_counter() - start
@@ -66,7 +75,8 @@ def bench_one(name: str, current: str, num_envs: int, num_steps: int, repeats: i
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--scenarios", nargs="+", default=["4v2", "6v3", "12v4"])
-    parser.add_argument("--currents", nargs="+", default=["none", "analytic"])
+    parser.add_argument("--currents", nargs="+", default=["none", "analytic", "rans:8"],
+                        help="current modes; 'rans:K' shares K solver realisations per batch")
     parser.add_argument("--batches", nargs="+", type=int, default=[1, 64, 1024, 4096])
     parser.add_argument("--steps", type=int, default=128)
     parser.add_argument("--repeats", type=int, default=3)

@@ -211,7 +211,7 @@ def test_vec_env_auto_reset_matches_single_env_wrapper(env4_short):
         obs, states, rewards, dones, info = step(jax.random.PRNGKey(i), states,
                                                  jnp.zeros((3, 4), jnp.int32), params)
         assert bool(jnp.all(dones)) == (i == 4)
-    assert bool(jnp.all(states.step == 0)) and bool(jnp.all(info["truncated"]))
+    assert bool(jnp.all(states.envs.step == 0)) and bool(jnp.all(info["truncated"]))
     assert not np.allclose(info["final_observation"], obs)
     with pytest.raises(ValueError, match="num_envs"):
         jaxauv.VecEnv(env, 0)

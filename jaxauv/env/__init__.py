@@ -10,11 +10,12 @@ from jaxauv.env.wrappers import (
     LogWrapper,
     MultiAgentEnv,
     VecEnv,
+    VecState,
     check_actions,
 )
 
 __all__ = [
     "ACTION_NAMES", "NUM_ACTIONS", "SCENARIOS", "AutoResetWrapper", "EnvConfig", "EnvParams",
-    "EnvState", "LogWrapper", "MultiAgentEnv", "TrackingEnv", "VecEnv", "VehicleAttributes",
+    "EnvState", "LogWrapper", "MultiAgentEnv", "TrackingEnv", "VecEnv", "VecState", "VehicleAttributes",
     "check_actions", "make", "obs_dim",
 ]

@@ -62,18 +62,26 @@ CurrentSampler = Callable[[jnp.ndarray, jnp.ndarray], tuple[jnp.ndarray, jnp.nda
 def integrate(config: EnvConfig, params: EnvParams, pos: jnp.ndarray, vel: jnp.ndarray,
               thrust_n: jnp.ndarray, max_speed: jnp.ndarray,
               sample_current: CurrentSampler) -> tuple[jnp.ndarray, jnp.ndarray]:
-    """Run ``config.substeps`` physics steps; ``sample_current(pos, t_offset) -> (u, du/dt)``."""
+    """Run ``config.substeps`` physics steps; ``sample_current(pos, t_offset) -> (u, du/dt)``.
+
+    The current is sampled once per decision step, at the vehicles' positions at its start, and
+    carried through the sub-steps as ``u + (du/dt) tau``: a vehicle moves at most ~5 m in a
+    decision step, a twentieth of an ocean grid cell, while sampling at every sub-step would
+    multiply the cost of the current twenty-fold.
+    """
     dt = config.physics_dt
     decay = jnp.exp(-params.damping * dt)
+    still = config.current == "none"  # lift and virtual mass vanish identically in still water
+    u0, dudt = (None, None) if still else sample_current(pos, jnp.float32(0.0))
+    area = hydro.frontal_area(params.diameter)
 
     def substep(carry, k):
         pos, vel = carry
-        if config.current == "none":  # still water: lift and virtual mass vanish identically
+        if still:
             u = jnp.zeros_like(vel)
-            area = hydro.frontal_area(params.diameter)
             force = thrust_n + hydro.drag_force(-vel, params.rho, params.drag_coef, area)
         else:
-            u, dudt = sample_current(pos, k * dt)
+            u = u0 + dudt * (k * dt)
             force = thrust_n + hydro.net_force(u, dudt, vel, params)
         relative = (vel - u) * decay + force / params.mass * dt
         vel = u + _limit_speed(relative, max_speed)

@@ -10,8 +10,8 @@ from jaxauv.env.types import EnvConfig, EnvParams
 #: scenario name -> (ET-AUVs, targets); the paper evaluates 4v2, 6v3 and 12v4.
 SCENARIOS: dict[str, tuple[int, int]] = {"4v2": (4, 2), "6v3": (6, 3), "12v4": (12, 4)}
 
-#: what ``current=True`` means: the in-loop RANS solver once it is available, else analytic.
-DEFAULT_CURRENT = "analytic"
+#: what ``current=True`` means: the in-loop RANS solver (paper Sec. III-B, Algorithm 1).
+DEFAULT_CURRENT = "rans"
 
 
 def _current_mode(current: bool | str) -> str:
@@ -28,7 +28,7 @@ def make(name: str, current: bool | str = False, **overrides) -> tuple[TrackingE
     Args:
         name: ``"4v2"``, ``"6v3"`` or ``"12v4"``.
         current: ``False`` (still water), ``True`` (the default current model) or a mode name
-            (``"none"``, ``"analytic"``, ``"rans"``).
+            (``"none"``, ``"analytic"``, ``"rans"``); ``True`` means ``"rans"``.
         **overrides: fields of :class:`EnvConfig` (e.g. ``substeps=10``, ``episode_length=100``).
 
     Returns:

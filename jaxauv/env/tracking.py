@@ -73,12 +73,20 @@ class TrackingEnv:
     # ----------------------------------------------------------------------------------- reset
     def reset(self, key: jax.Array, params: EnvParams) -> tuple[jnp.ndarray, EnvState]:
         """Start an episode. Returns ``obs`` float32 ``[N, obs_dim]`` and the state."""
+        current = current_model.init(self.config, params, jax.random.fold_in(key, 1))
+        return self.reset_in_current(key, params, current)
+
+    def reset_in_current(self, key: jax.Array, params: EnvParams, current):
+        """Start an episode in a given current state (shared by several environments).
+
+        ``state.current`` holds ``current``; :class:`jaxauv.env.wrappers.VecEnv` stores ``None``
+        there and keeps the shared realisations itself.
+        """
         cfg = self.config
-        k_attr, k_tgt, k_auv, k_cur, k_obs = jax.random.split(key, 5)
+        k_attr, k_tgt, k_auv, k_obs = jax.random.split(key, 4)
         attrs = sample_attributes(k_attr, params, cfg.num_agents)
         target_pos, target_vel = self._initial_targets(k_tgt, params)
         auv_pos = self._initial_auvs(k_auv, params)
-        current = current_model.init(cfg, params, k_cur)
         zeros = jnp.zeros((cfg.num_agents, 3), jnp.float32)
         state = EnvState(
             step=jnp.zeros((), jnp.int32), auv_pos=auv_pos, auv_vel=zeros, auv_prev_vel=zeros,
@@ -86,7 +94,7 @@ class TrackingEnv:
             target_pos=target_pos, target_vel=target_vel,
             assignment=jnp.zeros((cfg.num_agents,), jnp.int32), current=current)
         state = state.replace(assignment=self.assign(state, params))
-        obs, _ = self._observe(k_obs, state, params)
+        obs, _ = self._observe(k_obs, state, params, current)
         return obs, state
 
     def assign(self, state: EnvState, params: EnvParams) -> jnp.ndarray:
@@ -139,6 +147,19 @@ class TrackingEnv:
         Returns:
             ``obs [N, obs_dim]``, new state, ``reward [N]``, ``done`` (bool), ``info`` dict.
         """
+        next_current = current_model.advance(self.config, params, state.current,
+                                              self.config.decision_dt)
+        obs, state, rewards, done, info = self.step_in_current(key, state, actions, params,
+                                                               state.current, next_current)
+        return obs, state.replace(current=next_current), rewards, done, info
+
+    def step_in_current(self, key: jax.Array, state: EnvState, actions: jnp.ndarray,
+                        params: EnvParams, current, next_current):
+        """:meth:`step` in a current given from outside (e.g. shared by several environments).
+
+        The vehicles move in ``current``; observations see ``next_current``, the field one
+        decision step later. ``state.current`` is passed through untouched.
+        """
         cfg = self.config
         k_tgt, k_obs = jax.random.split(key)
         actions = jnp.asarray(actions, jnp.int32)
@@ -146,7 +167,7 @@ class TrackingEnv:
         thrust = dynamics.thrust(actions, state.attrs.max_thrust, can_move)
 
         def sample_current(pos, t_offset):
-            return current_model.sample(cfg, params, state.current, pos, t_offset)
+            return current_model.sample(cfg, params, current, pos, t_offset)
 
         auv_pos, auv_vel = dynamics.integrate(cfg, params, state.auv_pos, state.auv_vel, thrust,
                                               state.attrs.max_speed, sample_current)
@@ -155,13 +176,12 @@ class TrackingEnv:
         state = state.replace(
             step=state.step + 1, auv_pos=auv_pos, auv_vel=auv_vel, auv_prev_vel=state.auv_vel,
             energy=jnp.maximum(state.energy - used, 0.0), target_pos=target_pos,
-            target_vel=target_vel,
-            current=current_model.advance(cfg, params, state.current, cfg.decision_dt))
+            target_vel=target_vel)
 
         rewards, terms = reward.compute(params, cfg.collision_mode, state.auv_pos, state.auv_vel,
                                         state.auv_prev_vel, state.target_pos, state.target_vel,
                                         state.assignment, state.alive)
-        obs, detections = self._observe(k_obs, state, params)
+        obs, detections = self._observe(k_obs, state, params, next_current)
         terminated = ~jnp.any(state.alive & (state.energy > 0))
         truncated = state.step >= cfg.episode_length
         my_target = state.assignment
@@ -181,8 +201,8 @@ class TrackingEnv:
         }
         return obs, state, rewards, terminated | truncated, info
 
-    def _observe(self, key, state: EnvState, params: EnvParams):
-        water, _ = current_model.sample(self.config, params, state.current, state.auv_pos, 0.0)
+    def _observe(self, key, state: EnvState, params: EnvParams, current):
+        water, _ = current_model.sample(self.config, params, current, state.auv_pos, 0.0)
         return observation.sense(key, state, params, water, self.config.episode_length)
 
     def _move_targets(self, key, state: EnvState, params: EnvParams):

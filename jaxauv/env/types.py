@@ -49,6 +49,9 @@ class EnvConfig:
         domain_half_width: horizontal half extent of the domain in m.
         domain_depth: water depth in m.
         num_vortices: vortices of the analytic current.
+        ocean: an :class:`jaxauv.env.ocean.OceanConfig` for ``current="rans"`` (grid, closure,
+            forcing); ``None`` uses its defaults. Its extent and time step are always set from
+            the domain and ``decision_dt``.
     """
 
     num_agents: int
@@ -62,6 +65,7 @@ class EnvConfig:
     domain_half_width: float = 1500.0
     domain_depth: float = 200.0
     num_vortices: int = 4
+    ocean: Any = None
 
     def __post_init__(self) -> None:
         self.validate()
@@ -85,6 +89,9 @@ class EnvConfig:
                               ("assignment", ASSIGNMENT_RULES)):
             if getattr(self, name) not in allowed:
                 _fail(name, getattr(self, name), f"must be one of {allowed}")
+        if self.current == "rans":
+            from jaxauv.env.ocean_current import ocean_config
+            ocean_config(self)  # raises if the solver would be unstable at decision_dt
 
     @property
     def decision_dt(self) -> float:

@@ -43,46 +43,111 @@ class AutoResetWrapper:
                 done, info)
 
 
+@struct.dataclass
+class VecState:
+    """State of a :class:`VecEnv`: ``envs`` batched ``[B, ...]``; ``currents`` the ``K`` shared
+    current realisations ``[K, ...]`` (``None`` when every environment owns its current)."""
+
+    envs: Any
+    currents: Any = None
+
+
 class VecEnv:
     """``num_envs`` copies of an environment, vmapped, with a batch-level auto-reset.
 
-    ``reset(key, params) -> (obs [B, N, D], states)``;
-    ``step(key, states, actions [B, N], params) -> (obs, states, rewards [B, N], dones [B], info)``.
+    ``reset(key, params) -> (obs [B, N, D], VecState)``;
+    ``step(key, vstate, actions [B, N], params) -> (obs, vstate, rewards [B, N], dones [B], info)``.
     Finished environments restart exactly as with :class:`AutoResetWrapper`
     (``info["final_observation"]`` holds their last observation), but the reset is computed under a
     ``lax.cond`` on "any environment done", so the steps of an episode don't pay for it. (Under an
     outer ``vmap`` with a batched predicate the cond becomes a select and both branches run; that
     is correct, only slower.)
+
+    ``num_currents=K`` lets groups of ``B / K`` environments share one current realisation: the
+    ocean does not depend on the vehicles, so the solver then runs ``K`` times per step instead of
+    ``B``. Environment ``b`` lives in realisation ``b // (B / K)``. Shared realisations are drawn
+    anew when all environments finish together (the usual case: fixed-length episodes), otherwise
+    the ocean simply flows on into the next episodes.
     """
 
-    def __init__(self, env: TrackingEnv, num_envs: int):
+    def __init__(self, env: TrackingEnv, num_envs: int, num_currents: int | None = None):
         if not isinstance(num_envs, int) or num_envs < 1:
             raise ValueError(f"num_envs={num_envs!r} must be a positive integer")
+        if num_currents is not None and (not isinstance(num_currents, int) or num_currents < 1
+                                         or num_envs % num_currents):
+            raise ValueError(f"num_currents={num_currents!r} must be a positive divisor of "
+                             f"num_envs={num_envs}")
         self.env = env
         self.num_envs = num_envs
-        self._reset = jax.vmap(env.reset, in_axes=(0, None))
-        self._step = jax.vmap(env.step, in_axes=(0, 0, 0, None))
+        self.num_currents = num_currents
 
     def __getattr__(self, name: str) -> Any:
         return getattr(self.env, name)
 
-    def reset(self, key, params: EnvParams):
-        return self._reset(jax.random.split(key, self.num_envs), params)
+    # Grouped views [K, B/K, ...] of the batch, for environments sharing a realisation.
+    def _grouped(self, tree):
+        k = self.num_currents
+        return jax.tree.map(lambda x: x.reshape(k, x.shape[0] // k, *x.shape[1:]), tree)
 
-    def step(self, key, states, actions, params: EnvParams):
+    def _flat(self, tree):
+        return jax.tree.map(lambda x: x.reshape(x.shape[0] * x.shape[1], *x.shape[2:]), tree)
+
+    def _draw_currents(self, key, params):
+        from jaxauv.env import current as current_model
+        keys = jax.random.split(key, self.num_currents)
+        return jax.vmap(lambda k: current_model.init(self.env.config, params, k))(keys)
+
+    def _reset_envs(self, key, params, currents):
+        keys = jax.random.split(key, self.num_envs)
+        if currents is None:
+            return jax.vmap(self.env.reset, in_axes=(0, None))(keys, params)
+        in_group = jax.vmap(self.env.reset_in_current, in_axes=(0, None, None))
+        obs, states = jax.vmap(in_group, in_axes=(0, None, 0))(self._grouped(keys), params,
+                                                               currents)
+        return self._flat(obs), self._flat(states).replace(current=None)
+
+    def reset(self, key, params: EnvParams):
+        if self.num_currents is None:
+            obs, envs = self._reset_envs(key, params, None)
+            return obs, VecState(envs)
+        k_cur, k_env = jax.random.split(key)
+        currents = self._draw_currents(k_cur, params)
+        obs, envs = self._reset_envs(k_env, params, currents)
+        return obs, VecState(envs, currents)
+
+    def _step_envs(self, keys, vstate: VecState, actions, params):
+        if vstate.currents is None:
+            return (*jax.vmap(self.env.step, in_axes=(0, 0, 0, None))(keys, vstate.envs, actions,
+                                                                      params), None)
+        from jaxauv.env import current as current_model
+        cfg = self.env.config
+        nxt = jax.vmap(lambda c: current_model.advance(cfg, params, c, cfg.decision_dt))(
+            vstate.currents)
+        in_group = jax.vmap(self.env.step_in_current, in_axes=(0, 0, 0, None, None, None))
+        out = jax.vmap(in_group, in_axes=(0, 0, 0, None, 0, 0))(
+            self._grouped(keys), self._grouped(vstate.envs), self._grouped(actions), params,
+            vstate.currents, nxt)
+        return (*self._flat(out), nxt)
+
+    def step(self, key, vstate: VecState, actions, params: EnvParams):
         k_step, k_reset = jax.random.split(key)
-        obs, next_states, rewards, dones, info = self._step(
-            jax.random.split(k_step, self.num_envs), states, actions, params)
+        obs, envs, rewards, dones, info, currents = self._step_envs(
+            jax.random.split(k_step, self.num_envs), vstate, actions, params)
 
         def restart(carry):
-            obs, next_states = carry
-            fresh_obs, fresh_states = self.reset(k_reset, params)
+            obs, envs, currents = carry
+            k_cur, k_env = jax.random.split(k_reset)
+            if currents is not None:
+                fresh = self._draw_currents(k_cur, params)
+                currents = _select(jnp.all(dones), fresh, currents)
+            fresh_obs, fresh_envs = self._reset_envs(k_env, params, currents)
             select = jax.vmap(_select)
-            return select(dones, fresh_obs, obs), select(dones, fresh_states, next_states)
+            return select(dones, fresh_obs, obs), select(dones, fresh_envs, envs), currents
 
-        new_obs, new_states = jax.lax.cond(jnp.any(dones), restart, lambda carry: carry,
-                                           (obs, next_states))
-        return new_obs, new_states, rewards, dones, {**info, "final_observation": obs}
+        obs_out, envs, currents = jax.lax.cond(jnp.any(dones), restart, lambda carry: carry,
+                                               (obs, envs, currents))
+        return obs_out, VecState(envs, currents), rewards, dones, {**info,
+                                                                   "final_observation": obs}
 
 
 @struct.dataclass

@@ -1,0 +1,176 @@
+"""Throughput of the RANS ocean solver (jaxauv.env.ocean), alone and inside the environment.
+
+Solver part: one step on 16x16x4, 32x32x8 and 64x64x16 grids (default domain, dt = 2 s), for a
+single field and vmapped over 64 and 1024 fields. For each combination it reports the compile time,
+the latency of one jitted ``step`` call (median of ``--call-repeats`` timed calls, each ended by
+``jax.block_until_ready``) and the throughput of a jitted ``lax.fori_loop`` of steps (median of
+``--repeats`` runs), in field-steps/s. Combinations whose state would exceed ``--max-mib`` are
+skipped and listed as such.
+
+Environment part (``--env``): agent-steps/s of the 12v4 scenario through ``jaxauv.make`` with each
+current mode the environment offers ("none", "analytic", "rans"), vmapped over ``--env-batch``
+environments, each with its own current realisation.
+
+    python experiments/bench_ocean.py --quick --json bench_ocean.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import statistics
+import time
+
+import jax
+import jax.numpy as jnp
+
+from jaxauv.env import ocean
+
+GRIDS = ((16, 16, 4), (32, 32, 8), (64, 64, 16))
+BATCHES = (1, 64, 1024)
+
+
+def _timed(fn, *args) -> float:
+    start = time.perf_counter()
+    jax.block_until_ready(fn(*args))
+    return time.perf_counter() - start
+
+
+def _median_time(fn, args, repeats: int) -> float:
+    return statistics.median(_timed(fn, *args) for _ in range(repeats))
+
+
+def _state_mib(shape: tuple[int, int, int], batch: int) -> float:
+    # velocity, dudt, force (+ the step's temporaries: about 3x more)
+    return 4 * 3 * 4 * batch * shape[0] * shape[1] * shape[2] / 2**20
+
+
+def bench_solver(shape: tuple[int, int, int], batch: int, repeats: int, call_repeats: int,
+                 loop_seconds: float) -> dict:
+    config = ocean.OceanConfig(shape=shape)
+    keys = jax.random.split(jax.random.PRNGKey(0), batch)
+    init = jax.jit(jax.vmap(lambda k: ocean.random_init(config, k)))
+    states = jax.block_until_ready(init(keys))
+
+    def one(s):
+        return ocean.step(config, s)
+
+    step_fn = jax.jit(jax.vmap(one)) if batch > 1 else jax.jit(one)
+    states = states if batch > 1 else jax.tree.map(lambda x: x[0], states)
+    start = time.perf_counter()
+    compiled = step_fn.lower(states).compile()
+    compile_s = time.perf_counter() - start
+    _timed(compiled, states)  # warm-up
+    step_s = _median_time(compiled, (states,), call_repeats)
+    # Enough steps per loop run for about ``loop_seconds``.
+    n_steps = max(1, min(1000, round(loop_seconds / max(step_s, 1e-6))))
+    loop = jax.jit(lambda s: jax.lax.fori_loop(0, n_steps, lambda _, x: step_fn(x), s))
+    start = time.perf_counter()
+    loop_compiled = loop.lower(states).compile()
+    loop_compile_s = time.perf_counter() - start
+    _timed(loop_compiled, states)
+    loop_s = _median_time(loop_compiled, (states,), repeats)
+    return {
+        "grid": "x".join(map(str, shape)), "batch": batch, "compile_s": compile_s,
+        "loop_compile_s": loop_compile_s, "step_call_ms": 1e3 * step_s,
+        "loop_steps": n_steps, "loop_ms_per_step": 1e3 * loop_s / n_steps,
+        "field_steps_per_s": batch * n_steps / loop_s,
+    }
+
+
+# ------------------------------------------------------------------------ environment-level part
+
+def bench_env(scenario: str, batch: int, steps: int, repeats: int) -> list[dict]:
+    """Agent-steps/s of ``scenario`` for every current mode ``jaxauv.make`` accepts (per-env
+    realisations: each vmapped environment draws and steps its own current)."""
+    import jaxauv
+
+    rows = []
+    for mode in ("none", "analytic", "rans"):
+        try:
+            env, params = jaxauv.make(scenario, current=mode)
+            num_agents = env.config.num_agents
+
+            def rollout(key, env=env, params=params, num_agents=num_agents):
+                obs, state = env.reset(key, params)
+
+                def body(carry, k):
+                    state = carry
+                    actions = jax.random.randint(k, (num_agents,), 0, 7, jnp.int32)
+                    _, state, reward, _, _ = env.step(k, state, actions, params)
+                    return state, reward
+
+                _, rewards = jax.lax.scan(body, state, jax.random.split(key, steps))
+                return rewards
+
+            fn = jax.jit(jax.vmap(rollout))
+            keys = jax.random.split(jax.random.PRNGKey(1), batch)
+            start = time.perf_counter()
+            compiled = fn.lower(keys).compile()
+            compile_s = time.perf_counter() - start
+            _timed(compiled, keys)
+            run_s = _median_time(compiled, (keys,), repeats)
+        except Exception as err:  # a mode the environment does not provide yet
+            rows.append({"scenario": scenario, "current": mode, "error": repr(err)[:200]})
+            continue
+        rows.append({"scenario": scenario, "current": mode, "batch": batch, "steps": steps,
+                     "compile_s": compile_s, "env_steps_per_s": batch * steps / run_s,
+                     "agent_steps_per_s": batch * steps * num_agents / run_s})
+    return rows
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true",
+                        help="fewer combinations (no 1024 batch, 64^3-class grid single only)")
+    parser.add_argument("--json", metavar="OUT", help="write the results to this JSON file")
+    parser.add_argument("--repeats", type=int, default=3, help="timed loop runs per measurement")
+    parser.add_argument("--call-repeats", type=int, default=30,
+                        help="timed single step calls (the latency median)")
+    parser.add_argument("--loop-seconds", type=float, default=0.3,
+                        help="target duration of one timed fori_loop run")
+    parser.add_argument("--max-mib", type=float, default=2048.0,
+                        help="skip combinations whose state exceeds this many MiB")
+    parser.add_argument("--env", action="store_true", help="also run the environment-level part")
+    parser.add_argument("--env-batch", type=int, default=64)
+    parser.add_argument("--env-steps", type=int, default=100)
+    args = parser.parse_args()
+
+    rows, skipped = [], []
+    for shape in GRIDS:
+        for batch in BATCHES:
+            mib = _state_mib(shape, batch)
+            if args.quick and (batch == 1024 or (shape == GRIDS[-1] and batch > 1)):
+                skipped.append(f"{'x'.join(map(str, shape))} x{batch} (--quick)")
+            elif mib > args.max_mib:
+                skipped.append(f"{'x'.join(map(str, shape))} x{batch} (~{mib:.0f} MiB state "
+                               f"> --max-mib {args.max_mib:.0f})")
+            else:
+                rows.append(bench_solver(shape, batch, args.repeats,
+                                         args.call_repeats if batch == 1 else args.repeats,
+                                         args.loop_seconds))
+                r = rows[-1]
+                print(f"{r['grid']:>9} x{r['batch']:<5} compile {r['compile_s']:6.2f} s  "
+                      f"step call {r['step_call_ms']:9.3f} ms  loop {r['loop_ms_per_step']:9.3f} "
+                      f"ms/step  {r['field_steps_per_s']:10.1f} field-steps/s", flush=True)
+    for s in skipped:
+        print(f"skipped {s}")
+    env_rows = bench_env("12v4", args.env_batch, args.env_steps, args.repeats) if args.env else []
+    for r in env_rows:
+        if "error" in r:
+            print(f"env {r['scenario']} current={r['current']}: unavailable ({r['error']})")
+        else:
+            print(f"env {r['scenario']} current={r['current']:8s} x{r['batch']} compile "
+                  f"{r['compile_s']:6.1f} s  {r['agent_steps_per_s']:10.0f} agent-steps/s")
+    if args.json:
+        meta = {"jax": jax.__version__, "device": str(jax.devices()[0]),
+                "machine": platform.machine(), "processor": platform.processor(),
+                "repeats": args.repeats, "call_repeats": args.call_repeats, "quick": args.quick}
+        with open(args.json, "w") as f:
+            json.dump({"meta": meta, "solver": rows, "skipped": skipped, "env": env_rows}, f,
+                      indent=2)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,41 @@
+"""The RANS solver of :mod:`jaxauv.env.ocean` as a current model of the environment.
+
+The ocean grid spans the environment's domain (``EnvConfig.domain_*``) and the solver advances
+one step per decision interval (its time scales are minutes, the decision step 2 s). Within a
+decision step the vehicles sample ``u + (du/dt) tau`` at ``tau`` seconds into the interval: a
+first-order extrapolation with the field's last Eulerian tendency.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+
+from jaxauv.env import ocean
+from jaxauv.env.types import EnvConfig, EnvParams
+
+
+def ocean_config(config: EnvConfig) -> ocean.OceanConfig:
+    """The solver configuration of an environment: its ``config.ocean`` fitted to the domain and
+    to one decision step (validated: a time step that breaks a stability limit raises)."""
+    base = config.ocean if config.ocean is not None else ocean.OceanConfig()
+    half, depth = config.domain_half_width, config.domain_depth
+    return dataclasses.replace(base, extent=((-half, half), (-half, half), (-depth, 0.0)),
+                               dt=config.decision_dt)
+
+
+def init(config: EnvConfig, params: EnvParams, key: jax.Array) -> ocean.OceanState:
+    return ocean.random_init(ocean_config(config), key)
+
+
+def advance(config: EnvConfig, params: EnvParams, state: ocean.OceanState,
+            dt: float) -> ocean.OceanState:
+    return ocean.step(ocean_config(config), state, dt)
+
+
+def sample(config: EnvConfig, params: EnvParams, state: ocean.OceanState, positions: jnp.ndarray,
+           t_offset) -> tuple[jnp.ndarray, jnp.ndarray]:
+    u, dudt = ocean.sample(ocean_config(config), state, positions)
+    return u + dudt * t_offset, dudt
