@@ -23,8 +23,9 @@ test-all: $(STAMP)  ## every test, including the slow end-to-end ones
 demo: $(STAMP)  ## a random and a scripted episode of 12v4 with current; 3D PNGs in results/demo
 	$(PY) experiments/demo.py
 
-bench: $(STAMP)  ## environment throughput benchmarks (JSON in results/bench)
+bench: $(STAMP)  ## environment and ocean-solver throughput benchmarks (JSON in results/bench)
 	$(PY) experiments/bench_env.py --json results/bench/env.json
+	$(PY) experiments/bench_ocean.py --json results/bench/ocean.json
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .

@@ -1,4 +1,4 @@
-"""Throughput of the RANS ocean solver (jaxauv.env.ocean), alone and inside the environment.
+"""Throughput of the RANS ocean solver (jaxauv.env.ocean) on its own.
 
 Solver part: one step on 16x16x4, 32x32x8 and 64x64x16 grids (default domain, dt = 2 s), for a
 single field and vmapped over 64 and 1024 fields. For each combination it reports the compile time,
@@ -7,9 +7,8 @@ the latency of one jitted ``step`` call (median of ``--call-repeats`` timed call
 ``--repeats`` runs), in field-steps/s. Combinations whose state would exceed ``--max-mib`` are
 skipped and listed as such.
 
-Environment part (``--env``): agent-steps/s of the 12v4 scenario through ``jaxauv.make`` with each
-current mode the environment offers ("none", "analytic", "rans"), vmapped over ``--env-batch``
-environments, each with its own current realisation.
+The solver inside the environment (one realisation per env, or K shared per batch) is measured by
+``experiments/bench_env.py --currents none rans rans:8``.
 
     python experiments/bench_ocean.py --quick --json bench_ocean.json
 """
@@ -18,12 +17,12 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import platform
 import statistics
 import time
 
 import jax
-import jax.numpy as jnp
 
 from jaxauv.env import ocean
 
@@ -81,45 +80,6 @@ def bench_solver(shape: tuple[int, int, int], batch: int, repeats: int, call_rep
 
 # ------------------------------------------------------------------------ environment-level part
 
-def bench_env(scenario: str, batch: int, steps: int, repeats: int) -> list[dict]:
-    """Agent-steps/s of ``scenario`` for every current mode ``jaxauv.make`` accepts (per-env
-    realisations: each vmapped environment draws and steps its own current)."""
-    import jaxauv
-
-    rows = []
-    for mode in ("none", "analytic", "rans"):
-        try:
-            env, params = jaxauv.make(scenario, current=mode)
-            num_agents = env.config.num_agents
-
-            def rollout(key, env=env, params=params, num_agents=num_agents):
-                obs, state = env.reset(key, params)
-
-                def body(carry, k):
-                    state = carry
-                    actions = jax.random.randint(k, (num_agents,), 0, 7, jnp.int32)
-                    _, state, reward, _, _ = env.step(k, state, actions, params)
-                    return state, reward
-
-                _, rewards = jax.lax.scan(body, state, jax.random.split(key, steps))
-                return rewards
-
-            fn = jax.jit(jax.vmap(rollout))
-            keys = jax.random.split(jax.random.PRNGKey(1), batch)
-            start = time.perf_counter()
-            compiled = fn.lower(keys).compile()
-            compile_s = time.perf_counter() - start
-            _timed(compiled, keys)
-            run_s = _median_time(compiled, (keys,), repeats)
-        except Exception as err:  # a mode the environment does not provide yet
-            rows.append({"scenario": scenario, "current": mode, "error": repr(err)[:200]})
-            continue
-        rows.append({"scenario": scenario, "current": mode, "batch": batch, "steps": steps,
-                     "compile_s": compile_s, "env_steps_per_s": batch * steps / run_s,
-                     "agent_steps_per_s": batch * steps * num_agents / run_s})
-    return rows
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true",
@@ -132,9 +92,6 @@ def main() -> None:
                         help="target duration of one timed fori_loop run")
     parser.add_argument("--max-mib", type=float, default=2048.0,
                         help="skip combinations whose state exceeds this many MiB")
-    parser.add_argument("--env", action="store_true", help="also run the environment-level part")
-    parser.add_argument("--env-batch", type=int, default=64)
-    parser.add_argument("--env-steps", type=int, default=100)
     args = parser.parse_args()
 
     rows, skipped = [], []
@@ -156,20 +113,13 @@ def main() -> None:
                       f"ms/step  {r['field_steps_per_s']:10.1f} field-steps/s", flush=True)
     for s in skipped:
         print(f"skipped {s}")
-    env_rows = bench_env("12v4", args.env_batch, args.env_steps, args.repeats) if args.env else []
-    for r in env_rows:
-        if "error" in r:
-            print(f"env {r['scenario']} current={r['current']}: unavailable ({r['error']})")
-        else:
-            print(f"env {r['scenario']} current={r['current']:8s} x{r['batch']} compile "
-                  f"{r['compile_s']:6.1f} s  {r['agent_steps_per_s']:10.0f} agent-steps/s")
     if args.json:
+        os.makedirs(os.path.dirname(args.json) or ".", exist_ok=True)
         meta = {"jax": jax.__version__, "device": str(jax.devices()[0]),
                 "machine": platform.machine(), "processor": platform.processor(),
                 "repeats": args.repeats, "call_repeats": args.call_repeats, "quick": args.quick}
         with open(args.json, "w") as f:
-            json.dump({"meta": meta, "solver": rows, "skipped": skipped, "env": env_rows}, f,
-                      indent=2)
+            json.dump({"meta": meta, "solver": rows, "skipped": skipped}, f, indent=2)
 
 
 if __name__ == "__main__":
