@@ -223,3 +223,17 @@ def test_drop_diagonal_matches_index_gather():
         pairs = jnp.arange(n * n * 2.0).reshape(n, n, 2)
         gathered = pairs[jnp.arange(n)[:, None], other_indices(n)]
         np.testing.assert_array_equal(drop_diagonal(pairs), gathered)
+
+
+def test_batched_equals_single(env4):
+    """vmap changes nothing: a sweep's numbers do not depend on how it is batched."""
+    keys = jax.random.split(KEY, 2)
+    actions = jnp.asarray([[0, 4, 6, 2], [1, 5, 3, 6]], jnp.int32)
+    obs_b, state_b = jax.vmap(env4.reset, in_axes=(0, None))(keys, env4.params)
+    out_b = jax.vmap(env4.step, in_axes=(0, 0, 0, None))(keys, state_b, actions, env4.params)
+    for i in range(2):
+        obs, state = env4.reset(keys[i], env4.params)
+        np.testing.assert_allclose(obs, obs_b[i], rtol=1e-5, atol=1e-6)
+        out = env4.step(keys[i], state, actions[i], env4.params)
+        np.testing.assert_allclose(out[0], out_b[0][i], rtol=1e-5, atol=1e-6)
+        np.testing.assert_allclose(out[2], out_b[2][i], rtol=1e-5, atol=1e-6)

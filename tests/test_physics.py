@@ -161,3 +161,18 @@ def test_reward_finite_at_rest():
     total, _ = reward.compute(PARAMS, "all_pairs", pos, zero, zero, jnp.zeros((1, 3)),
                               jnp.zeros((1, 3)), jnp.zeros(2, jnp.int32), jnp.ones(2, bool))
     assert bool(jnp.all(jnp.isfinite(total)))
+
+
+def test_hashed_normals_statistics_and_vmap_invariance():
+    import jax
+
+    from jaxauv.env.observation import hashed_normals
+    z = np.asarray(hashed_normals(jax.random.PRNGKey(0), (200_000,)))
+    assert abs(z.mean()) < 0.01 and abs(z.std() - 1.0) < 0.01
+    assert abs(np.mean(np.abs(z) > 1.96) - 0.05) < 0.003  # two-sided 5% tail of a normal
+    assert abs(np.corrcoef(z[:-1], z[1:])[0, 1]) < 0.01  # no serial correlation
+    keys = jax.random.split(jax.random.PRNGKey(1), 4)
+    batched = jax.vmap(lambda k: hashed_normals(k, (3, 5)))(keys)
+    single = np.stack([hashed_normals(k, (3, 5)) for k in keys])
+    np.testing.assert_array_equal(batched, single)
+    assert not np.allclose(single[0], single[1])

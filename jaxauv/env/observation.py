@@ -61,6 +61,33 @@ def drop_diagonal(pairs: jnp.ndarray) -> jnp.ndarray:
     return flat.reshape(n - 1, n + 1, *rest)[:, :n].reshape(n, n - 1, *rest)
 
 
+def _mix32(x: jnp.ndarray) -> jnp.ndarray:
+    """MurmurHash3's 32-bit finaliser (Appleby 2008): a bijective avalanche mix of uint32."""
+    x = x ^ (x >> 16)
+    x = x * jnp.uint32(0x85EBCA6B)
+    x = x ^ (x >> 13)
+    x = x * jnp.uint32(0xC2B2AE35)
+    return x ^ (x >> 16)
+
+
+def hashed_normals(key: jax.Array, shape: tuple[int, ...]) -> jnp.ndarray:
+    """Standard normals that are a pure function of ``key``: two threefry words seed a counter-based
+    hash, and Box-Muller maps its 16-bit halves to normals.
+
+    Sensor noise needs hundreds of draws per step; threefry spends 20 rounds on each 32-bit word
+    and dominated the step time on CPU. Unlike XLA's RngBitGenerator keys, this stays identical
+    under ``vmap`` (batch-size invariant). Resolution 2^-16 in the uniforms bounds |z| < 4.7.
+    """
+    seed = jax.random.bits(key, (2,), jnp.uint32)
+    count = int(np.prod(shape))
+    counter = jnp.arange(count, dtype=jnp.uint32)
+    bits = _mix32(_mix32(counter * jnp.uint32(0x9E3779B9) + seed[0]) ^ seed[1])
+    u1 = ((bits >> 16).astype(jnp.float32) + 0.5) / 65536.0
+    u2 = (bits & jnp.uint32(0xFFFF)).astype(jnp.float32) / 65536.0
+    z = jnp.sqrt(-2.0 * jnp.log(u1)) * jnp.cos(2.0 * jnp.pi * u2)
+    return z.reshape(shape)
+
+
 def _echo_measurements(key, rel_pos, rel_vel, signal_excess, detected, params):
     """Noisy relative position / velocity of detected echoes; zero where undetected.
 
@@ -71,10 +98,7 @@ def _echo_measurements(key, rel_pos, rel_vel, signal_excess, detected, params):
     distance = jnp.sqrt(jnp.sum(jnp.square(rel_pos), axis=-1, keepdims=True) + 1e-6)
     line_of_sight = rel_pos / distance
     scale = 10.0 ** (-jnp.maximum(signal_excess, 0.0) / 20.0)
-    # XLA's RngBitGenerator is ~2.5x faster than threefry on CPU for this many draws; its key is
-    # derived from the caller's threefry key, so the result stays a pure function of that key.
-    fast_key = jax.random.wrap_key_data(jax.random.bits(key, (4,), jnp.uint32), impl="unsafe_rbg")
-    noise = jax.random.normal(fast_key, (2, *signal_excess.shape)) * scale
+    noise = hashed_normals(key, (2, *signal_excess.shape)) * scale
     noisy_pos = rel_pos + (params.position_noise_m * noise[0])[..., None] * line_of_sight
     noisy_vel = rel_vel + (params.velocity_noise_ms * noise[1])[..., None] * line_of_sight
     mask = detected[..., None]
