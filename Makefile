@@ -4,7 +4,14 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: install test test-all demo bench lint clean
+.PHONY: install test test-all demo train sweep bench bench-train check-learning lint clean
+
+ALGO ?= dsbm
+SCENARIO ?= 4v2
+CURRENT ?= off
+BUDGET ?= small
+SEEDS ?= 8
+RUN_DIR ?= runs/$(ALGO)_$(SCENARIO)_current-$(CURRENT)_$(BUDGET)
 
 install: $(STAMP)  ## create .venv and install jaxauv (editable) with its test extras
 
@@ -23,12 +30,24 @@ test-all: $(STAMP)  ## every test, including the slow end-to-end ones
 demo: $(STAMP)  ## a random and a scripted episode of 12v4 with current; 3D PNGs in results/demo
 	$(PY) experiments/demo.py
 
+train: $(STAMP)  ## one seed of ALGO on SCENARIO (default: DSBM 4v2, small budget, a few minutes)
+	$(VENV)/bin/jaxauv train --algo $(ALGO) --scenario $(SCENARIO) --current $(CURRENT) --budget $(BUDGET) --seeds 1 --out $(RUN_DIR)_1seed
+
+sweep: $(STAMP)  ## SEEDS seeds in one vmapped program (small: 8 seeds of 4v2 in ~11 min on 2 CPU cores)
+	$(VENV)/bin/jaxauv train --algo $(ALGO) --scenario $(SCENARIO) --current $(CURRENT) --budget $(BUDGET) --seeds $(SEEDS) --out $(RUN_DIR)
+
 bench: $(STAMP)  ## environment and ocean-solver throughput benchmarks (JSON in results/bench)
 	$(PY) experiments/bench_env.py --json results/bench/env.json
 	$(PY) experiments/bench_ocean.py --json results/bench/ocean.json
+
+bench-train: $(STAMP)  ## training throughput, 4v2/12v4 x 1/8 seeds (JSON in results/bench)
+	$(PY) experiments/bench_train.py --out results/bench/train.json
+
+check-learning: $(STAMP)  ## DSBM 4v2, 8 seeds, small budget, against a random policy
+	$(PY) experiments/check_learning.py --seeds 8 --out runs/check_learning
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .
 
 clean:
-	rm -rf results .pytest_cache .ruff_cache .hypothesis
+	rm -rf results runs .pytest_cache .ruff_cache .hypothesis

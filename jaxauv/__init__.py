@@ -15,8 +15,11 @@ from jaxauv.env import (
     make,
 )
 
+from jaxauv.hsarl import HSARLConfig, HSARLParams, HSARLWrapper, LinkParams
+
 __version__ = "0.1.0"
 __all__ = [
+    "HSARLConfig", "HSARLParams", "HSARLWrapper", "LinkParams",
     "ACTION_NAMES", "SCENARIOS", "AutoResetWrapper", "EnvConfig", "EnvParams", "EnvState",
     "LogWrapper", "MultiAgentEnv", "TrackingEnv", "VecEnv", "check_actions", "make",
 ]

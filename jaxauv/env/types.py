@@ -61,7 +61,7 @@ class EnvConfig:
     substeps: int = 20
     current: str = "none"
     collision_mode: str = "formation"
-    assignment: str = "balanced_nearest"
+    assignment: str = "asma_balanced"
     domain_half_width: float = 1500.0
     domain_depth: float = 200.0
     num_vortices: int = 4
