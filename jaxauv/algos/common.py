@@ -1,0 +1,182 @@
+"""Pieces shared by the multi-agent algorithms: the algorithm interface, networks, a jittable
+replay buffer, the Gumbel-softmax relaxation, soft target updates and an Adam step whose learning
+rate is a traced value (so sweeps can ``vmap`` over it).
+
+Shapes: ``N`` agents, ``D`` observation size, ``A`` discrete actions, ``B`` batch, ``E`` parallel
+environments. Per-agent networks keep their parameters stacked on a leading ``[N]`` axis and are
+applied with ``jax.vmap`` (one XLA op per layer for all agents, no Python loop).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from typing import Any, NamedTuple
+
+import flax.linen as nn
+import jax
+import jax.numpy as jnp
+import optax
+from flax import struct
+
+PyTree = Any
+
+
+# ------------------------------------------------------------------------------ interface
+@struct.dataclass
+class EnvSpec:
+    """What an algorithm needs to know about the environment (static ints)."""
+
+    num_agents: int = struct.field(pytree_node=False)
+    obs_dim: int = struct.field(pytree_node=False)
+    num_actions: int = struct.field(pytree_node=False)
+
+
+@struct.dataclass
+class HParams:
+    """Dynamic hyperparameters: float32 leaves, so a sweep can ``vmap`` over them.
+
+    Attributes:
+        lr: Adam learning rate of actors and critics (Table 2: 3e-3).
+        tau: soft target-update coefficient of Eq. 21 (Table 2: 1e-2).
+    """
+
+    lr: jax.Array
+    tau: jax.Array
+
+
+class Transition(NamedTuple):
+    """One multi-agent environment step as stored in the replay buffer (leading dims vary)."""
+
+    obs: jax.Array  # [..., N, D] float32
+    actions: jax.Array  # [..., N] int32
+    rewards: jax.Array  # [..., N] float32 (after reward scaling)
+    next_obs: jax.Array  # [..., N, D] float32 (the final observation at episode ends)
+    terminated: jax.Array  # [...] float32 1.0 where the episode terminated (not truncated)
+
+
+class Algorithm(NamedTuple):
+    """The interface every algorithm offers to :mod:`jaxauv.train` (pure functions only).
+
+    Off-policy algorithms (DSBM, MADDPG, MATD3, MASAC, MADDPG-SAC, MAAC) keep their replay
+    buffer inside ``algo_state``; ``observe`` stores the transitions of one vectorised step and
+    ``update`` performs the gradient steps of one training iteration (a no-op until the buffer
+    holds ``min_buffer`` items, via ``lax.cond``). An on-policy algorithm (MAPPO) keeps its
+    rollout storage in ``algo_state`` instead: ``observe`` writes the step into the rollout at
+    the current index and ``update`` runs GAE and its epochs on the completed rollout (the
+    trainer calls ``update`` every ``update_every`` steps, which for MAPPO is the rollout length).
+
+    Attributes:
+        init: ``(key, hparams) -> algo_state`` (networks, optimisers, targets, buffer).
+        act: ``(algo_state, obs [E, N, D], key, explore: bool, env_step int32 []) -> int32 [E, N]``;
+            ``explore=False`` is the greedy evaluation policy; ``env_step`` drives exploration
+            schedules.
+        observe: ``(algo_state, Transition with leading [E]) -> algo_state``.
+        update: ``(algo_state, key, hparams) -> (algo_state, metrics dict of float32 [])``.
+    """
+
+    init: Callable[[jax.Array, HParams], PyTree]
+    act: Callable[..., jax.Array]
+    observe: Callable[[PyTree, Transition], PyTree]
+    update: Callable[[PyTree, jax.Array, HParams], tuple[PyTree, dict[str, jax.Array]]]
+
+
+# ------------------------------------------------------------------------------ networks
+class MLP(nn.Module):
+    """``len(hidden)`` ReLU layers then a linear output layer of ``out`` units."""
+
+    hidden: Sequence[int]
+    out: int
+
+    @nn.compact
+    def __call__(self, x: jax.Array) -> jax.Array:
+        for width in self.hidden:
+            x = nn.relu(nn.Dense(width)(x))
+        return nn.Dense(self.out)(x)
+
+
+def init_stacked(module: nn.Module, key: jax.Array, num: int, example: jax.Array) -> PyTree:
+    """Independent parameters of ``module`` for ``num`` agents, stacked on a leading axis."""
+    return jax.vmap(lambda k: module.init(k, example))(jax.random.split(key, num))
+
+
+# ------------------------------------------------------------------------------ replay buffer
+@struct.dataclass
+class ReplayBuffer:
+    """A circular buffer of :class:`Transition` items (a pytree; vmappable over seeds).
+
+    ``data`` leaves have a leading ``[capacity]`` axis; ``size`` and ``pos`` are int32 scalars.
+    Chosen over flashbax's flat buffer for a buffer whose ``add`` takes a whole vectorised step
+    (``E`` items) and whose state is a plain pytree that orbax saves and restores as is.
+    """
+
+    data: Transition
+    size: jax.Array
+    pos: jax.Array
+
+    @property
+    def capacity(self) -> int:
+        return self.data.rewards.shape[0]
+
+
+def buffer_init(capacity: int, example: Transition) -> ReplayBuffer:
+    """Empty buffer for items shaped like ``example`` (one transition, no leading axis)."""
+    data = jax.tree.map(lambda x: jnp.zeros((capacity, *x.shape), x.dtype), example)
+    return ReplayBuffer(data, jnp.zeros((), jnp.int32), jnp.zeros((), jnp.int32))
+
+
+def buffer_add(buffer: ReplayBuffer, items: Transition) -> ReplayBuffer:
+    """Append ``E`` items (leading axis of ``items``), overwriting the oldest when full."""
+    count = items.rewards.shape[0]
+    idx = (buffer.pos + jnp.arange(count)) % buffer.capacity
+    data = jax.tree.map(lambda store, x: store.at[idx].set(x), buffer.data, items)
+    return ReplayBuffer(data, jnp.minimum(buffer.size + count, buffer.capacity),
+                        (buffer.pos + count) % buffer.capacity)
+
+
+def buffer_sample(buffer: ReplayBuffer, key: jax.Array, batch_size: int) -> Transition:
+    """``batch_size`` items drawn uniformly with replacement from the filled part."""
+    idx = jax.random.randint(key, (batch_size,), 0, jnp.maximum(buffer.size, 1))
+    return jax.tree.map(lambda store: store[idx], buffer.data)
+
+
+# ------------------------------------------------------------------------------ utilities
+def gumbel_softmax(key: jax.Array, logits: jax.Array, temperature: jax.Array | float,
+                   hard: bool = True) -> jax.Array:
+    """Relaxed one-hot sample over the last axis (Jang et al. 2017; MADDPG on MPE).
+
+    With ``hard=True`` the forward value is the one-hot of the sample and the gradient is the
+    soft sample's (straight-through), so critics always see one-hot actions as in the buffer.
+    """
+    gumbel = jax.random.gumbel(key, logits.shape, logits.dtype)
+    soft = jax.nn.softmax((logits + gumbel) / temperature, axis=-1)
+    if not hard:
+        return soft
+    one_hot = jax.nn.one_hot(jnp.argmax(soft, axis=-1), logits.shape[-1], dtype=soft.dtype)
+    return soft + jax.lax.stop_gradient(one_hot - soft)
+
+
+def soft_update(target: PyTree, online: PyTree, tau: jax.Array | float) -> PyTree:
+    """Eq. 21: ``target <- tau * online + (1 - tau) * target`` leaf by leaf."""
+    return jax.tree.map(lambda t, o: tau * o + (1.0 - tau) * t, target, online)
+
+
+def make_optimizer(max_grad_norm: float) -> optax.GradientTransformation:
+    """Adam direction (with global-norm clipping when ``max_grad_norm > 0``), without the
+    learning-rate scaling: :func:`apply_updates` multiplies by the traced learning rate."""
+    adam = optax.scale_by_adam()
+    if max_grad_norm > 0:
+        return optax.chain(optax.clip_by_global_norm(max_grad_norm), adam)
+    return adam
+
+
+def apply_updates(optimizer: optax.GradientTransformation, params: PyTree, opt_state: PyTree,
+                  grads: PyTree, lr: jax.Array) -> tuple[PyTree, PyTree]:
+    """One descent step ``params - lr * adam(grads)`` with a dynamic ``lr``."""
+    direction, opt_state = optimizer.update(grads, opt_state, params)
+    return jax.tree.map(lambda p, d: p - lr * d, params, direction), opt_state
+
+
+def linear_schedule(step: jax.Array, start: float, end: float, duration: float) -> jax.Array:
+    """``start`` -> ``end`` linearly over ``duration`` steps, then constant."""
+    frac = jnp.clip(step.astype(jnp.float32) / jnp.maximum(duration, 1.0), 0.0, 1.0)
+    return start + frac * (end - start)

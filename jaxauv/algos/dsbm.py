@@ -1,0 +1,329 @@
+"""DSBM: Dynamic-Switching-Based MARL (paper Sec. V-C, Eq. 15-23 and 50, Algorithm 3).
+
+A MADDPG-style actor-critic over the 7 discrete actions, read top to bottom:
+
+1. **Actors** ``pi_i(o_i)``: one MLP per AUV (Table 2: 64 hidden units), parameters stacked on a
+   leading ``[N]`` axis and vmapped. They output logits over the actions; the deterministic
+   policy gradient of Eq. 23 flows through a straight-through Gumbel-softmax sample.
+   Exploration (Algorithm 3 line 9, the noise N_t): actions are sampled from the policy by
+   Gumbel-max at ``gumbel_temperature``, and replaced by a uniformly random action with
+   probability epsilon, decayed linearly from ``eps_start`` to ``eps_end`` over
+   ``explore_fraction`` of the run. Evaluation is greedy (``argmax`` of the logits).
+2. **Dynamic-Switching Attention critics** ``Q_i(o, a)`` (Eq. 15-20), one per AUV, stacked too.
+   For each sample and each critic ``i``:
+   * the best AUV of the round is the one with the highest reward *in that sample* (Eq. 15);
+   * the selected set ``AUV_ad`` has the fixed size 3 so shapes are static: ``[i, best, one
+     random]`` when ``i`` is not the best, ``[i, two random]`` when it is (Eq. 16: the random ones
+     come from ``R*``, the AUVs other than the best, and never repeat ``i``); ``i``'s own
+     ``(o_i, a_i)`` is always slot 0. A slot with no candidate left (a critic scope of fewer
+     than 3 AUVs) is zeroed and flagged invalid;
+   * ``m1`` (Eq. 18) concatenates the selected ``(o_k, one_hot(a_k))`` plus an ``i is best`` flag
+     and the slot-valid flags; ``m2`` (Eq. 19) is ``sum_k omega_k f(o_k, a_k)`` over the remaining
+     AUVs ``AUV_ord`` (Eq. 17), with ``f`` one learned ReLU layer and ``omega`` from Eq. 50
+     (:func:`attention_weights`);
+   * ``Q_i = MLP(m1, m2)`` with three layers (Eq. 20).
+   The AUVs a critic may draw from form its *scope* ``critic_mask[i]`` (default: all N); the
+   HSARL "one local controller" scope passes a formation mask.
+3. **Shared critic loss** (Eq. 22): ``sum_i E[(Q_i(o, a) - y_i)^2]`` with
+   ``y_i = r_i + gamma (1 - terminated) Q^target_i(o', a')``, ``a'`` a Gumbel sample of the target
+   actors, the selected sets of the sample reused for ``o'``. Truncated episodes bootstrap.
+4. **Dynamic-Switching Resampling**: every update draws ``D1`` (``batch_size`` samples) uniformly,
+   updates the critics on it, then updates them again on ``D2``, the half of ``D1`` with the
+   highest team reward (mean or sum over AUVs). The actors are then updated on ``D1``
+   (Eq. 23) and all targets soft-updated (Eq. 21).
+
+Adam with global-norm clipping; the learning rate and tau are traced :class:`HParams` leaves.
+"""
+
+from __future__ import annotations
+
+from functools import partial
+
+import flax.linen as nn
+import jax
+import jax.numpy as jnp
+import numpy as np
+from flax import struct
+
+from jaxauv.algos.common import (
+    MLP,
+    Algorithm,
+    EnvSpec,
+    HParams,
+    ReplayBuffer,
+    Transition,
+    apply_updates,
+    buffer_add,
+    buffer_init,
+    buffer_sample,
+    gumbel_softmax,
+    init_stacked,
+    linear_schedule,
+    make_optimizer,
+    soft_update,
+)
+from jaxauv.config import AlgoConfig
+
+SELECTED = 3  # |AUV_ad|: i itself plus two more (Eq. 16), fixed so shapes are static
+
+
+# ------------------------------------------------------------------------ attention selection
+class Selection(struct.PyTreeNode):
+    """The Dynamic-Switching Attention sets of one critic for one sample (batched: leading dims).
+
+    Attributes:
+        slots: int32 ``[3]`` AUV indices of ``AUV_ad`` (slot 0 is the critic's own AUV ``i``).
+        valid: bool ``[3]`` whether each slot holds an AUV.
+        is_best: bool ``[]`` whether ``i`` is the best AUV of the sample (Eq. 15).
+        remaining: bool ``[N]`` membership of ``AUV_ord`` (Eq. 17) within the critic's scope.
+        weights: float32 ``[N]`` Eq. 50 weights, zero outside ``remaining``.
+    """
+
+    slots: jax.Array
+    valid: jax.Array
+    is_best: jax.Array
+    remaining: jax.Array
+    weights: jax.Array
+
+
+def attention_weights(rewards: jax.Array, remaining: jax.Array, mode: str,
+                      temperature: float | jax.Array = 1.0, eps: float = 1e-6) -> jax.Array:
+    """Eq. 50 weights ``omega_k`` over the remaining AUVs; they sum to 1 when any remain.
+
+    Args:
+        rewards: ``[N]`` rewards of the sample.
+        remaining: bool ``[N]``, the set ``AUV_ord``.
+        mode: ``"literal"``: ``r_k / sum_m r_m`` (uniform when ``|sum| < eps``; with negative
+            rewards it gives the larger weight to the *lower* reward); ``"softmax"``:
+            ``softmax(r_k / temperature)``, larger for higher rewards as Sec. V-C intends.
+    Returns:
+        float32 ``[N]``, zero outside ``remaining`` (all zero when ``remaining`` is empty).
+    """
+    mask = remaining.astype(jnp.float32)
+    count = jnp.sum(mask)
+    if mode == "literal":
+        total = jnp.sum(rewards * mask)
+        safe_total = jnp.where(jnp.abs(total) > eps, total, 1.0)
+        weights = jnp.where(jnp.abs(total) > eps, rewards / safe_total,
+                            1.0 / jnp.maximum(count, 1.0))
+    elif mode == "softmax":
+        weights = jax.nn.softmax(jnp.where(remaining, rewards / temperature, -1e30))
+    else:
+        raise ValueError(f"weights={mode!r} must be 'softmax' or 'literal'")
+    return weights * mask
+
+
+def select_auvs(key: jax.Array, rewards: jax.Array, i: jax.Array | int, scope: jax.Array,
+                mode: str = "softmax", temperature: float | jax.Array = 1.0) -> Selection:
+    """Eq. 15-17 and 50 for critic ``i`` on one sample.
+
+    Args:
+        key: PRNG key for the random picks ``ran(R*, .)``.
+        rewards: ``[N]`` rewards of the sample (the "round" of Eq. 15).
+        i: the critic's AUV.
+        scope: bool ``[N]`` AUVs this critic may look at (must contain ``i``).
+    """
+    n = rewards.shape[0]
+    ids = jnp.arange(n)
+    best = jnp.argmax(jnp.where(scope, rewards, -jnp.inf))
+    is_best = best == i
+    candidates = scope & (ids != i) & (ids != best)
+    scores = jnp.where(candidates, jax.random.uniform(key, (n,)), -1.0)
+    picks = jnp.argsort(-scores)[:2]
+    pick_valid = candidates[picks]
+    slots = jnp.where(is_best, jnp.stack([i, picks[0], picks[1]]),
+                      jnp.stack([i, best, picks[0]])).astype(jnp.int32)
+    valid = jnp.where(is_best, jnp.stack([True, pick_valid[0], pick_valid[1]]),
+                      jnp.stack([True, True, pick_valid[0]]))
+    chosen = jnp.any((ids[None, :] == slots[:, None]) & valid[:, None], axis=0)
+    remaining = scope & ~chosen
+    return Selection(slots, valid, is_best, remaining,
+                     attention_weights(rewards, remaining, mode, temperature))
+
+
+def resample_top_half(batch: Transition, team: str = "mean") -> tuple[Transition, jax.Array]:
+    """Dynamic-Switching Resampling: the ``B // 2`` samples of ``batch`` (D1) with the highest
+    team reward (``"mean"`` or ``"sum"`` of ``rewards`` over AUVs). Returns ``(D2, indices)``."""
+    score = batch.rewards.mean(-1) if team == "mean" else batch.rewards.sum(-1)
+    _, idx = jax.lax.top_k(score, batch.rewards.shape[0] // 2)
+    return jax.tree.map(lambda x: x[idx], batch), idx
+
+
+# ------------------------------------------------------------------------------ networks
+class AttentionCritic(nn.Module):
+    """``Q_i(m1, m2)`` of Eq. 18-20 for one AUV ``i``.
+
+    ``__call__(m1 [B, 3 (D + A) + 4], others [B, N, D + A], weights [B, N]) -> Q [B]``.
+    """
+
+    hidden: int
+    feature_dim: int
+
+    @nn.compact
+    def __call__(self, m1: jax.Array, others: jax.Array, weights: jax.Array) -> jax.Array:
+        features = nn.relu(nn.Dense(self.feature_dim, name="f")(others))  # f(o_k, a_k), Eq. 19
+        m2 = jnp.einsum("bn,bnf->bf", weights, features)
+        q = MLP((self.hidden, self.hidden), 1, name="q")(jnp.concatenate([m1, m2], -1))
+        return q[..., 0]
+
+
+def critic_inputs(obs: jax.Array, actions: jax.Array, sel: Selection) -> tuple[jax.Array, ...]:
+    """``(m1, others, weights)`` for one critic over a batch.
+
+    Args:
+        obs: ``[B, N, D]``; actions: ``[B, N, A]`` (one-hot or relaxed); ``sel`` batched ``[B]``.
+    """
+    x = jnp.concatenate([obs, actions], -1)  # [B, N, D + A]
+    picked = jnp.take_along_axis(x, sel.slots[..., None], axis=1) * sel.valid[..., None]
+    m1 = jnp.concatenate([picked.reshape(x.shape[0], -1), sel.is_best[:, None],
+                          sel.valid], -1).astype(jnp.float32)
+    return m1, x, sel.weights
+
+
+# ------------------------------------------------------------------------------ state
+@struct.dataclass
+class DSBMState:
+    """Everything DSBM carries between steps (a pytree; vmappable; orbax-saveable)."""
+
+    actor: dict  # stacked [N] actor parameters
+    critic: dict  # stacked [N] critic parameters
+    target_actor: dict
+    target_critic: dict
+    actor_opt: tuple
+    critic_opt: tuple
+    buffer: ReplayBuffer
+    updates: jax.Array  # int32 [] gradient updates done
+
+
+def make_dsbm(cfg: AlgoConfig, spec: EnvSpec, total_steps: int,
+              critic_mask: np.ndarray | None = None) -> Algorithm:
+    """Build DSBM's pure functions (see :class:`jaxauv.algos.common.Algorithm`).
+
+    Args:
+        cfg: validated :class:`AlgoConfig`.
+        spec: environment sizes.
+        total_steps: vectorised env steps of the run (for the epsilon schedule).
+        critic_mask: bool ``[N, N]``; row ``i`` is the scope of critic ``i`` (default all True).
+    """
+    n, d, a = spec.num_agents, spec.obs_dim, spec.num_actions
+    mask = jnp.ones((n, n), bool) if critic_mask is None else jnp.asarray(critic_mask, bool)
+    if mask.shape != (n, n) or not bool(jnp.all(jnp.diag(mask))):
+        raise ValueError(f"critic_mask must be bool [{n}, {n}] with a True diagonal")
+    actor_net = MLP((cfg.hidden, cfg.hidden), a)
+    critic_net = AttentionCritic(cfg.hidden, cfg.feature_dim)
+    optimizer = make_optimizer(cfg.max_grad_norm)
+    eps_steps = cfg.explore_fraction * total_steps
+
+    def actor_logits(params, obs):
+        """``obs [..., N, D]`` -> logits ``[..., N, A]`` (agent i's MLP on o_i)."""
+        return jax.vmap(actor_net.apply, in_axes=(0, -2), out_axes=-2)(params, obs)
+
+    def selections(key, rewards):
+        """Selections for every sample and critic: leaves ``[B, N, ...]``."""
+        b = rewards.shape[0]
+        keys = jax.random.split(key, (b, n))
+        per_critic = jax.vmap(partial(select_auvs, mode=cfg.weights,
+                                      temperature=cfg.weight_temperature),
+                              in_axes=(0, None, 0, 0))
+        return jax.vmap(per_critic, in_axes=(0, 0, None, None))(keys, rewards, jnp.arange(n), mask)
+
+    def q_values(params, obs, actions, sel):
+        """``Q_i`` for all critics: obs ``[B, N, D]``, actions ``[N, B, N, A]`` (critic-specific)
+        or ``[B, N, A]`` (shared); returns ``[B, N]``."""
+        shared = actions.ndim == 3
+
+        def one(p, act, s):
+            return critic_net.apply(p, *critic_inputs(obs, act, s))
+
+        per_sel = jax.tree.map(lambda x: jnp.moveaxis(x, 1, 0), sel)  # [N, B, ...]
+        q = jax.vmap(one, in_axes=(0, None if shared else 0, 0))(params, actions, per_sel)
+        return q.T
+
+    # ---------------------------------------------------------------------------- interface
+    def init(key: jax.Array, hp: HParams) -> DSBMState:
+        del hp
+        k_actor, k_critic = jax.random.split(key)
+        actor = init_stacked(actor_net, k_actor, n, jnp.zeros((1, d)))
+        m1 = jnp.zeros((1, SELECTED * (d + a) + 1 + SELECTED))
+        critic = jax.vmap(lambda k: critic_net.init(k, m1, jnp.zeros((1, n, d + a)),
+                                                    jnp.zeros((1, n))))(
+            jax.random.split(k_critic, n))
+        example = Transition(jnp.zeros((n, d)), jnp.zeros((n,), jnp.int32), jnp.zeros((n,)),
+                             jnp.zeros((n, d)), jnp.zeros(()))
+        return DSBMState(actor, critic, actor, critic, optimizer.init(actor),
+                         optimizer.init(critic), buffer_init(cfg.buffer_size, example),
+                         jnp.zeros((), jnp.int32))
+
+    def act(state: DSBMState, obs: jax.Array, key: jax.Array, explore: bool,
+            env_step: jax.Array) -> jax.Array:
+        logits = actor_logits(state.actor, obs)
+        if not explore:
+            return jnp.argmax(logits, -1).astype(jnp.int32)
+        k_g, k_e, k_r = jax.random.split(key, 3)
+        sampled = jax.random.categorical(k_g, logits / cfg.gumbel_temperature)
+        eps = linear_schedule(env_step, cfg.eps_start, cfg.eps_end, eps_steps)
+        random = jax.random.randint(k_r, sampled.shape, 0, a)
+        return jnp.where(jax.random.uniform(k_e, sampled.shape) < eps, random,
+                         sampled).astype(jnp.int32)
+
+    def observe(state: DSBMState, items: Transition) -> DSBMState:
+        return state.replace(buffer=buffer_add(state.buffer, items))
+
+    def critic_step(state, hp, batch, sel, y):
+        def loss_fn(params):
+            q = q_values(params, batch.obs, jax.nn.one_hot(batch.actions, a), sel)
+            return jnp.sum(jnp.mean(jnp.square(q - y), axis=0)), q  # Eq. 22
+
+        (loss, q), grads = jax.value_and_grad(loss_fn, has_aux=True)(state.critic)
+        critic, opt = apply_updates(optimizer, state.critic, state.critic_opt, grads, hp.lr)
+        return state.replace(critic=critic, critic_opt=opt), loss, jnp.mean(q)
+
+    def actor_step(state, hp, batch, sel, key):
+        one_hot = jax.nn.one_hot(batch.actions, a)  # [B, N, A]
+
+        def loss_fn(params):
+            logits = actor_logits(params, batch.obs)  # [B, N, A]
+            relaxed = gumbel_softmax(key, logits, cfg.gumbel_temperature)
+            own = jnp.eye(n, dtype=bool)[:, None, :, None]  # [N(critic), 1, N, 1]
+            actions = jnp.where(own, relaxed[None], one_hot[None])  # a_i from pi_i (Eq. 23)
+            q = q_values(state.critic, batch.obs, actions, sel)
+            return -jnp.sum(jnp.mean(q, 0)) + cfg.logit_reg * jnp.mean(jnp.square(logits))
+
+        loss, grads = jax.value_and_grad(loss_fn)(state.actor)
+        actor, opt = apply_updates(optimizer, state.actor, state.actor_opt, grads, hp.lr)
+        return state.replace(actor=actor, actor_opt=opt), loss
+
+    def gradient_update(state: DSBMState, key: jax.Array, hp: HParams):
+        k_batch, k_sel, k_next, k_actor = jax.random.split(key, 4)
+        d1 = buffer_sample(state.buffer, k_batch, cfg.batch_size)
+        sel = selections(k_sel, d1.rewards)
+        next_actions = gumbel_softmax(k_next, actor_logits(state.target_actor, d1.next_obs),
+                                      cfg.gumbel_temperature)
+        q_next = q_values(state.target_critic, d1.next_obs, next_actions, sel)
+        y = d1.rewards + cfg.gamma * (1.0 - d1.terminated)[:, None] * q_next
+        y = jax.lax.stop_gradient(y)
+        state, loss1, q_mean = critic_step(state, hp, d1, sel, y)
+        loss2 = jnp.zeros(())
+        if cfg.resample:
+            # D2 = top half of D1; its targets are D1's (target networks unchanged so far).
+            d2, idx = resample_top_half(d1, cfg.team_reward)
+            state, loss2, _ = critic_step(state, hp, d2, jax.tree.map(lambda x: x[idx], sel),
+                                          y[idx])
+        state, actor_loss = actor_step(state, hp, d1, sel, k_actor)
+        state = state.replace(
+            target_actor=soft_update(state.target_actor, state.actor, hp.tau),
+            target_critic=soft_update(state.target_critic, state.critic, hp.tau),
+            updates=state.updates + 1)
+        return state, {"critic_loss": loss1, "critic_loss_d2": loss2, "actor_loss": actor_loss,
+                       "q_mean": q_mean}
+
+    def update(state: DSBMState, key: jax.Array, hp: HParams):
+        def skip(state, key, hp):
+            zero = jnp.zeros((), jnp.float32)
+            return state, {"critic_loss": zero, "critic_loss_d2": zero, "actor_loss": zero,
+                           "q_mean": zero}
+
+        return jax.lax.cond(state.buffer.size >= cfg.min_buffer, gradient_update, skip,
+                            state, key, hp)
+
+    return Algorithm(init=init, act=act, observe=observe, update=update)

@@ -1,0 +1,414 @@
+"""The trainer: ``make_train(cfg)`` -> pure jittable functions; chunked, checkpointed sweeps.
+
+One training *iteration* is ``update_every`` vectorised steps of ``num_envs`` auto-resetting
+environments (every transition goes to the algorithm's ``observe``) followed by
+``updates_per_iter`` calls of the algorithm's ``update``. A run is ``num_iterations`` iterations,
+cut into ``chunks`` equal chunks; a chunk is a ``lax.scan`` over iterations, so the whole run is
+``lax.scan`` over chunks (:attr:`Trainer.train`, one jitted function) or a host loop over one
+compiled chunk function (:func:`run`, with progress, checkpoints and resume).
+
+A *sweep* runs ``seeds x lr x tau`` members in one program: ``jax.vmap`` over members, and, with
+several devices, the member axis sharded over a 1-D ``jax.sharding.Mesh`` named ``"sweep"``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import itertools
+import json
+import math
+import time
+from pathlib import Path
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from flax import struct
+from jax.sharding import Mesh, NamedSharding, PartitionSpec, SingleDeviceSharding
+
+from jaxauv.algos import REGISTRY, EnvSpec, HParams, Transition
+from jaxauv.config import TrainConfig
+from jaxauv.env import LogWrapper
+from jaxauv.env.observation import POSITION_SCALE
+from jaxauv.env.scenarios import make as make_env
+
+#: metrics recorded every iteration, each ``[members, iterations]`` in the results.
+METRICS = ("env_steps", "episodes", "episode_return", "final_distance", "critic_loss",
+           "critic_loss_d2", "actor_loss", "q_mean")
+
+
+class Carry(struct.PyTreeNode):
+    """The full training state of one member (a pytree; what a checkpoint holds).
+
+    Attributes:
+        algo: the algorithm's state (networks, optimisers, targets, replay buffer).
+        env_state: ``LogWrapper`` states of the ``E`` environments.
+        obs: float32 ``[E, N, D]`` current observations.
+        key: uint32 ``[2]`` PRNG key.
+        step: int32 ``[]`` vectorised environment steps done.
+        episodes: int32 ``[]`` episodes finished (all envs).
+        final_distance: float32 ``[E]`` mean AUV-target distance (m) at the end of each env's
+            last finished episode (the start distance until one finishes).
+    """
+
+    algo: Any
+    env_state: Any
+    obs: jax.Array
+    key: jax.Array
+    step: jax.Array
+    episodes: jax.Array
+    final_distance: jax.Array
+
+
+class Trainer(NamedTuple):
+    """Pure functions of one member (vmap them for a sweep).
+
+    Attributes:
+        init: ``(key uint32 [2], hp) -> Carry``.
+        chunk: ``(Carry, hp) -> (Carry, metrics {name: float32 [iterations_per_chunk]})``.
+        train: ``(key, hp) -> (Carry, metrics {name: [num_iterations]})``: the whole run.
+        evaluate: ``(Carry, key, random_policy=False) -> {"distance", "return"}``: one
+            episode in each of ``eval_envs`` fresh environments with the greedy policy (or the
+            uniform random policy), mean over envs and AUVs; distance in m at the last step,
+            return per AUV in environment reward units (unscaled).
+        hparams: the config's :class:`HParams` (one member).
+    """
+
+    init: Any
+    chunk: Any
+    train: Any
+    evaluate: Any
+    hparams: HParams
+
+
+def env_for(cfg: TrainConfig):
+    """The environment and parameters a config trains on (reshaping weight applied)."""
+    env, params = make_env(cfg.scenario, current=cfg.current, episode_length=cfg.episode_length)
+    return env, params.replace(reshape_weight=jnp.float32(cfg.reshape_weight))
+
+
+def make_train(cfg: TrainConfig) -> Trainer:
+    """Build the trainer of ``cfg`` (validated here, on the host, before anything is traced)."""
+    cfg.validate()
+    base_env, params = env_for(cfg)
+    env = LogWrapper(base_env)
+    spec = EnvSpec(env.num_agents, env.obs_dim, env.num_actions)
+    algo = REGISTRY[cfg.algo.name](cfg.algo, spec, cfg.total_steps)
+    e = cfg.num_envs
+    v_reset = jax.vmap(env.reset, in_axes=(0, None))
+    v_step = jax.vmap(env.step, in_axes=(0, 0, 0, None))
+
+    def init(key: jax.Array, hp: HParams) -> Carry:
+        k_algo, k_env, key = jax.random.split(key, 3)
+        obs, env_state = v_reset(jax.random.split(k_env, e), params)
+        start = jnp.linalg.norm(env_state.env_state.auv_pos - env_state.env_state.target_pos[
+            jnp.arange(e)[:, None], env_state.env_state.assignment], axis=-1).mean(-1)
+        return Carry(algo.init(k_algo, hp), env_state, obs, key, jnp.zeros((), jnp.int32),
+                     jnp.zeros((), jnp.int32), start)
+
+    def env_step(carry: Carry, _):
+        key, k_act, k_env = jax.random.split(carry.key, 3)
+        actions = algo.act(carry.algo, carry.obs, k_act, True, carry.step)
+        obs, env_state, rewards, done, info = v_step(jax.random.split(k_env, e),
+                                                     carry.env_state, actions, params)
+        items = Transition(carry.obs, actions, rewards * cfg.reward_scale,
+                           info["final_observation"], info["terminated"].astype(jnp.float32))
+        return carry.replace(
+            algo=algo.observe(carry.algo, items), env_state=env_state, obs=obs, key=key,
+            step=carry.step + 1, episodes=carry.episodes + jnp.sum(done, dtype=jnp.int32),
+            final_distance=jnp.where(done, info["distance"].mean(-1), carry.final_distance),
+        ), None
+
+    def iteration(carry: Carry, hp: HParams):
+        carry, _ = jax.lax.scan(env_step, carry, None, cfg.update_every)
+        key, k_upd = jax.random.split(carry.key)
+
+        def one_update(algo_state, k):
+            return algo.update(algo_state, k, hp)
+
+        algo_state, losses = jax.lax.scan(one_update, carry.algo,
+                                          jax.random.split(k_upd, cfg.updates_per_iter))
+        carry = carry.replace(algo=algo_state, key=key)
+        metrics = {name: value[-1] for name, value in losses.items()}
+        metrics.update(
+            env_steps=(carry.step * e).astype(jnp.float32),
+            episodes=carry.episodes.astype(jnp.float32),
+            episode_return=jnp.mean(carry.env_state.returned_episode_return),
+            final_distance=jnp.mean(carry.final_distance))
+        return carry, metrics
+
+    def chunk(carry: Carry, hp: HParams):
+        return jax.lax.scan(lambda c, _: iteration(c, hp), carry, None, cfg.iterations_per_chunk)
+
+    def train(key: jax.Array, hp: HParams):
+        carry, metrics = jax.lax.scan(lambda c, _: chunk(c, hp), init(key, hp), None, cfg.chunks)
+        return carry, jax.tree.map(lambda x: x.reshape(-1), metrics)
+
+    def evaluate(carry: Carry, key: jax.Array, random_policy: jax.Array | bool = False):
+        keys = jax.random.split(key, cfg.eval_envs + 1)
+        obs, state = jax.vmap(base_env.reset, in_axes=(0, None))(keys[1:], params)
+
+        def step(c, k):
+            obs, state, ret = c
+            k_act, k_env = jax.random.split(k)
+            # one traced policy for both cases: compiled once, run for the learner and random
+            greedy = algo.act(carry.algo, obs, k_act, False, carry.step)
+            actions = jnp.where(random_policy,
+                                jax.random.randint(k_act, greedy.shape, 0, env.num_actions),
+                                greedy)
+            obs, state, rewards, _, info = jax.vmap(base_env.step, in_axes=(0, 0, 0, None))(
+                jax.random.split(k_env, cfg.eval_envs), state, actions, params)
+            return (obs, state, ret + rewards), info["distance"]
+
+        (_, _, ret), distance = jax.lax.scan(step, (obs, state, jnp.zeros_like(obs[..., 0])),
+                                             jax.random.split(keys[0], cfg.episode_length))
+        return {"distance": jnp.mean(distance[-1]), "return": jnp.mean(ret)}
+
+    hp = HParams(lr=jnp.float32(cfg.algo.lr), tau=jnp.float32(cfg.algo.tau))
+    return Trainer(init, chunk, train, evaluate, hp)
+
+
+# ------------------------------------------------------------------------------ sweeps
+@dataclasses.dataclass(frozen=True)
+class Members:
+    """The members of a sweep, in the order of the vmapped axis (seeds vary fastest)."""
+
+    seed: np.ndarray  # int [M] seed index
+    lr: np.ndarray  # float32 [M]
+    tau: np.ndarray  # float32 [M]
+
+    def __len__(self) -> int:
+        return len(self.seed)
+
+
+def sweep_members(cfg: TrainConfig) -> tuple[Members, jax.Array, HParams]:
+    """Members, their keys (uint32 ``[M, 2]``) and :class:`HParams` (leaves ``[M]``).
+
+    The same seed gets the same key whatever its hyperparameters (common random numbers).
+    """
+    lrs = cfg.sweep.lr or (cfg.algo.lr,)
+    taus = cfg.sweep.tau or (cfg.algo.tau,)
+    grid = [(lr, tau, s) for lr, tau in itertools.product(lrs, taus)
+            for s in range(cfg.sweep.seeds)]
+    members = Members(np.asarray([g[2] for g in grid]), np.asarray([g[0] for g in grid],
+                                                                    np.float32),
+                      np.asarray([g[1] for g in grid], np.float32))
+    base = jax.random.PRNGKey(cfg.sweep.seed)
+    keys = jax.vmap(lambda s: jax.random.fold_in(base, s))(jnp.asarray(members.seed))
+    return members, keys, HParams(lr=jnp.asarray(members.lr), tau=jnp.asarray(members.tau))
+
+
+def member_sharding(num_members: int, devices: list | None = None) -> NamedSharding:
+    """Sharding of the member axis over as many devices as divide ``num_members``."""
+    devices = jax.devices() if devices is None else devices
+    count = max(k for k in range(1, len(devices) + 1) if num_members % k == 0)
+    mesh = Mesh(np.asarray(devices[:count]), ("sweep",))
+    return NamedSharding(mesh, PartitionSpec("sweep"))
+
+
+class SweepFunctions(NamedTuple):
+    """Jitted, member-vmapped functions of a sweep (leaves carry a leading ``[M]`` axis)."""
+
+    trainer: Trainer
+    sharding: NamedSharding | None
+    init: Any  # (keys [M, 2], hp [M]) -> Carry
+    chunk: Any  # (Carry, hp) -> (Carry, metrics {name: [M, iterations_per_chunk]})
+    evaluate: Any  # (Carry, keys, random_policy [M]) -> {"distance", "return": [M]}
+
+
+def jit_sweep(trainer: Trainer, sharding: NamedSharding | None = None) -> SweepFunctions:
+    """Jit the member-vmapped functions of ``trainer``; sharded over ``sharding`` if given."""
+    kwargs = {} if sharding is None else {"in_shardings": sharding, "out_shardings": sharding}
+    return SweepFunctions(trainer, sharding,
+                          jax.jit(jax.vmap(trainer.init), **kwargs),
+                          jax.jit(jax.vmap(trainer.chunk), **kwargs),
+                          jax.jit(jax.vmap(trainer.evaluate), **kwargs))
+
+
+@functools.lru_cache(maxsize=8)
+def compiled_sweep(cfg: TrainConfig, shard: bool = True) -> SweepFunctions:
+    """:func:`jit_sweep` of ``make_train(cfg)``, cached per (hashable) config so that repeated
+    runs in one process (resume, tests, notebooks) reuse the compiled chunk function. With
+    ``shard`` and several devices the member axis is sharded over them."""
+    sharding = member_sharding(cfg.num_members) if shard and len(jax.devices()) > 1 else None
+    return jit_sweep(make_train(cfg), sharding)
+
+
+# ------------------------------------------------------------------------------ runs
+@dataclasses.dataclass
+class Results:
+    """What :func:`run` returns (host numpy).
+
+    Attributes:
+        config: the resolved config.
+        members: the sweep members.
+        metrics: ``{name: float32 [M, num_iterations]}``.
+        evaluation: ``{"distance", "return", "random_distance", "random_return": [M]}``.
+        carry: the final :class:`Carry` (leaves ``[M, ...]``).
+        seconds: wall time of the training chunks (excluding the first chunk's compile).
+        compile_seconds: wall time of the first chunk (compile + run).
+    """
+
+    config: TrainConfig
+    members: Members
+    metrics: dict[str, np.ndarray]
+    evaluation: dict[str, np.ndarray]
+    carry: Any
+    seconds: float
+    compile_seconds: float
+
+
+def check_resume(cfg: TrainConfig, out: Path) -> None:
+    """Raise ``ValueError`` naming the fields where ``out/config.json`` differs from ``cfg``."""
+    saved = json.loads((out / "config.json").read_text())
+    now = json.loads(json.dumps(cfg.to_dict()))
+
+    def diff(a, b, prefix=""):
+        keys = sorted(set(a) | set(b))
+        out = []
+        for k in keys:
+            if isinstance(a.get(k), dict) and isinstance(b.get(k), dict):
+                out += diff(a[k], b[k], f"{prefix}{k}.")
+            elif a.get(k) != b.get(k):
+                out.append(f"{prefix}{k} (saved {a.get(k)!r}, now {b.get(k)!r})")
+        return out
+
+    fields = diff(saved, now)
+    if fields:
+        raise ValueError(f"resume directory {out} holds a different config: {', '.join(fields)}")
+
+
+def run(cfg: TrainConfig, out: str | Path | None = None, resume: bool = False,
+        progress: bool = True, stop_after: int | None = None) -> Results:
+    """Train all sweep members of ``cfg``, chunk by chunk.
+
+    Args:
+        cfg: the config (validated first; a bad field raises ``ValueError`` before compiling).
+        out: run directory (config.json, checkpoints/, metrics, plots); ``None`` = in memory.
+        resume: continue from the latest checkpoint in ``out`` (its config must equal ``cfg``).
+        progress: show a tqdm bar (env-steps/s, latest mean return).
+        stop_after: stop after this many chunks (to simulate a killed run in tests).
+    """
+    from tqdm.auto import tqdm
+
+    from jaxauv import checkpoint
+
+    cfg.validate()
+    out = None if out is None else Path(out)
+    if resume:
+        if out is None or not (out / "config.json").exists():
+            raise ValueError(f"resume=True needs an existing run directory with config.json, "
+                             f"got out={out}")
+        check_resume(cfg, out)
+    fns = compiled_sweep(cfg)
+    members, keys, hp = sweep_members(cfg)
+    # Commit every input to one placement: jit's cache key includes committed-ness, and a
+    # restored checkpoint is committed, so mixing them would compile the chunk twice.
+    place = fns.sharding or SingleDeviceSharding(jax.devices()[0])
+    keys, hp = jax.device_put((keys, hp), place)
+    m, per_chunk = len(members), cfg.iterations_per_chunk
+    metrics = {name: np.zeros((m, cfg.num_iterations), np.float32) for name in METRICS}
+    carry, start = fns.init(keys, hp), 0
+    if out is not None:
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "config.json").write_text(json.dumps(cfg.to_dict(), indent=2))
+    if resume:
+        restored = checkpoint.restore(out / "checkpoints", carry, metrics)
+        if restored is not None:
+            start, carry, metrics = restored
+            carry = jax.device_put(carry, place)
+    seconds = compile_seconds = 0.0
+    steps_per_chunk = per_chunk * cfg.update_every * cfg.num_envs * m
+    bar = tqdm(total=cfg.chunks, initial=start, disable=not progress, unit="chunk",
+               desc=f"{cfg.algo.name} {cfg.scenario}")
+    end = cfg.chunks if stop_after is None else min(cfg.chunks, start + stop_after)
+    for index in range(start, end):
+        tick = time.perf_counter()
+        carry, chunk_metrics = fns.chunk(carry, hp)
+        chunk_metrics = jax.device_get(chunk_metrics)  # blocks; host work between chunks only
+        elapsed = time.perf_counter() - tick
+        if index == start:
+            compile_seconds = elapsed
+        else:
+            seconds += elapsed
+        for name in METRICS:
+            metrics[name][:, index * per_chunk:(index + 1) * per_chunk] = chunk_metrics[name]
+        if out is not None:
+            checkpoint.save(out / "checkpoints", index + 1, carry, metrics)
+        bar.set_postfix(steps_s=f"{steps_per_chunk / elapsed:,.0f}",
+                        ret=f"{chunk_metrics['episode_return'][:, -1].mean():.1f}",
+                        dist=f"{chunk_metrics['final_distance'][:, -1].mean():.0f}m")
+        bar.update(1)
+    bar.close()
+    evaluation: dict[str, np.ndarray] = {}
+    if end == cfg.chunks:
+        eval_keys = jax.vmap(lambda k: jax.random.fold_in(k, 2**20))(keys)
+        flags = jax.device_put(np.zeros(m, bool), place)
+        learned = jax.device_get(fns.evaluate(carry, eval_keys, flags))
+        random = jax.device_get(fns.evaluate(carry, eval_keys, ~flags))
+        evaluation = {"distance": learned["distance"], "return": learned["return"],
+                      "random_distance": random["distance"], "random_return": random["return"]}
+    results = Results(cfg, members, metrics, evaluation, carry, seconds, compile_seconds)
+    if out is not None and evaluation:
+        write_results(results, out)
+    return results
+
+
+# ------------------------------------------------------------------------------ outputs
+def t_interval(values: np.ndarray, confidence: float = 0.95) -> tuple[float, float]:
+    """Mean and half-width of the Student-t confidence interval (0 half-width for one value)."""
+    from scipy import stats
+
+    values = np.asarray(values, np.float64)
+    mean = float(values.mean())
+    if len(values) < 2:
+        return mean, 0.0
+    half = stats.t.ppf(0.5 + confidence / 2, len(values) - 1) * values.std(ddof=1) / math.sqrt(
+        len(values))
+    return mean, float(half)
+
+
+def summary_table(results: Results) -> str:
+    """Per-member and mean (95% t-interval) final evaluation return and distance."""
+    ev, mem = results.evaluation, results.members
+    lines = [f"{'member':>6} {'seed':>4} {'lr':>9} {'tau':>7} {'return':>10} {'dist m':>9} "
+             f"{'dist (1 km=1)':>13}"]
+    for k in range(len(mem)):
+        lines.append(f"{k:>6} {mem.seed[k]:>4} {mem.lr[k]:>9.2e} {mem.tau[k]:>7.3f} "
+                     f"{ev['return'][k]:>10.1f} {ev['distance'][k]:>9.1f} "
+                     f"{ev['distance'][k] / POSITION_SCALE:>13.4f}")
+    for label, ret, dist in (("mean", ev["return"], ev["distance"]),
+                             ("random", ev["random_return"], ev["random_distance"])):
+        r, rh = t_interval(ret)
+        d, dh = t_interval(dist)
+        lines.append(f"{label:>6} {'':>4} {'':>9} {'':>7} {r:>7.1f}±{rh:<5.1f} {d:>6.1f}±{dh:<5.1f}"
+                     f" {d / POSITION_SCALE:>7.4f}±{dh / POSITION_SCALE:.4f}")
+    return "\n".join(lines)
+
+
+def write_results(results: Results, out: Path) -> None:
+    """metrics.npz ([M, iterations] arrays + member columns), metrics.csv (long format),
+    evaluation.json, summary.txt and learning_curve.png in ``out``."""
+    from jaxauv import plots
+
+    mem, metrics = results.members, results.metrics
+    np.savez(out / "metrics.npz", seed=mem.seed, lr=mem.lr, tau=mem.tau,
+             iteration=np.arange(results.config.num_iterations), **metrics)
+    iters = results.config.num_iterations
+    with open(out / "metrics.csv", "w") as f:
+        f.write(",".join(("member", "seed", "lr", "tau", "iteration") + METRICS) + "\n")
+        for k in range(len(mem)):
+            for it in range(iters):
+                row = [str(k), str(mem.seed[k]), f"{mem.lr[k]:g}", f"{mem.tau[k]:g}", str(it)]
+                row += [f"{metrics[name][k, it]:.6g}" for name in METRICS]
+                f.write(",".join(row) + "\n")
+    evaluation = {name: np.asarray(v).tolist() for name, v in results.evaluation.items()}
+    evaluation["distance_normalised"] = (np.asarray(results.evaluation["distance"])
+                                         / POSITION_SCALE).tolist()
+    (out / "evaluation.json").write_text(json.dumps(evaluation, indent=2))
+    (out / "summary.txt").write_text(summary_table(results) + "\n")
+    plots.learning_curves(metrics, mem, out / "learning_curve.png",
+                          title=f"{results.config.algo.name} {results.config.scenario} "
+                                f"current={'on' if results.config.current else 'off'}")

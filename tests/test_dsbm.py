@@ -1,0 +1,171 @@
+"""Unit tests of DSBM's mechanisms: Eq. 16 selection, Eq. 50 weights, resampling, soft updates,
+the replay buffer and one jitted update."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from jaxauv.algos import common, dsbm
+from jaxauv.algos.common import EnvSpec, HParams, Transition
+from jaxauv.config import AlgoConfig
+
+N = 6
+
+
+def _select(key, rewards, i, scope=None, mode="softmax"):
+    scope = jnp.ones(len(rewards), bool) if scope is None else jnp.asarray(scope)
+    return jax.jit(dsbm.select_auvs, static_argnames="mode")(key, jnp.asarray(rewards, jnp.float32),
+                                                             i, scope, mode=mode)
+
+
+@pytest.mark.parametrize("i", range(N))
+def test_selected_set_shapes_own_and_best(i):
+    rewards = jnp.asarray([-3.0, -1.0, -5.0, -0.5, -2.0, -4.0])
+    best = 3
+    sel = _select(jax.random.PRNGKey(i), rewards, i)
+    slots = np.asarray(sel.slots)
+    assert slots.shape == (3,) and bool(sel.valid.all())
+    assert slots[0] == i, "the critic's own AUV is always slot 0"
+    assert best in slots, "the best AUV (Eq. 15) is always selected"
+    assert len(set(slots)) == 3, "no AUV selected twice"
+    assert bool(sel.is_best) == (i == best)
+    remaining = np.asarray(sel.remaining)
+    assert remaining.sum() == N - 3 and not remaining[slots].any()
+
+
+def test_random_picks_come_from_the_key():
+    rewards = jnp.asarray([-3.0, -1.0, -5.0, -0.5, -2.0, -4.0])
+    picks = {int(_select(jax.random.PRNGKey(s), rewards, 0).slots[2]) for s in range(40)}
+    assert picks == {1, 2, 4, 5}, "every other non-best AUV gets drawn"
+    a = _select(jax.random.PRNGKey(7), rewards, 3)
+    b = _select(jax.random.PRNGKey(7), rewards, 3)
+    np.testing.assert_array_equal(a.slots, b.slots)
+    # i is best: two random others, both from R* (never the best twice, never i)
+    pairs = {tuple(sorted(np.asarray(_select(jax.random.PRNGKey(s), rewards, 3).slots[1:])))
+             for s in range(60)}
+    assert len(pairs) > 3 and all(3 not in p for p in pairs)
+
+
+def test_scope_smaller_than_three_flags_invalid_slots():
+    scope = jnp.asarray([True, True, False, False, False, False])
+    sel = _select(jax.random.PRNGKey(0), jnp.asarray([-1.0, -2.0, 0.0, 0.0, 0.0, 0.0]), 1, scope)
+    assert list(np.asarray(sel.valid)) == [True, True, False]
+    assert not bool(sel.remaining.any()) and float(sel.weights.sum()) == 0.0
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.lists(st.floats(-20, 5, allow_nan=False), min_size=2, max_size=8),
+       st.sampled_from(["softmax", "literal"]), st.integers(0, 2**16))
+def test_attention_weights_sum_to_one(rewards, mode, seed):
+    rewards = jnp.asarray(rewards, jnp.float32)
+    remaining = jax.random.bernoulli(jax.random.PRNGKey(seed), 0.6, rewards.shape)
+    remaining = remaining.at[0].set(True)
+    w = dsbm.attention_weights(rewards, remaining, mode)
+    assert bool(jnp.all(jnp.isfinite(w)))
+    np.testing.assert_allclose(float(w.sum()), 1.0, rtol=1e-4)
+    assert float(jnp.abs(w * ~remaining).sum()) == 0.0
+
+
+def test_attention_weight_modes_order():
+    rewards = jnp.asarray([-1.0, -4.0, -2.0])
+    remaining = jnp.ones(3, bool)
+    soft = dsbm.attention_weights(rewards, remaining, "softmax")
+    literal = dsbm.attention_weights(rewards, remaining, "literal")
+    assert int(jnp.argmax(soft)) == 0, "softmax favours the highest reward"
+    assert int(jnp.argmax(literal)) == 1, "the literal Eq. 50 favours the lowest negative reward"
+    np.testing.assert_allclose(literal, rewards / rewards.sum(), rtol=1e-6)
+    zero_sum = dsbm.attention_weights(jnp.asarray([1.0, -1.0, 0.0]), remaining, "literal")
+    np.testing.assert_allclose(zero_sum, [1 / 3] * 3, rtol=1e-6)
+
+
+@pytest.mark.parametrize("team", ["mean", "sum"])
+def test_resampling_keeps_exactly_the_top_half(team):
+    b = 16
+    rewards = jax.random.normal(jax.random.PRNGKey(1), (b, 4))
+    batch = Transition(jnp.arange(b)[:, None, None] * jnp.ones((b, 4, 3)),
+                       jnp.zeros((b, 4), jnp.int32), rewards, jnp.zeros((b, 4, 3)),
+                       jnp.zeros(b))
+    d2, idx = dsbm.resample_top_half(batch, team)
+    score = np.asarray(rewards.mean(-1) if team == "mean" else rewards.sum(-1))
+    top = set(np.argsort(-score)[: b // 2])
+    assert set(np.asarray(idx).tolist()) == top and d2.rewards.shape == (b // 2, 4)
+    np.testing.assert_array_equal(d2.obs[:, 0, 0], np.asarray(idx, np.float32))
+    assert score[list(top)].min() >= np.delete(score, list(top)).max()
+
+
+def test_soft_update_arithmetic():
+    target = {"w": jnp.full((2, 3), 2.0), "b": jnp.zeros(3)}
+    online = {"w": jnp.full((2, 3), 4.0), "b": jnp.ones(3)}
+    new = common.soft_update(target, online, 0.01)
+    np.testing.assert_allclose(new["w"], 0.01 * 4 + 0.99 * 2, rtol=1e-6)
+    np.testing.assert_allclose(new["b"], 0.01, rtol=1e-6)
+    assert common.soft_update(target, online, 1.0)["w"][0, 0] == 4.0
+
+
+def test_replay_buffer_wraps_and_samples_filled_part():
+    example = Transition(jnp.zeros((2, 3)), jnp.zeros(2, jnp.int32), jnp.zeros(2),
+                         jnp.zeros((2, 3)), jnp.zeros(()))
+    buf = common.buffer_init(5, example)
+    items = jax.tree.map(lambda x: jnp.stack([x + k for k in range(1, 4)]).astype(x.dtype),
+                         example)
+    buf = jax.jit(common.buffer_add)(buf, items)
+    assert int(buf.size) == 3 and int(buf.pos) == 3
+    sample = common.buffer_sample(buf, jax.random.PRNGKey(0), 64)
+    assert set(np.asarray(sample.rewards[:, 0]).tolist()) <= {1.0, 2.0, 3.0}
+    buf = common.buffer_add(buf, items)
+    assert int(buf.size) == 5 and int(buf.pos) == 1
+    np.testing.assert_array_equal(buf.data.rewards[:, 0], [3, 2, 3, 1, 2])
+
+
+def test_gumbel_softmax_is_one_hot_with_gradient():
+    logits = jnp.asarray([[0.5, -1.0, 2.0]])
+    sample = common.gumbel_softmax(jax.random.PRNGKey(0), logits, 1.0)
+    assert float(sample.sum()) == pytest.approx(1.0) and set(np.asarray(sample[0])) <= {0.0, 1.0}
+    grad = jax.grad(lambda x: jnp.sum(common.gumbel_softmax(jax.random.PRNGKey(0), x, 1.0)
+                                      * jnp.arange(3.0)))(logits)
+    assert bool(jnp.any(grad != 0))
+
+
+@pytest.fixture(scope="module")
+def tiny_dsbm():
+    cfg = AlgoConfig(batch_size=16, buffer_size=64, min_buffer=16, hidden=16, feature_dim=8)
+    spec = EnvSpec(num_agents=4, obs_dim=5, num_actions=7)
+    algo = dsbm.make_dsbm(cfg, spec, total_steps=100)
+    hp = HParams(jnp.float32(1e-2), jnp.float32(0.5))
+    state = jax.jit(algo.init)(jax.random.PRNGKey(0), hp)
+    items = Transition(jax.random.normal(jax.random.PRNGKey(1), (32, 4, 5)),
+                       jax.random.randint(jax.random.PRNGKey(2), (32, 4), 0, 7),
+                       -jax.random.uniform(jax.random.PRNGKey(3), (32, 4)),
+                       jax.random.normal(jax.random.PRNGKey(4), (32, 4, 5)), jnp.zeros(32))
+    return algo, hp, state, items
+
+
+def test_update_waits_for_min_buffer_then_learns(tiny_dsbm):
+    algo, hp, state, items = tiny_dsbm
+    update = jax.jit(algo.update)
+    observe = jax.jit(algo.observe)
+    small = observe(state, jax.tree.map(lambda x: x[:8], items))
+    skipped, metrics = update(small, jax.random.PRNGKey(5), hp)
+    assert int(skipped.updates) == 0 and float(metrics["critic_loss"]) == 0.0
+    full = observe(state, items)
+    new, metrics = update(full, jax.random.PRNGKey(5), hp)
+    assert int(new.updates) == 1
+    assert all(bool(jnp.isfinite(v)) for v in metrics.values()) and float(metrics["critic_loss"]) > 0
+    leaves = jax.tree.leaves
+    assert any(not np.array_equal(a, b) for a, b in zip(leaves(new.actor), leaves(full.actor), strict=True))
+    # targets moved by exactly tau towards the updated online critics (Eq. 21)
+    expected = common.soft_update(full.target_critic, new.critic, 0.5)
+    for a, b in zip(leaves(new.target_critic), leaves(expected), strict=True):
+        np.testing.assert_allclose(a, b, rtol=1e-6, atol=1e-7)
+    actions = algo.act(new, items.obs[:3], jax.random.PRNGKey(6), False, jnp.int32(0))
+    assert actions.shape == (3, 4) and actions.dtype == jnp.int32
+
+
+def test_critic_mask_must_keep_own_auv():
+    cfg = AlgoConfig()
+    spec = EnvSpec(4, 5, 7)
+    with pytest.raises(ValueError, match="critic_mask"):
+        dsbm.make_dsbm(cfg, spec, 10, critic_mask=np.zeros((4, 4), bool))

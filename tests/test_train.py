@@ -1,0 +1,137 @@
+"""End-to-end tests of the trainer on the smoke budget: jitted run, outputs, determinism, resume,
+sharded sweep, bad inputs. The compiled chunk function is shared through ``compiled_sweep``'s
+cache, so only the first run of the module pays for compilation."""
+
+import csv
+import dataclasses
+import json
+import os
+import subprocess
+import sys
+import textwrap
+
+import jax
+import numpy as np
+import pytest
+
+from jaxauv import train
+from jaxauv.config import AlgoConfig, SweepConfig, budget
+
+CFG = budget("smoke", sweep=SweepConfig(seeds=2))
+
+
+@pytest.fixture(scope="module")
+def smoke_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("run")
+    return out, train.run(CFG, out=out, progress=False)
+
+
+def _leaves(carry):
+    return [np.asarray(x) for x in jax.tree.leaves(carry)]
+
+
+def test_smoke_run_is_finite_and_writes_results(smoke_run):
+    out, res = smoke_run
+    for name, values in res.metrics.items():
+        assert values.shape == (2, CFG.num_iterations), name
+        assert np.isfinite(values).all(), name
+    assert res.metrics["episodes"][:, -1].min() > 0
+    assert res.metrics["critic_loss"][:, -1].min() > 0, "updates ran"
+    for name in ("distance", "return", "random_distance", "random_return"):
+        assert res.evaluation[name].shape == (2,) and np.isfinite(res.evaluation[name]).all()
+    saved = json.loads((out / "config.json").read_text())
+    assert saved["algo"]["name"] == "dsbm" and saved["sweep"]["seeds"] == 2
+    npz = np.load(out / "metrics.npz")
+    assert npz["episode_return"].shape == (2, CFG.num_iterations)
+    with open(out / "metrics.csv") as f:
+        rows = list(csv.DictReader(f))  # long format: one row per (member, iteration)
+    assert len(rows) == 2 * CFG.num_iterations and {"seed", "lr", "episode_return"} <= set(rows[0])
+    assert (out / "learning_curve.png").stat().st_size > 1000
+    assert "mean" in (out / "summary.txt").read_text()
+
+
+def test_same_key_same_result(smoke_run):
+    _, res = smoke_run
+    again = train.run(CFG, progress=False)
+    for a, b in zip(_leaves(res.carry), _leaves(again.carry), strict=True):
+        np.testing.assert_array_equal(a, b)
+    # the two seeds differ
+    assert not np.array_equal(res.metrics["episode_return"][0], res.metrics["episode_return"][1])
+
+
+def test_resume_is_bit_identical(smoke_run, tmp_path):
+    _, full = smoke_run
+    partial = train.run(CFG, out=tmp_path, progress=False, stop_after=1)
+    assert not partial.evaluation, "a stopped run has not finished"
+    resumed = train.run(CFG, out=tmp_path, resume=True, progress=False)
+    for a, b in zip(_leaves(full.carry), _leaves(resumed.carry), strict=True):
+        np.testing.assert_array_equal(a, b)
+    for name in full.metrics:
+        np.testing.assert_array_equal(full.metrics[name], resumed.metrics[name])
+
+
+@pytest.mark.slow
+def test_whole_run_is_one_jitted_function():
+    cfg = dataclasses.replace(CFG, sweep=SweepConfig(seeds=1))
+    trainer = train.make_train(cfg)
+    carry, metrics = jax.jit(trainer.train)(jax.random.PRNGKey(0), trainer.hparams)
+    assert metrics["episode_return"].shape == (cfg.num_iterations,)
+    assert all(np.isfinite(np.asarray(v)).all() for v in metrics.values())
+
+
+SHARDED = textwrap.dedent("""
+    import jax, numpy as np
+    from jaxauv import train
+    from jaxauv.config import SweepConfig, budget
+    assert len(jax.devices()) == 2
+    cfg = budget("smoke", sweep=SweepConfig(seeds=2, lr=(3e-3, 1e-3)))
+    members, keys, hp = train.sweep_members(cfg)
+    plain, sharded = train.compiled_sweep(cfg, shard=False), train.compiled_sweep(cfg, shard=True)
+    start = plain.init(keys, hp)
+    outs = [plain.chunk(start, hp),
+            sharded.chunk(*jax.device_put((start, hp), sharded.sharding))]
+    assert len(outs[1][0].obs.sharding.device_set) == 2
+    # Same program per member; only XLA's fusion differs, so float32 round-off (~1e-6) may
+    # appear and grow a little through the updates: compare with a tight tolerance.
+    for a, b in zip(*(jax.tree.leaves(o) for o in outs)):
+        np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-3, atol=1e-4)
+    print("SHARDED_OK")
+""")
+
+
+def test_sharded_sweep_equals_unsharded():
+    env = {**os.environ, "XLA_FLAGS": "--xla_force_host_platform_device_count=2",
+           "JAX_PLATFORMS": "cpu"}
+    proc = subprocess.run([sys.executable, "-c", SHARDED], env=env, capture_output=True,
+                          text=True, timeout=600)
+    assert "SHARDED_OK" in proc.stdout, proc.stderr[-3000:]
+
+
+@pytest.mark.parametrize("change, field", [
+    (dict(algo=AlgoConfig(name="nope")), "AlgoConfig.name"),
+    (dict(scenario="9v9"), "TrainConfig.scenario"),
+    (dict(algo=AlgoConfig(batch_size=64, buffer_size=32, min_buffer=8)), "AlgoConfig.batch_size"),
+    (dict(algo=AlgoConfig(lr=-1.0)), "AlgoConfig.lr"),
+    (dict(algo=AlgoConfig(lr=0.0)), "AlgoConfig.lr"),
+    (dict(sweep=SweepConfig(lr=(1e-3, -2.0))), "SweepConfig.lr"),
+    (dict(chunks=3), "TrainConfig.chunks"),
+])
+def test_bad_config_raises_before_compiling(change, field, monkeypatch):
+    def no_compile(*args, **kwargs):
+        raise AssertionError("compiled before validating")
+
+    monkeypatch.setattr(train, "make_train", no_compile)
+    with pytest.raises(ValueError, match=field.replace(".", r"\.")):
+        train.run(dataclasses.replace(CFG, **change), progress=False)
+
+
+def test_resume_with_different_config_raises(smoke_run):
+    out, _ = smoke_run
+    other = dataclasses.replace(CFG, algo=dataclasses.replace(CFG.algo, tau=0.5))
+    with pytest.raises(ValueError, match=r"algo\.tau"):
+        train.run(other, out=out, resume=True, progress=False)
+
+
+def test_unknown_budget_raises():
+    with pytest.raises(ValueError, match="budget"):
+        budget("huge")
