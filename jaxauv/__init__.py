@@ -14,7 +14,6 @@ from jaxauv.env import (
     check_actions,
     make,
 )
-
 from jaxauv.hsarl import HSARLConfig, HSARLParams, HSARLWrapper, LinkParams
 
 __version__ = "0.1.0"
