@@ -56,6 +56,8 @@ class TrainArgs:
     """Eq. 50 attention weights"""
     resample: bool | None = None
     """Dynamic-Switching Resampling (second critic update on the top half of D1)"""
+    critic_scope: Literal["all", "local"] | None = None
+    """AUVs a critic selects from: all N, or the local controller's formation (HSARL)"""
     num_envs: int | None = None
     """parallel environments per member"""
     total_steps: int | None = None
@@ -82,6 +84,7 @@ class TrainArgs:
                                        tau=tuple(self.tau)), **top)
         algo = {k: v for k, v in (("name", self.algo), ("weights", self.weights),
                                   ("resample", self.resample),
+                                  ("critic_scope", self.critic_scope),
                                   ("batch_size", self.batch_size)) if v is not None}
         return dataclasses.replace(cfg, algo=dataclasses.replace(cfg.algo, **algo)).validate()
 

@@ -19,6 +19,7 @@ ALGORITHMS = ("dsbm",)
 WEIGHT_MODES = ("softmax", "literal")
 TEAM_REWARDS = ("mean", "sum")
 BUDGETS = ("smoke", "small", "paper")
+CRITIC_SCOPES = ("all", "local")  # HSARL: every AUV, or those of the same local controller
 
 
 def _fail(owner: str, field: str, value: Any, allowed: str) -> None:
@@ -63,6 +64,9 @@ class AlgoConfig:
         max_grad_norm: global-norm gradient clipping of each optimiser step (0 = off).
         logit_reg: weight of the mean squared actor logits in the actor loss (as MADDPG does,
             keeps the relaxed policy from saturating).
+        critic_scope: the AUVs a critic may select from (HSARL training scope): ``"all"`` N
+            (Eq. 15-20 as written) or ``"local"``, those of the same local controller
+            (formation), per sample.
     """
 
     name: str = "dsbm"
@@ -84,6 +88,7 @@ class AlgoConfig:
     explore_fraction: float = 0.5
     max_grad_norm: float = 1.0
     logit_reg: float = 1e-3
+    critic_scope: str = "all"
 
     def validate(self) -> AlgoConfig:
         """Raise ``ValueError`` naming a bad field; return ``self``."""
@@ -107,6 +112,9 @@ class AlgoConfig:
                   f"must be <= buffer_size={self.buffer_size}")
         if self.weights not in WEIGHT_MODES:
             _fail("AlgoConfig", "weights", self.weights, f"must be one of {WEIGHT_MODES}")
+        if self.critic_scope not in CRITIC_SCOPES:
+            _fail("AlgoConfig", "critic_scope", self.critic_scope,
+                  f"must be one of {CRITIC_SCOPES}")
         if self.team_reward not in TEAM_REWARDS:
             _fail("AlgoConfig", "team_reward", self.team_reward, f"must be one of {TEAM_REWARDS}")
         for name in ("eps_start", "eps_end"):

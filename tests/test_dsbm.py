@@ -169,3 +169,23 @@ def test_critic_mask_must_keep_own_auv():
     spec = EnvSpec(4, 5, 7)
     with pytest.raises(ValueError, match="critic_mask"):
         dsbm.make_dsbm(cfg, spec, 10, critic_mask=np.zeros((4, 4), bool))
+
+
+def test_formation_mask_from_observations_and_local_scope():
+    import jaxauv
+    from jaxauv.algos.dsbm import select_auvs
+    from jaxauv.env.observation import formation_mask
+
+    env, params = jaxauv.make("6v3", current=False)
+    obs, state = env.reset(jax.random.PRNGKey(2), params)
+    same = np.asarray(state.assignment)[:, None] == np.asarray(state.assignment)[None, :]
+    np.testing.assert_array_equal(formation_mask(obs, 6), same)
+    np.testing.assert_array_equal(formation_mask(obs[None], 6)[0], same)  # batched
+    scope = np.asarray(formation_mask(obs, 6)[0])
+    for k in range(5):  # a local-scope critic selects only its formation-mates
+        sel = select_auvs(jax.random.PRNGKey(k), jnp.arange(6.0), 0, jnp.asarray(scope))
+        slots = np.asarray(sel.slots)[np.asarray(sel.valid)]
+        assert slots[0] == 0 and scope[slots].all()
+        assert not np.asarray(sel.remaining)[~scope].any()
+    with pytest.raises(ValueError, match="critic_scope"):
+        AlgoConfig(critic_scope="global").validate()

@@ -22,8 +22,9 @@ A MADDPG-style actor-critic over the 7 discrete actions, read top to bottom:
      AUVs ``AUV_ord`` (Eq. 17), with ``f`` one learned ReLU layer and ``omega`` from Eq. 50
      (:func:`attention_weights`);
    * ``Q_i = MLP(m1, m2)`` with three layers (Eq. 20).
-   The AUVs a critic may draw from form its *scope* ``critic_mask[i]`` (default: all N); the
-   HSARL "one local controller" scope passes a formation mask.
+   The AUVs a critic may draw from form its *scope*: ``critic_mask[i]`` (default: all N, as
+   Eq. 15-20 are written), intersected, with ``AlgoConfig.critic_scope="local"``, with the
+   sample's formation (HSARL: the AUVs of one local controller), read from the observations.
 3. **Shared critic loss** (Eq. 22): ``sum_i E[(Q_i(o, a) - y_i)^2]`` with
    ``y_i = r_i + gamma (1 - terminated) Q^target_i(o', a')``, ``a'`` a Gumbel sample of the target
    actors, the selected sets of the sample reused for ``o'``. Truncated episodes bootstrap.
@@ -63,6 +64,7 @@ from jaxauv.algos.common import (
     soft_update,
 )
 from jaxauv.config import AlgoConfig
+from jaxauv.env.observation import formation_mask
 
 SELECTED = 3  # |AUV_ad|: i itself plus two more (Eq. 16), fixed so shapes are static
 
@@ -218,14 +220,17 @@ def make_dsbm(cfg: AlgoConfig, spec: EnvSpec, total_steps: int,
         """``obs [..., N, D]`` -> logits ``[..., N, A]`` (agent i's MLP on o_i)."""
         return jax.vmap(actor_net.apply, in_axes=(0, -2), out_axes=-2)(params, obs)
 
-    def selections(key, rewards):
+    def selections(key, rewards, obs):
         """Selections for every sample and critic: leaves ``[B, N, ...]``."""
         b = rewards.shape[0]
         keys = jax.random.split(key, (b, n))
+        scopes = jnp.broadcast_to(mask, (b, n, n))
+        if cfg.critic_scope == "local":  # HSARL: only the AUVs of the same local controller
+            scopes = scopes & formation_mask(obs, n)
         per_critic = jax.vmap(partial(select_auvs, mode=cfg.weights,
                                       temperature=cfg.weight_temperature),
                               in_axes=(0, None, 0, 0))
-        return jax.vmap(per_critic, in_axes=(0, 0, None, None))(keys, rewards, jnp.arange(n), mask)
+        return jax.vmap(per_critic, in_axes=(0, 0, None, 0))(keys, rewards, jnp.arange(n), scopes)
 
     def q_values(params, obs, actions, sel):
         """``Q_i`` for all critics: obs ``[B, N, D]``, actions ``[N, B, N, A]`` (critic-specific)
@@ -296,7 +301,7 @@ def make_dsbm(cfg: AlgoConfig, spec: EnvSpec, total_steps: int,
     def gradient_update(state: DSBMState, key: jax.Array, hp: HParams):
         k_batch, k_sel, k_next, k_actor = jax.random.split(key, 4)
         d1 = buffer_sample(state.buffer, k_batch, cfg.batch_size)
-        sel = selections(k_sel, d1.rewards)
+        sel = selections(k_sel, d1.rewards, d1.obs)
         next_actions = gumbel_softmax(k_next, actor_logits(state.target_actor, d1.next_obs),
                                       cfg.gumbel_temperature)
         q_next = q_values(state.target_critic, d1.next_obs, next_actions, sel)
