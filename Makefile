@@ -33,7 +33,7 @@ demo: $(STAMP)  ## a random and a scripted episode of 12v4 with current; 3D PNGs
 train: $(STAMP)  ## one seed of ALGO on SCENARIO (default: DSBM 4v2, small budget, a few minutes)
 	$(VENV)/bin/jaxauv train --algo $(ALGO) --scenario $(SCENARIO) --current $(CURRENT) --budget $(BUDGET) --seeds 1 --out $(RUN_DIR)_1seed
 
-sweep: $(STAMP)  ## SEEDS seeds in one vmapped program (small: 8 seeds of 4v2 in ~11 min on 2 CPU cores)
+sweep: $(STAMP)  ## SEEDS seeds in one vmapped program (small: 8 seeds of 4v2 in ~10 min on 2 CPU cores)
 	$(VENV)/bin/jaxauv train --algo $(ALGO) --scenario $(SCENARIO) --current $(CURRENT) --budget $(BUDGET) --seeds $(SEEDS) --out $(RUN_DIR)
 
 bench: $(STAMP)  ## environment and ocean-solver throughput benchmarks (JSON in results/bench)

@@ -261,7 +261,7 @@ def budget(name: str, **overrides: Any) -> TrainConfig:
     elif name == "small":
         cfg = TrainConfig(algo=AlgoConfig(batch_size=256, buffer_size=50_000, min_buffer=2_000,
                                           explore_fraction=0.6),
-                          episode_length=400, num_envs=16, total_steps=24_000, update_every=8,
+                          episode_length=400, num_envs=16, total_steps=30_000, update_every=8,
                           updates_per_iter=1, chunks=10, eval_envs=16)
     else:
         cfg = TrainConfig(episode_length=600, num_envs=1, total_steps=5000 * 600,
