@@ -247,7 +247,7 @@ def budget(name: str, **overrides: Any) -> TrainConfig:
       close most of the 1 km start distance; 8 seeds fit in under 15 min on a 2-core CPU.
     * ``paper``: Table 2: 5000 episodes of 600 decisions in one environment, update interval
       2000, min buffer 4000, batch 512, buffer 100,000. Read literally (one update per 2000
-      steps) that is only 1500 gradient updates, half of ``small``'s 3000; raise
+      steps) that is only 1500 gradient updates, 40% of ``small``'s 3750; raise
       ``updates_per_iter`` for a run meant to learn (e.g. ``updates_per_iter=16`` for ~1 update
       per 128 transitions, the ratio ``small`` learns with).
     """
