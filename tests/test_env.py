@@ -218,10 +218,12 @@ def test_vec_env_auto_reset_matches_single_env_wrapper(env4_short):
 
 
 def test_drop_diagonal_matches_index_gather():
-    from jaxauv.env.observation import drop_diagonal, other_indices
+    from jaxauv.env.observation import drop_diagonal
     for n in (1, 2, 5):
+        others = np.asarray([[k for k in range(n) if k != i] for i in range(n)],
+                            np.int32).reshape(n, n - 1)
         pairs = jnp.arange(n * n * 2.0).reshape(n, n, 2)
-        gathered = pairs[jnp.arange(n)[:, None], other_indices(n)]
+        gathered = pairs[jnp.arange(n)[:, None], others]
         np.testing.assert_array_equal(drop_diagonal(pairs), gathered)
 
 

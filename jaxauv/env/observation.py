@@ -44,11 +44,6 @@ def obs_dim(num_agents: int, num_targets: int) -> int:
     return OWN_DIM + 9 * num_targets + 9 * (num_agents - 1)
 
 
-def other_indices(n: int) -> np.ndarray:
-    """``[N, N-1]`` indices of the other AUVs, in index order, for each AUV."""
-    return np.asarray([[k for k in range(n) if k != i] for i in range(n)], np.int32).reshape(n, n - 1)
-
-
 def drop_diagonal(pairs: jnp.ndarray) -> jnp.ndarray:
     """``[N, N, ...] -> [N, N-1, ...]`` without the ``i == k`` entries, by slicing (no gather).
 
