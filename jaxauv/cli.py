@@ -64,6 +64,8 @@ class TrainArgs:
     """AUVs a critic selects from: all N, or the local controller's formation (HSARL)"""
     num_envs: int | None = None
     """parallel environments per member"""
+    num_currents: int | None = None
+    """with current: ocean realisations a member's environments share (0: one per environment)"""
     total_steps: int | None = None
     """vectorised environment steps per member"""
     episode_length: int | None = None
@@ -86,6 +88,8 @@ class TrainArgs:
         top = {k: v for k, v in (("num_envs", self.num_envs), ("total_steps", self.total_steps),
                                  ("episode_length", self.episode_length),
                                  ("updates_per_iter", self.updates_per_iter)) if v is not None}
+        if self.num_currents is not None:
+            top["num_currents"] = self.num_currents or None
         cfg = budget(self.budget, algo=self.algo, scenario=self.scenario, current=self.current == "on",
                      reshape_weight=1.0 if self.reshape == "on" else 0.0,
                      sweep=SweepConfig(seeds=self.seeds, seed=self.seed, lr=tuple(self.lr),

@@ -249,6 +249,12 @@ class TrainConfig:
         reshape_weight: weight of the reshaping term (Eq. 29-30): 1 on, 0 off.
         reward_scale: rewards are multiplied by this before learning (keeps Q targets O(10)).
         eval_envs: environments of the greedy evaluation episode at the end of the run.
+        num_currents: with ``current``, the number of distinct ocean realisations the
+            ``num_envs`` training environments of a member share (``None``: one per environment;
+            otherwise a divisor of ``num_envs``, see :class:`jaxauv.env.VecEnv`). The RANS solver
+            then runs ``num_currents`` times per step instead of ``num_envs``; the realisations
+            are redrawn every episode. Ignored without current; evaluation always gives every
+            environment its own ocean.
     """
 
     algo: AlgoConfig = dataclasses.field(default_factory=AlgoConfig)
@@ -264,6 +270,7 @@ class TrainConfig:
     reshape_weight: float = 1.0
     reward_scale: float = 0.1
     eval_envs: int = 16
+    num_currents: int | None = None
 
     @property
     def num_iterations(self) -> int:
@@ -290,6 +297,11 @@ class TrainConfig:
                                         "update_every", "updates_per_iter", "chunks",
                                         "eval_envs"), integer=True)
         _positive("TrainConfig", self, ("reward_scale",), integer=False)
+        if self.num_currents is not None and (
+                not isinstance(self.num_currents, int) or isinstance(self.num_currents, bool)
+                or self.num_currents < 1 or self.num_envs % self.num_currents):
+            _fail("TrainConfig", "num_currents", self.num_currents,
+                  f"must be None or a positive divisor of num_envs={self.num_envs}")
         if self.update_every > self.total_steps:
             _fail("TrainConfig", "update_every", self.update_every,
                   f"must be <= total_steps={self.total_steps}")
@@ -327,7 +339,9 @@ def budget(name: str, algo: str = "dsbm", **overrides: Any) -> TrainConfig:
 
     * ``smoke``: seconds; for tests and a first look (tiny buffer, batch and episodes).
     * ``small``: the default of ``make train`` / ``make sweep``: 4v2 without current learns to
-      close most of the 1 km start distance; 8 seeds fit in under 15 min on a 2-core CPU.
+      close most of the 1 km start distance; 8 seeds fit in under 15 min on a 2-core CPU. With
+      current, a member's 16 environments share one ocean realisation per episode
+      (``num_currents=1``): one solver step per vectorised step instead of 16.
     * ``paper``: Table 2: 5000 episodes of 600 decisions in one environment, update interval
       2000, min buffer 4000, batch 512, buffer 100,000. Read literally (one update per 2000
       steps) that is only 1500 gradient updates, 40% of ``small``'s 3750; raise
@@ -340,12 +354,12 @@ def budget(name: str, algo: str = "dsbm", **overrides: Any) -> TrainConfig:
         cfg = TrainConfig(algo=algo_config(algo, batch_size=32, buffer_size=2_000, min_buffer=64,
                                            hidden=32, feature_dim=32),
                           episode_length=25, num_envs=4, total_steps=100, update_every=5,
-                          updates_per_iter=1, chunks=2, eval_envs=4)
+                          updates_per_iter=1, chunks=2, eval_envs=4, num_currents=1)
     elif name == "small":
         cfg = TrainConfig(algo=algo_config(algo, batch_size=256, buffer_size=50_000,
                                            min_buffer=2_000, explore_fraction=0.6),
                           episode_length=400, num_envs=16, total_steps=30_000, update_every=8,
-                          updates_per_iter=1, chunks=10, eval_envs=16)
+                          updates_per_iter=1, chunks=10, eval_envs=16, num_currents=1)
     else:
         cfg = TrainConfig(algo=algo_config(algo), episode_length=600, num_envs=1,
                           total_steps=5000 * 600, update_every=2000, updates_per_iter=1, chunks=50)

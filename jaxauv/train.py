@@ -30,7 +30,7 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec, SingleDeviceShardin
 
 from jaxauv.algos import REGISTRY, EnvSpec, HParams, Transition
 from jaxauv.config import TrainConfig
-from jaxauv.env import LogWrapper
+from jaxauv.env import LogWrapper, VecEnv
 from jaxauv.env.observation import POSITION_SCALE
 from jaxauv.env.scenarios import make as make_env
 
@@ -96,29 +96,46 @@ def make_train(cfg: TrainConfig) -> Trainer:
     """Build the trainer of ``cfg`` (validated here, on the host, before anything is traced)."""
     cfg.validate()
     base_env, params = env_for(cfg)
-    env = LogWrapper(base_env)
+    e = cfg.num_envs
+    shared_currents = cfg.current and cfg.num_currents is not None
+    if shared_currents:  # groups of environments share a realisation; VecEnv batches itself
+        env = LogWrapper(VecEnv(base_env, e, cfg.num_currents))
+        reset_envs, step_envs = env.reset, env.step
+
+        def env_states(log_state):
+            return log_state.env_state.envs
+    else:
+        env = LogWrapper(base_env)
+        v_reset = jax.vmap(env.reset, in_axes=(0, None))
+        v_step = jax.vmap(env.step, in_axes=(0, 0, 0, None))
+
+        def reset_envs(key, p):
+            return v_reset(jax.random.split(key, e), p)
+
+        def step_envs(key, log_state, actions, p):
+            return v_step(jax.random.split(key, e), log_state, actions, p)
+
+        def env_states(log_state):
+            return log_state.env_state
     spec = EnvSpec(env.num_agents, env.obs_dim, env.num_actions)
     # on-policy algorithms size their rollout storage: update_every steps of num_envs envs
     rollout = {"num_envs": cfg.num_envs, "rollout_length": cfg.update_every} \
         if cfg.algo.on_policy else {}
     algo = REGISTRY[cfg.algo.name](cfg.algo, spec, cfg.total_steps, **rollout)
-    e = cfg.num_envs
-    v_reset = jax.vmap(env.reset, in_axes=(0, None))
-    v_step = jax.vmap(env.step, in_axes=(0, 0, 0, None))
 
     def init(key: jax.Array, hp: HParams) -> Carry:
         k_algo, k_env, key = jax.random.split(key, 3)
-        obs, env_state = v_reset(jax.random.split(k_env, e), params)
-        start = jnp.linalg.norm(env_state.env_state.auv_pos - env_state.env_state.target_pos[
-            jnp.arange(e)[:, None], env_state.env_state.assignment], axis=-1).mean(-1)
+        obs, env_state = reset_envs(k_env, params)
+        states = env_states(env_state)
+        start = jnp.linalg.norm(states.auv_pos - states.target_pos[
+            jnp.arange(e)[:, None], states.assignment], axis=-1).mean(-1)
         return Carry(algo.init(k_algo, hp), env_state, obs, key, jnp.zeros((), jnp.int32),
-                     jnp.zeros((), jnp.int32), start, env_state.env_state.energy.sum(-1))
+                     jnp.zeros((), jnp.int32), start, states.energy.sum(-1))
 
     def env_step(carry: Carry, _):
         key, k_act, k_env = jax.random.split(carry.key, 3)
         actions = algo.act(carry.algo, carry.obs, k_act, True, carry.step)
-        obs, env_state, rewards, done, info = v_step(jax.random.split(k_env, e),
-                                                     carry.env_state, actions, params)
+        obs, env_state, rewards, done, info = step_envs(k_env, carry.env_state, actions, params)
         items = Transition(carry.obs, actions, rewards * cfg.reward_scale,
                            info["final_observation"], info["terminated"].astype(jnp.float32),
                            done.astype(jnp.float32))

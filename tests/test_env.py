@@ -118,6 +118,23 @@ def test_log_wrapper_returns(env4_short):
     assert int(info["returned_episode_length"]) == 5
 
 
+def test_log_wrapper_over_vec_env(env4_short):
+    """LogWrapper keeps per-environment returns [B, N] and lengths [B] over a VecEnv."""
+    env = jaxauv.LogWrapper(jaxauv.VecEnv(env4_short.env, 3))
+    params = env4_short.params
+    step = jax.jit(env.step)
+    _, state = env.reset(KEY, params)
+    total = 0.0
+    for i in range(5):
+        _, state, reward, done, info = step(jax.random.PRNGKey(i), state, jnp.zeros((3, 4), int),
+                                            params)
+        total = total + reward
+    assert bool(jnp.all(done))
+    np.testing.assert_allclose(info["returned_episode_return"], total, rtol=1e-5)
+    np.testing.assert_array_equal(info["returned_episode_length"], [5, 5, 5])
+    np.testing.assert_array_equal(state.episode_return, 0.0)
+
+
 def test_jaxmarl_dict_api():
     env, params = jaxauv.make("4v2", current=False, episode_length=3)
     marl = jaxauv.MultiAgentEnv(env)

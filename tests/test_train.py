@@ -116,6 +116,7 @@ def test_sharded_sweep_equals_unsharded():
     (dict(algo=AlgoConfig(lr=0.0)), "AlgoConfig.lr"),
     (dict(sweep=SweepConfig(lr=(1e-3, -2.0))), "SweepConfig.lr"),
     (dict(chunks=3), "TrainConfig.chunks"),
+    (dict(num_currents=3), "TrainConfig.num_currents"),
 ])
 def test_bad_config_raises_before_compiling(change, field, monkeypatch):
     def no_compile(*args, **kwargs):
@@ -136,3 +137,17 @@ def test_resume_with_different_config_raises(smoke_run):
 def test_unknown_budget_raises():
     with pytest.raises(ValueError, match="budget"):
         budget("huge")
+
+
+def test_shared_currents_step_one_solver_per_group():
+    """With num_currents=K the member's environments live in K shared oceans (VecEnv), and the
+    first training steps keep every environment in its group's realisation."""
+    cfg = dataclasses.replace(CFG, current=True, num_envs=4, num_currents=2)
+    trainer = train.make_train(cfg)
+    carry = jax.jit(trainer.init)(jax.random.PRNGKey(0), trainer.hparams)
+    currents = carry.env_state.env_state.currents
+    assert all(leaf.shape[0] == 2 for leaf in jax.tree.leaves(currents))
+    assert carry.env_state.returned_episode_return.shape == (4, 4)
+    carry, metrics = jax.jit(trainer.chunk)(carry, trainer.hparams)
+    assert all(np.isfinite(np.asarray(v)).all() for v in metrics.values())
+    assert all(leaf.shape[0] == 2 for leaf in jax.tree.leaves(carry.env_state.env_state.currents))

@@ -153,36 +153,41 @@ class VecEnv:
 @struct.dataclass
 class LogState:
     env_state: Any
-    episode_return: jnp.ndarray  # [N] running return of the current episode
-    episode_length: jnp.ndarray  # [] int32
-    returned_episode_return: jnp.ndarray  # [N] return of the last finished episode
-    returned_episode_length: jnp.ndarray  # [] int32
+    episode_return: jnp.ndarray  # [(B,) N] running return of the current episode
+    episode_length: jnp.ndarray  # [(B,)] int32
+    returned_episode_return: jnp.ndarray  # [(B,) N] return of the last finished episode
+    returned_episode_length: jnp.ndarray  # [(B,)] int32
 
 
 class LogWrapper:
-    """Auto-resetting environment that also keeps per-AUV episode returns (for training logs)."""
+    """Auto-resetting environment that also keeps per-AUV episode returns (for training logs).
 
-    def __init__(self, env: TrackingEnv):
-        self.env = AutoResetWrapper(env)
+    Wraps a :class:`TrackingEnv` (through :class:`AutoResetWrapper`; states unbatched, returns
+    ``[N]``) or a :class:`VecEnv`, which resets itself (returns ``[B, N]``, lengths ``[B]``).
+    """
+
+    def __init__(self, env: TrackingEnv | VecEnv):
+        self.env = env if isinstance(env, VecEnv) else AutoResetWrapper(env)
 
     def __getattr__(self, name: str) -> Any:
         return getattr(self.env, name)
 
     def reset(self, key, params: EnvParams):
         obs, state = self.env.reset(key, params)
-        zeros = jnp.zeros((self.env.num_agents,), jnp.float32)
-        return obs, LogState(state, zeros, jnp.zeros((), jnp.int32), zeros,
-                             jnp.zeros((), jnp.int32))
+        zeros = jnp.zeros(obs.shape[:-1], jnp.float32)
+        lengths = jnp.zeros(obs.shape[:-2], jnp.int32)
+        return obs, LogState(state, zeros, lengths, zeros, lengths)
 
     def step(self, key, state: LogState, actions, params: EnvParams):
         obs, env_state, rewards, done, info = self.env.step(key, state.env_state, actions, params)
         ret = state.episode_return + rewards
         length = state.episode_length + 1
+        per_agent = done[..., None]
         state = LogState(
             env_state=env_state,
-            episode_return=jnp.where(done, 0.0, ret),
+            episode_return=jnp.where(per_agent, 0.0, ret),
             episode_length=jnp.where(done, 0, length),
-            returned_episode_return=jnp.where(done, ret, state.returned_episode_return),
+            returned_episode_return=jnp.where(per_agent, ret, state.returned_episode_return),
             returned_episode_length=jnp.where(done, length, state.returned_episode_length),
         )
         info = {**info, "returned_episode_return": state.returned_episode_return,
