@@ -106,6 +106,15 @@ def test_virtual_mass_zero_in_steady_flow_and_hand_value():
     assert float(f[0, 0]) == pytest.approx(1000.0 * volume * 0.01, rel=1e-5)
 
 
+def test_net_force_component_major_layout_matches():
+    """The integrator's component-major call (axis=0 on [3, N]) gives the row-major forces."""
+    rng = np.random.default_rng(3)
+    u, dudt, vel = (jnp.asarray(rng.normal(size=(5, 3)), jnp.float32) for _ in range(3))
+    rows = hydro.net_force(u, 0.01 * dudt, vel, PARAMS)
+    cols = hydro.net_force(u.T, 0.01 * dudt.T, vel.T, PARAMS, axis=0)
+    np.testing.assert_allclose(cols.T, rows, rtol=1e-5, atol=1e-4)
+
+
 # --------------------------------------------------------------------------------- rewards
 def _two_auvs_one_target():
     pos = jnp.asarray([[100.0, 0.0, -50.0], [0.0, 50.0, -50.0]])

@@ -43,14 +43,18 @@ def thrust(actions: jnp.ndarray, max_thrust: jnp.ndarray, can_move: jnp.ndarray)
     return ACTION_DIRECTIONS[actions] * (max_thrust * can_move)[:, None]
 
 
+# The integrator works component-major, ``[3, N]``: with the 3 components as the minor axis the
+# norms and broadcasts of every sub-step defeat vectorisation (measured 2x slower on CPU).
+
 def _limit_speed(relative: jnp.ndarray, max_speed: jnp.ndarray) -> jnp.ndarray:
-    speed = jnp.sqrt(jnp.sum(jnp.square(relative), axis=-1) + 1e-12)
-    return relative * jnp.minimum(1.0, max_speed / speed)[:, None]
+    speed = jnp.sqrt(jnp.sum(jnp.square(relative), axis=0) + 1e-12)
+    return relative * jnp.minimum(1.0, max_speed / speed)
 
 
 def _walls(config: EnvConfig, pos: jnp.ndarray, vel: jnp.ndarray):
-    lo = jnp.asarray([-config.domain_half_width, -config.domain_half_width, -config.domain_depth])
-    hi = jnp.asarray([config.domain_half_width, config.domain_half_width, 0.0])
+    lo = jnp.asarray([-config.domain_half_width, -config.domain_half_width,
+                      -config.domain_depth])[:, None]
+    hi = jnp.asarray([config.domain_half_width, config.domain_half_width, 0.0])[:, None]
     clipped = jnp.clip(pos, lo, hi)
     outward = ((pos <= lo) & (vel < 0)) | ((pos >= hi) & (vel > 0))
     return clipped, jnp.where(outward, 0.0, vel)
@@ -72,25 +76,26 @@ def integrate(config: EnvConfig, params: EnvParams, pos: jnp.ndarray, vel: jnp.n
     dt = config.physics_dt
     decay = jnp.exp(-params.damping * dt)
     still = config.current == "none"  # lift and virtual mass vanish identically in still water
-    u0, dudt = (None, None) if still else sample_current(pos, jnp.float32(0.0))
+    u0, dudt = (None, None) if still else tuple(x.T for x in sample_current(pos, jnp.float32(0.0)))
     area = hydro.frontal_area(params.diameter)
+    thrust_n = thrust_n.T
 
     def substep(carry, k):
         pos, vel = carry
         if still:
             u = jnp.zeros_like(vel)
-            force = thrust_n + hydro.drag_force(-vel, params.rho, params.drag_coef, area)
+            force = thrust_n + hydro.drag_force(-vel, params.rho, params.drag_coef, area, 0)
         else:
             u = u0 + dudt * (k * dt)
-            force = thrust_n + hydro.net_force(u, dudt, vel, params)
+            force = thrust_n + hydro.net_force(u, dudt, vel, params, 0)
         relative = (vel - u) * decay + force / params.mass * dt
         vel = u + _limit_speed(relative, max_speed)
         pos, vel = _walls(config, pos + vel * dt, vel)
         return (pos, vel), None
 
     steps = jnp.arange(config.substeps, dtype=jnp.float32)
-    (pos, vel), _ = jax.lax.scan(substep, (pos, vel), steps)
-    return pos, vel
+    (pos, vel), _ = jax.lax.scan(substep, (pos.T, vel.T), steps, unroll=4)
+    return pos.T, vel.T
 
 
 def energy_used(actions: jnp.ndarray, power: jnp.ndarray, can_move: jnp.ndarray,

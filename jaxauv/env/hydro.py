@@ -27,19 +27,21 @@ def frontal_area(diameter: jnp.ndarray) -> jnp.ndarray:
     return jnp.pi * jnp.square(diameter) / 4.0
 
 
-def drag_force(u_rel: jnp.ndarray, rho, drag_coef, area) -> jnp.ndarray:
-    """Drag of Eq. 4 in N, ``[..., 3]``, along ``u_rel`` (m/s)."""
-    speed = jnp.sqrt(jnp.sum(jnp.square(u_rel), axis=-1, keepdims=True) + _TINY**2) - _TINY
+def drag_force(u_rel: jnp.ndarray, rho, drag_coef, area, axis: int = -1) -> jnp.ndarray:
+    """Drag of Eq. 4 in N, ``[..., 3]``, along ``u_rel`` (m/s). ``axis`` (here and below): the
+    vector-component axis (``0`` for the component-major ``[3, N]`` layout of the integrator)."""
+    speed = jnp.sqrt(jnp.sum(jnp.square(u_rel), axis=axis, keepdims=True) + _TINY**2) - _TINY
     return 0.5 * rho * drag_coef * area * speed * u_rel
 
 
-def heading(vehicle_vel: jnp.ndarray) -> jnp.ndarray:
+def heading(vehicle_vel: jnp.ndarray, axis: int = -1) -> jnp.ndarray:
     """Unit heading along the ground velocity; fades to 0 below ~1 mm/s where it is undefined."""
-    speed = jnp.sqrt(jnp.sum(jnp.square(vehicle_vel), axis=-1, keepdims=True) + 1e-6)
+    speed = jnp.sqrt(jnp.sum(jnp.square(vehicle_vel), axis=axis, keepdims=True) + 1e-6)
     return vehicle_vel / speed
 
 
-def lift_force(u_rel: jnp.ndarray, head: jnp.ndarray, rho, lift_slope, area) -> jnp.ndarray:
+def lift_force(u_rel: jnp.ndarray, head: jnp.ndarray, rho, lift_slope, area,
+               axis: int = -1) -> jnp.ndarray:
     """Lift of Eq. 5 in N, ``[..., 3]``, perpendicular to ``u_rel``.
 
     ``C_L = c_L_alpha sin(a) cos(a)`` for the incidence ``a`` between the heading and the relative
@@ -47,9 +49,9 @@ def lift_force(u_rel: jnp.ndarray, head: jnp.ndarray, rho, lift_slope, area) -> 
     ``F_L = 1/2 rho A c_L_alpha |u_rel|^2 |h.u_hat| (h - (h.u_hat) u_hat)``, where the last factor
     has length ``sin(a)``. Zero in still water (the vehicle points where it goes).
     """
-    speed2 = jnp.sum(jnp.square(u_rel), axis=-1, keepdims=True)
+    speed2 = jnp.sum(jnp.square(u_rel), axis=axis, keepdims=True)
     unit = u_rel / jnp.sqrt(speed2 + _TINY**2)
-    along = jnp.sum(head * unit, axis=-1, keepdims=True)  # cos(a), signed
+    along = jnp.sum(head * unit, axis=axis, keepdims=True)  # cos(a), signed
     perpendicular = head - along * unit  # length sin(a)
     return 0.5 * rho * lift_slope * area * speed2 * jnp.abs(along) * perpendicular
 
@@ -60,11 +62,12 @@ def virtual_mass_force(dudt: jnp.ndarray, rho, virtual_mass_coef, volume) -> jnp
 
 
 def net_force(u_water: jnp.ndarray, dudt: jnp.ndarray, vehicle_vel: jnp.ndarray,
-              params) -> jnp.ndarray:
+              params, axis: int = -1) -> jnp.ndarray:
     """Sum of Eq. 4-6 on each vehicle, ``[N, 3]`` N (Algorithm 1 lines 9-10)."""
     area = frontal_area(params.diameter)
     volume = params.mass / params.rho
     u_rel = u_water - vehicle_vel
-    return (drag_force(u_rel, params.rho, params.drag_coef, area)
-            + lift_force(u_rel, heading(vehicle_vel), params.rho, params.lift_slope, area)
+    return (drag_force(u_rel, params.rho, params.drag_coef, area, axis)
+            + lift_force(u_rel, heading(vehicle_vel, axis), params.rho, params.lift_slope, area,
+                         axis)
             + virtual_mass_force(dudt, params.rho, params.virtual_mass_coef, volume))

@@ -773,9 +773,15 @@ def max_courant(config: OceanConfig, velocity: jax.Array, dt: float | jax.Array)
 def _interpolate(config: OceanConfig, grid: jax.Array, positions: jax.Array, component: int
                  ) -> jax.Array:
     """Trilinear interpolation of ``grid [c, nx, ny, nzc]`` on the lattice of ``component`` at
-    ``positions [n, 3]`` -> ``[c, n]``; periodic in x, y, clamped in z."""
+    ``positions [n, 3]`` -> ``[c, n]``; periodic in x, y, clamped in z.
+
+    Gathers whole water columns (all ``nzc`` levels of all ``c`` fields, contiguous) at the four
+    horizontal corners and weights the levels with hat functions, which are the linear weights of
+    the two levels around ``z`` and zero elsewhere: a row gather costs about half as much on CPU
+    as the eight scalar gathers per field it replaces.
+    """
     nx, ny, _ = config.shape
-    nzc = grid.shape[-1]
+    fields, nzc = grid.shape[0], grid.shape[-1]
     (x0, _), (y0, _), (z0, _) = config.extent
     dx, dy, dz = config.spacing
     # Index coordinates: cell centres at 0.5 cells; u, v shifted half a cell; the w lattice here
@@ -784,16 +790,15 @@ def _interpolate(config: OceanConfig, grid: jax.Array, positions: jax.Array, com
     fy = (positions[:, 1] - y0) / dy - (1.0 if component == 1 else 0.5)
     fz = jnp.clip((positions[:, 2] - z0) / dz - (0.0 if component == 2 else 0.5), 0.0, nzc - 1.0)
     i0, j0 = jnp.floor(fx), jnp.floor(fy)
-    k0 = jnp.minimum(jnp.floor(fz), nzc - 2.0)
-    corner = np.indices((2, 2, 2)).reshape(3, 8)  # offsets (di, dj, dk) of the 8 corners
-    i = (i0.astype(jnp.int32)[:, None] + corner[0]) % nx  # [n, 8]
-    j = (j0.astype(jnp.int32)[:, None] + corner[1]) % ny
-    k = k0.astype(jnp.int32)[:, None] + corner[2]
-    weights = (jnp.where(corner[0] == 1, (fx - i0)[:, None], (1.0 + i0 - fx)[:, None])
-               * jnp.where(corner[1] == 1, (fy - j0)[:, None], (1.0 + j0 - fy)[:, None])
-               * jnp.where(corner[2] == 1, (fz - k0)[:, None], (1.0 + k0 - fz)[:, None]))
-    flat = grid.reshape(grid.shape[0], -1)
-    return jnp.sum(flat[:, (i * ny + j) * nzc + k] * weights, axis=-1)
+    di, dj = np.array([0, 0, 1, 1]), np.array([0, 1, 0, 1])  # the four horizontal corners
+    rows = (((i0.astype(jnp.int32)[:, None] + di) % nx) * ny
+            + (j0.astype(jnp.int32)[:, None] + dj) % ny)  # [n, 4]
+    w_xy = (jnp.where(di == 1, (fx - i0)[:, None], (1.0 + i0 - fx)[:, None])
+            * jnp.where(dj == 1, (fy - j0)[:, None], (1.0 + j0 - fy)[:, None]))
+    w_z = jnp.maximum(0.0, 1.0 - jnp.abs(fz[:, None] - np.arange(nzc, dtype=np.float32)))
+    columns = jnp.moveaxis(grid, 0, -1).reshape(nx * ny, nzc * fields)[rows]
+    columns = columns.reshape(*rows.shape, nzc, fields)  # [n, 4, nzc, c]
+    return jnp.einsum("nqkc,nq,nk->cn", columns, w_xy, w_z)
 
 
 def sample(config: OceanConfig, state: OceanState, positions: jax.Array
