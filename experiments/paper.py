@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import os
 import subprocess
 import sys
 import time
@@ -36,6 +37,20 @@ ABLATIONS = {
     "no-reshaping": ("4v2", ["--reshape", "off"]),
     "literal-weights": ("6v3", ["--weights", "literal"]),
 }
+
+#: XLA flags added for smoke-budget jobs. They are compile-bound (a minute of compiling for a
+#: second of training), and backend optimisation level 0 halves their CPU time (DSBM 12v4 with
+#: current, 2 seeds: 100 s -> 49 s user time) while the run itself gets 3x slower (0.9 -> 2.7 s).
+SMOKE_XLA_FLAGS = "--xla_backend_optimization_level=0"
+
+
+def job_environment(budget: str) -> dict[str, str]:
+    """The environment of a job's process: ours, plus :data:`SMOKE_XLA_FLAGS` on the smoke
+    budget (after any XLA_FLAGS the user set)."""
+    env = dict(os.environ)
+    if budget == "smoke":
+        env["XLA_FLAGS"] = f"{env.get('XLA_FLAGS', '')} {SMOKE_XLA_FLAGS}".strip()
+    return env
 
 
 @dataclasses.dataclass(frozen=True)
@@ -86,7 +101,7 @@ def run_job(out: Path, job: Job, budget: str, seeds: int) -> tuple[Job, float, i
     tick = time.perf_counter()
     with open(run_dir / "log.txt", "a") as log:
         code = subprocess.call(job.command(out, budget, seeds), stdout=log,
-                               stderr=subprocess.STDOUT)
+                               stderr=subprocess.STDOUT, env=job_environment(budget))
     return job, time.perf_counter() - tick, code
 
 
