@@ -114,7 +114,9 @@ def hashed_normals(key: jax.Array, shape: tuple[int, ...]) -> jnp.ndarray:
 
 def _distance(rel_pos: jnp.ndarray) -> jnp.ndarray:
     """``|rel_pos|`` in m over the last axis (kept positive so the line of sight is defined)."""
-    return jnp.sqrt(jnp.sum(jnp.square(rel_pos), axis=-1) + 1e-6)
+    # written out: a reduction over a minor axis of 3 costs more than these adds on CPU
+    x, y, z = rel_pos[..., 0], rel_pos[..., 1], rel_pos[..., 2]
+    return jnp.sqrt(x * x + y * y + z * z + 1e-6)
 
 
 def _echo_measurements(key, rel_pos, rel_vel, distance, signal_excess, detected, params):
@@ -124,14 +126,16 @@ def _echo_measurements(key, rel_pos, rel_vel, distance, signal_excess, detected,
     grow as the echo weakens; a beamforming array resolves bearing far better, so it is taken as
     exact. Both errors therefore lie along the line of sight: two normals per echo.
     """
-    line_of_sight = rel_pos / distance[..., None]
     # 10^(-EM/20), written as an exp: XLA's CPU power function costs ~8x its exp
     scale = jnp.exp(-jnp.maximum(signal_excess, 0.0) * (np.log(10.0) / 20.0))
     noise = hashed_normals(key, (2, *signal_excess.shape)) * scale
-    noisy_pos = rel_pos + (params.position_noise_m * noise[0])[..., None] * line_of_sight
-    noisy_vel = rel_vel + (params.velocity_noise_ms * noise[1])[..., None] * line_of_sight
-    mask = detected[..., None]
-    return jnp.where(mask, noisy_pos, 0.0), jnp.where(mask, noisy_vel, 0.0)
+    # The line of sight rel_pos / distance folded into one factor per pair: broadcasts over the
+    # 3 components cost more on CPU than the arithmetic per pair.
+    seen = detected.astype(jnp.float32)
+    range_factor = seen * (1.0 + params.position_noise_m * noise[0] / distance)
+    doppler = seen * params.velocity_noise_ms * noise[1] / distance
+    return (rel_pos * range_factor[..., None],
+            rel_vel * seen[..., None] + rel_pos * doppler[..., None])
 
 
 def sense(key: jax.Array, state: EnvState, params: EnvParams, water_velocity: jnp.ndarray,
