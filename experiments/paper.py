@@ -46,10 +46,12 @@ SMOKE_XLA_FLAGS = "--xla_backend_optimization_level=0"
 
 def job_environment(budget: str) -> dict[str, str]:
     """The environment of a job's process: ours, plus :data:`SMOKE_XLA_FLAGS` on the smoke
-    budget (after any XLA_FLAGS the user set)."""
+    budget (after any XLA_FLAGS the user set, unless they already choose an optimisation level,
+    as the test suite does)."""
     env = dict(os.environ)
-    if budget == "smoke":
-        env["XLA_FLAGS"] = f"{env.get('XLA_FLAGS', '')} {SMOKE_XLA_FLAGS}".strip()
+    flags = env.get("XLA_FLAGS", "")
+    if budget == "smoke" and "xla_backend_optimization_level" not in flags:
+        env["XLA_FLAGS"] = f"{flags} {SMOKE_XLA_FLAGS}".strip()
     return env
 
 
