@@ -42,6 +42,7 @@ paper: $(STAMP)  ## the paper's Sec. VI: all algorithms x scenarios x current + 
 bench: $(STAMP)  ## environment and ocean-solver throughput benchmarks (JSON in results/bench)
 	$(PY) experiments/bench_env.py --json results/bench/env.json
 	$(PY) experiments/bench_ocean.py --json results/bench/ocean.json
+	$(PY) experiments/bench_ocean.py --quick --threads 1 --json results/bench/ocean_1thread.json
 
 bench-train: $(STAMP)  ## training throughput, 4v2/12v4 x 1/8 seeds (JSON in results/bench)
 	$(PY) experiments/bench_train.py --out results/bench/train.json

@@ -10,7 +10,12 @@ skipped and listed as such.
 The solver inside the environment (one realisation per env, or K shared per batch) is measured by
 ``experiments/bench_env.py --currents none rans rans:8``.
 
+``--threads 1`` runs on one core. XLA's CPU runtime sizes its thread pool from the process's CPU
+affinity, and on a small machine a single 32x32x8 field is faster on one thread: its ~70 kernels of
+~8k cells each are too small to split, and handing them between threads costs more than it saves.
+
     python experiments/bench_ocean.py --quick --json bench_ocean.json
+    python experiments/bench_ocean.py --quick --threads 1
 """
 
 from __future__ import annotations
@@ -20,6 +25,7 @@ import json
 import os
 import platform
 import statistics
+import sys
 import time
 
 import jax
@@ -28,6 +34,20 @@ from jaxauv.env import ocean
 
 GRIDS = ((16, 16, 4), (32, 32, 8), (64, 64, 16))
 BATCHES = (1, 64, 1024)
+
+
+def limit_threads(threads: int) -> list[int]:
+    """Run this script on its first ``threads`` allowed cores and return them. XLA sizes its CPU
+    thread pool from the affinity when JAX first computes, which importing jaxauv already does, so
+    a process that must shrink its affinity restarts itself under the new one."""
+    allowed = sorted(os.sched_getaffinity(0))
+    if not 1 <= threads <= len(allowed):
+        raise ValueError(f"--threads={threads} is invalid: need 1..{len(allowed)} (the cores this "
+                         "process may use)")
+    if threads < len(allowed):
+        os.sched_setaffinity(0, allowed[:threads])
+        os.execv(sys.executable, [sys.executable, *sys.argv])
+    return allowed
 
 
 def _timed(fn, *args) -> float:
@@ -92,7 +112,12 @@ def main() -> None:
                         help="target duration of one timed fori_loop run")
     parser.add_argument("--max-mib", type=float, default=2048.0,
                         help="skip combinations whose state exceeds this many MiB")
+    parser.add_argument("--threads", type=int, default=None,
+                        help="run on this many cores (default: all the process may use)")
     args = parser.parse_args()
+    cores = (limit_threads(args.threads) if args.threads is not None
+             else sorted(os.sched_getaffinity(0)))
+    print(f"running on {len(cores)} core(s): {cores}")
 
     rows, skipped = [], []
     for shape in GRIDS:
@@ -117,7 +142,8 @@ def main() -> None:
         os.makedirs(os.path.dirname(args.json) or ".", exist_ok=True)
         meta = {"jax": jax.__version__, "device": str(jax.devices()[0]),
                 "machine": platform.machine(), "processor": platform.processor(),
-                "repeats": args.repeats, "call_repeats": args.call_repeats, "quick": args.quick}
+                "repeats": args.repeats, "call_repeats": args.call_repeats, "quick": args.quick,
+                "cores": cores}
         with open(args.json, "w") as f:
             json.dump({"meta": meta, "solver": rows, "skipped": skipped}, f, indent=2)
 
