@@ -12,6 +12,8 @@ CURRENT ?= off
 BUDGET ?= small
 SEEDS ?= 8
 RUN_DIR ?= runs/$(ALGO)_$(SCENARIO)_current-$(CURRENT)_$(BUDGET)
+# CPU devices (one per core) for the sharded environment benchmark
+CORES ?= $(shell nproc 2>/dev/null || echo 1)
 
 install: $(STAMP)  ## create .venv and install jaxauv (editable) with its test extras
 
@@ -41,6 +43,7 @@ paper: $(STAMP)  ## the paper's Sec. VI: all algorithms x scenarios x current + 
 
 bench: $(STAMP)  ## environment and ocean-solver throughput benchmarks (JSON in results/bench)
 	$(PY) experiments/bench_env.py --json results/bench/env.json
+	$(PY) experiments/bench_env.py --quick --devices $(CORES) --json results/bench/env_sharded.json
 	$(PY) experiments/bench_ocean.py --json results/bench/ocean.json
 	$(PY) experiments/bench_ocean.py --quick --threads 1 --json results/bench/ocean_1thread.json
 

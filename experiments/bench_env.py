@@ -2,7 +2,9 @@
 
 For each scenario, current mode and batch size: compile time (``lower().compile()``) apart from
 run time, run time the median of ``--repeats`` calls of ``--steps`` decision steps after a warm-up,
-each blocked with ``jax.block_until_ready``. Auto-reset is on (as in training and in the reference
+each blocked with ``jax.block_until_ready``. ``--devices N`` starts JAX with N CPU devices and
+shards the batch of environments over them (one program per device, so each core runs its own
+share; a batch that N does not divide runs on one device). Auto-reset is on (as in training and in the reference
 JaxMARL benchmark of ``shared/reference``) through :class:`jaxauv.VecEnv`, whose reset runs under a
 ``lax.cond`` only on steps where an episode ends. Observations
 and rewards are folded into a checksum so XLA cannot drop them. Prints a table; writes JSON.
@@ -19,6 +21,8 @@ from pathlib import Path
 
 import jax
 import jax.numpy as jnp
+import numpy as np
+from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 import jaxauv
 
@@ -48,13 +52,30 @@ def parse_current(spec: str) -> tuple[str, int | None]:
     return mode, int(shared) if shared else None
 
 
-def bench_one(name: str, current: str, num_envs: int, num_steps: int, repeats: int) -> dict:
+def shard_batch(tree, batch_sizes: set[int], devices: list) -> tuple:
+    """Place the leaves of ``tree`` whose leading axis has one of ``batch_sizes`` split over
+    ``devices`` (that axis), the rest replicated. Returns the placed tree and the device count
+    used: 1 when some batch size is not a multiple of ``len(devices)``."""
+    if len(devices) == 1 or any(b % len(devices) for b in batch_sizes):
+        return tree, 1
+    mesh = Mesh(np.asarray(devices), ("batch",))
+    split, whole = NamedSharding(mesh, PartitionSpec("batch")), NamedSharding(mesh, PartitionSpec())
+
+    def place(x):
+        return jax.device_put(x, split if x.ndim and x.shape[0] in batch_sizes else whole)
+
+    return jax.tree.map(place, tree), len(devices)
+
+
+def bench_one(name: str, current: str, num_envs: int, num_steps: int, repeats: int,
+              devices: list) -> dict:
     mode, num_currents = parse_current(current)
     if num_currents is not None:
         num_currents = min(num_currents, num_envs)
     env, params = jaxauv.make(name, current=mode)
     key = jax.random.PRNGKey(0)
     _, state = jax.jit(jaxauv.VecEnv(env, num_envs, num_currents).reset)(key, params)
+    state, used = shard_batch(state, {num_envs, num_currents or num_envs}, devices)
     run = make_rollout(env, params, num_envs, num_steps, num_currents)
     start = time.perf_counter()
     compiled = jax.jit(run).lower(state, key).compile()
@@ -67,7 +88,8 @@ def bench_one(name: str, current: str, num_envs: int, num_steps: int, repeats: i
         times.append(time.perf_counter() - start)
     run_s = statistics.median(times)
     env_steps = num_envs * num_steps / run_s
-    return {"scenario": name, "current": current, "num_envs": num_envs, "steps": num_steps,
+    return {"scenario": name, "current": current, "num_envs": num_envs, "devices": used,
+            "steps": num_steps,
             "substeps": env.config.substeps, "compile_s": compile_s, "run_s": run_s,
             "env_steps_per_s": env_steps, "agent_steps_per_s": env_steps * env.num_agents}
 
@@ -81,13 +103,22 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=128)
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--quick", action="store_true", help="12v4, current off, batch 1024 only")
+    parser.add_argument("--devices", type=int, default=1,
+                        help="CPU devices to shard each batch over (e.g. one per core)")
     parser.add_argument("--json", default=None, help="write the results here")
     args = parser.parse_args()
     if args.quick:
         args.scenarios, args.currents, args.batches = ["12v4"], ["none"], [1024]
+    if args.devices < 1:
+        parser.error(f"--devices={args.devices} is invalid: need >= 1")
+    if args.devices > 1:
+        # Before the first computation: JAX fixes its CPU devices when the backend starts.
+        jax.config.update("jax_num_cpu_devices", args.devices)
+    devices = jax.devices()[:args.devices]
 
     print(f"jax {jax.__version__} on {jax.devices()[0].platform} ({platform.processor() or '?'}), "
-          f"{args.steps} decision steps, median of {args.repeats}")
+          f"{args.steps} decision steps, median of {args.repeats}, batch over "
+          f"{len(devices)} device(s)")
     header = (f"{'scenario':>8} {'current':>9} {'envs':>6} {'compile s':>10} {'run s':>8} "
               f"{'env-steps/s':>12} {'agent-steps/s':>14}")
     print(header)
@@ -95,16 +126,17 @@ def main() -> None:
     for name in args.scenarios:
         for current in args.currents:
             for batch in args.batches:
-                row = bench_one(name, current, batch, args.steps, args.repeats)
+                row = bench_one(name, current, batch, args.steps, args.repeats, devices)
                 rows.append(row)
+                note = "" if row["devices"] == len(devices) else f"  (on {row['devices']} device)"
                 print(f"{name:>8} {current:>9} {batch:>6} {row['compile_s']:>10.2f} "
                       f"{row['run_s']:>8.3f} {row['env_steps_per_s']:>12,.0f} "
-                      f"{row['agent_steps_per_s']:>14,.0f}", flush=True)
+                      f"{row['agent_steps_per_s']:>14,.0f}{note}", flush=True)
     if args.json:
         path = Path(args.json)
         path.parent.mkdir(parents=True, exist_ok=True)
         meta = {"jax": jax.__version__, "backend": jax.devices()[0].platform,
-                "device": str(jax.devices()[0])}
+                "device": str(jax.devices()[0]), "devices": len(devices)}
         path.write_text(json.dumps({"meta": meta, "results": rows}, indent=2))
         print(f"wrote {path}")
 

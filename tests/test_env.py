@@ -259,3 +259,18 @@ def test_batched_equals_single(env4):
         out = env4.step(keys[i], state, actions[i], env4.params)
         np.testing.assert_allclose(out[0], out_b[0][i], rtol=1e-5, atol=1e-6)
         np.testing.assert_allclose(out[2], out_b[2][i], rtol=1e-5, atol=1e-6)
+
+
+def test_importing_jaxauv_leaves_device_choice_to_the_user():
+    # JAX fixes its devices when its backend starts: an import that computed would make
+    # ``jax_num_cpu_devices`` (one device per core) impossible to set afterwards.
+    import os
+    import subprocess
+    import sys
+
+    code = ("import jaxauv, jaxauv.train, jaxauv.evaluate, jaxauv.cli, jaxauv.rollout, jax; "
+            "jax.config.update('jax_num_cpu_devices', 2); "
+            "assert len(jax.devices('cpu')) == 2, jax.devices()")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          env={**os.environ, "JAX_PLATFORMS": "cpu"})
+    assert done.returncode == 0, done.stderr[-2000:]

@@ -18,6 +18,7 @@ from collections.abc import Callable
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from jaxauv.env import hydro
 from jaxauv.env.types import EnvConfig, EnvParams
@@ -27,8 +28,10 @@ ACTION_NAMES = ("up", "down", "left", "right", "forward", "backward", "stay")
 STAY = 6
 # World-frame unit thrust directions, in the order of the paper's action list (Sec. III-C):
 # up = +z, down = -z, left = +y, right = -y, forward = +x, backward = -x, stay = no thrust.
-ACTION_DIRECTIONS = jnp.asarray(
-    [[0, 0, 1], [0, 0, -1], [0, 1, 0], [0, -1, 0], [1, 0, 0], [-1, 0, 0], [0, 0, 0]], jnp.float32)
+# A NumPy constant: a module-level JAX array would start the JAX backend on import, before a user
+# can choose devices (e.g. ``jax_num_cpu_devices``).
+ACTION_DIRECTIONS = np.asarray(
+    [[0, 0, 1], [0, 0, -1], [0, 1, 0], [0, -1, 0], [1, 0, 0], [-1, 0, 0], [0, 0, 0]], np.float32)
 
 
 def terminal_thrust(max_speed: jnp.ndarray, params: EnvParams) -> jnp.ndarray:
@@ -40,7 +43,7 @@ def terminal_thrust(max_speed: jnp.ndarray, params: EnvParams) -> jnp.ndarray:
 
 def thrust(actions: jnp.ndarray, max_thrust: jnp.ndarray, can_move: jnp.ndarray) -> jnp.ndarray:
     """Thrust vectors ``[N, 3]`` in N for int actions ``[N]``; zero where ``can_move`` is False."""
-    return ACTION_DIRECTIONS[actions] * (max_thrust * can_move)[:, None]
+    return jnp.asarray(ACTION_DIRECTIONS)[actions] * (max_thrust * can_move)[:, None]
 
 
 # The integrator works component-major, ``[3, N]``: with the 3 components as the minor axis the
