@@ -12,7 +12,7 @@ CURRENT ?= off
 BUDGET ?= small
 SEEDS ?= 8
 RUN_DIR ?= runs/$(ALGO)_$(SCENARIO)_current-$(CURRENT)_$(BUDGET)
-# CPU devices (one per core) for the sharded environment benchmark
+# CPU devices (one per core): `make sweep` shards its members over them, `make bench` its envs
 CORES ?= $(shell nproc 2>/dev/null || echo 1)
 
 install: $(STAMP)  ## create .venv and install jaxauv (editable) with its test extras
@@ -36,7 +36,7 @@ train: $(STAMP)  ## one seed of ALGO on SCENARIO (default: DSBM 4v2, small budge
 	$(VENV)/bin/jaxauv train --algo $(ALGO) --scenario $(SCENARIO) --current $(CURRENT) --budget $(BUDGET) --seeds 1 --out $(RUN_DIR)_1seed
 
 sweep: $(STAMP)  ## SEEDS seeds in one vmapped program (small: 8 seeds of 4v2 in ~10 min on 2 CPU cores)
-	$(VENV)/bin/jaxauv train --algo $(ALGO) --scenario $(SCENARIO) --current $(CURRENT) --budget $(BUDGET) --seeds $(SEEDS) --out $(RUN_DIR)
+	$(VENV)/bin/jaxauv train --algo $(ALGO) --scenario $(SCENARIO) --current $(CURRENT) --budget $(BUDGET) --seeds $(SEEDS) --cpu-devices $(CORES) --out $(RUN_DIR)
 
 paper: $(STAMP)  ## the paper's Sec. VI: all algorithms x scenarios x current + ablations, report in results/paper/BUDGET (resumable)
 	$(PY) experiments/paper.py --budget $(BUDGET) --seeds $(SEEDS)

@@ -80,6 +80,8 @@ class TrainArgs:
     """after training, evaluate the policies with every metric (as `jaxauv evaluate`)"""
     references: bool = False
     """with --evaluate: also the scripted controller and the random policy on the same keys"""
+    cpu_devices: int = 1
+    """CPU devices to shard the members over (one per core: training runs on all of them)"""
 
     def config(self) -> TrainConfig:
         """The resolved, validated :class:`TrainConfig`."""
@@ -192,11 +194,25 @@ def enable_compilation_cache() -> None:
         jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
 
 
+def use_cpu_devices(count: int) -> None:
+    """Give JAX ``count`` CPU devices, so that a sweep's members are sharded over them and each
+    device's share runs on its own core. Must run before JAX's first computation (jaxauv's
+    imports do not compute)."""
+    import jax
+
+    if count < 1:
+        raise SystemExit(f"jaxauv: error: --cpu-devices={count} is invalid: need >= 1")
+    if count > 1:
+        jax.config.update("jax_num_cpu_devices", count)
+
+
 def main(argv: list[str] | None = None) -> None:
     """Entry point of the ``jaxauv`` console script."""
     args = tyro.extras.subcommand_cli_from_dict(
         {"train": TrainArgs, "evaluate": EvaluateArgs, "plot": PlotArgs}, args=argv)
     enable_compilation_cache()
+    if isinstance(args, TrainArgs):
+        use_cpu_devices(args.cpu_devices)
     commands = {TrainArgs: train_command, EvaluateArgs: evaluate_command, PlotArgs: plot_command}
     try:
         commands[type(args)](args)

@@ -151,3 +151,11 @@ def test_shared_currents_step_one_solver_per_group():
     carry, metrics = jax.jit(trainer.chunk)(carry, trainer.hparams)
     assert all(np.isfinite(np.asarray(v)).all() for v in metrics.values())
     assert all(leaf.shape[0] == 2 for leaf in jax.tree.leaves(carry.env_state.env_state.currents))
+
+
+def test_cli_rejects_a_bad_cpu_device_count_before_training(monkeypatch):
+    from jaxauv import cli
+
+    monkeypatch.setattr(train, "run", lambda *a, **k: pytest.fail("trained with a bad count"))
+    with pytest.raises(SystemExit, match=r"--cpu-devices=0 is invalid"):
+        cli.main(["train", "--budget", "smoke", "--cpu-devices", "0"])
