@@ -2,12 +2,14 @@
 
 For each scenario, current mode and batch size: compile time (``lower().compile()``) apart from
 run time, run time the median of ``--repeats`` calls of ``--steps`` decision steps after a warm-up,
-each blocked with ``jax.block_until_ready``. ``--devices N`` starts JAX with N CPU devices and
-shards the batch of environments over them (one program per device, so each core runs its own
-share; a batch that N does not divide runs on one device). Auto-reset is on (as in training and in the reference
+each blocked with ``jax.block_until_ready``. Auto-reset is on (as in training and in the reference
 JaxMARL benchmark of ``shared/reference``) through :class:`jaxauv.VecEnv`, whose reset runs under a
-``lax.cond`` only on steps where an episode ends. Observations
-and rewards are folded into a checksum so XLA cannot drop them. Prints a table; writes JSON.
+``lax.cond`` only on steps where an episode ends. Observations and rewards are folded into a
+checksum so XLA cannot drop them. Prints a table; writes JSON.
+
+``--devices N`` starts JAX with N CPU devices and shards the batch of environments over them: one
+program per device, so each core runs its own share. A batch that N does not divide runs on one
+device.
 """
 
 from __future__ import annotations
@@ -89,9 +91,8 @@ def bench_one(name: str, current: str, num_envs: int, num_steps: int, repeats: i
     run_s = statistics.median(times)
     env_steps = num_envs * num_steps / run_s
     return {"scenario": name, "current": current, "num_envs": num_envs, "devices": used,
-            "steps": num_steps,
-            "substeps": env.config.substeps, "compile_s": compile_s, "run_s": run_s,
-            "env_steps_per_s": env_steps, "agent_steps_per_s": env_steps * env.num_agents}
+            "steps": num_steps, "substeps": env.config.substeps, "compile_s": compile_s,
+            "run_s": run_s, "env_steps_per_s": env_steps, "agent_steps_per_s": env_steps * env.num_agents}
 
 
 def main() -> None:
