@@ -8,14 +8,15 @@ JaxMARL benchmark of ``shared/reference``) through :class:`jaxauv.VecEnv`, whose
 checksum so XLA cannot drop them. Prints a table; writes JSON.
 
 ``--devices N`` starts JAX with N CPU devices and shards the batch of environments over them: one
-program per device, so each core runs its own share. A batch that N does not divide runs on one
-device.
+program per device, so each core runs its own share. A batch that N does not divide runs on the
+largest number of them that divides it.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import platform
 import statistics
 import time
@@ -23,10 +24,10 @@ from pathlib import Path
 
 import jax
 import jax.numpy as jnp
-import numpy as np
-from jax.sharding import Mesh, NamedSharding, PartitionSpec
+from jax.sharding import NamedSharding, PartitionSpec
 
 import jaxauv
+from jaxauv import train
 
 
 def make_rollout(env, params, num_envs: int, num_steps: int, num_currents: int | None):
@@ -55,18 +56,16 @@ def parse_current(spec: str) -> tuple[str, int | None]:
 
 
 def shard_batch(tree, batch_sizes: set[int], devices: list) -> tuple:
-    """Place the leaves of ``tree`` whose leading axis has one of ``batch_sizes`` split over
-    ``devices`` (that axis), the rest replicated. Returns the placed tree and the device count
-    used: 1 when some batch size is not a multiple of ``len(devices)``."""
-    if len(devices) == 1 or any(b % len(devices) for b in batch_sizes):
-        return tree, 1
-    mesh = Mesh(np.asarray(devices), ("batch",))
-    split, whole = NamedSharding(mesh, PartitionSpec("batch")), NamedSharding(mesh, PartitionSpec())
+    """Place the leaves of ``tree`` whose leading axis has one of ``batch_sizes`` split over that
+    axis, the rest replicated, on as many of ``devices`` as divide every batch size (the trainer's
+    :func:`jaxauv.train.member_sharding` rule). Returns the placed tree and the device count."""
+    split = train.member_sharding(math.gcd(*batch_sizes), devices)
+    whole = NamedSharding(split.mesh, PartitionSpec())
 
     def place(x):
         return jax.device_put(x, split if x.ndim and x.shape[0] in batch_sizes else whole)
 
-    return jax.tree.map(place, tree), len(devices)
+    return jax.tree.map(place, tree), split.mesh.size
 
 
 def bench_one(name: str, current: str, num_envs: int, num_steps: int, repeats: int,
@@ -130,7 +129,7 @@ def main() -> None:
             for batch in args.batches:
                 row = bench_one(name, current, batch, args.steps, args.repeats, devices)
                 rows.append(row)
-                note = "" if row["devices"] == len(devices) else f"  (on {row['devices']} device)"
+                note = "" if row["devices"] == len(devices) else f"  (on {row['devices']} device(s))"
                 print(f"{name:>8} {current:>9} {batch:>6} {row['compile_s']:>10.2f} "
                       f"{row['run_s']:>8.3f} {row['env_steps_per_s']:>12,.0f} "
                       f"{row['agent_steps_per_s']:>14,.0f}{note}", flush=True)
