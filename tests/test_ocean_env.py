@@ -35,6 +35,32 @@ def test_no_nan_over_a_full_episode_with_rans_current(name):
     assert 0.02 < float(jnp.max(water)) * 2.5 < 3.0  # the AUVs feel a current of a sane speed
 
 
+@pytest.mark.parametrize("model", ["analytic", "rans"])
+def test_cached_water_is_the_current_at_the_auvs(model):
+    """The step samples the current once, at its end; the next step's vehicles move in that
+    sample, so it must equal the state's current sampled at the state's positions."""
+    env, params = jaxauv.make("4v2", current=model)
+
+    def check(state):
+        u, rate = current_model.sample(env.config, params, state.current, state.auv_pos, 0.0)
+        return (jnp.max(jnp.abs(u - state.water)), jnp.max(jnp.abs(rate - state.water_rate)),
+                jnp.max(jnp.abs(u)))
+
+    def run(key):
+        _, state = env.reset(key, params)
+
+        def body(state, k):
+            _, state, *_ = env.step(k, state, jnp.full((4,), 4, jnp.int32), params)
+            return state, check(state)
+
+        return check(state), jax.lax.scan(body, state, jax.random.split(key, 3))[1]
+
+    (du0, drate0, speed0), (du, drate, speed) = jax.jit(run)(KEY)
+    assert float(speed0) > 0.01 and float(jnp.min(speed)) > 0.01  # there is a current to check
+    assert max(float(du0), float(jnp.max(du))) == 0.0
+    assert max(float(drate0), float(jnp.max(drate))) == 0.0
+
+
 def test_shared_realisations():
     env, params = jaxauv.make("4v2", current="rans", episode_length=3)
     vec = jaxauv.VecEnv(env, 6, num_currents=2)

@@ -14,8 +14,6 @@ component that points out of it.
 
 from __future__ import annotations
 
-from collections.abc import Callable
-
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -63,25 +61,28 @@ def _walls(config: EnvConfig, pos: jnp.ndarray, vel: jnp.ndarray):
     return clipped, jnp.where(outward, 0.0, vel)
 
 
-CurrentSampler = Callable[[jnp.ndarray, jnp.ndarray], tuple[jnp.ndarray, jnp.ndarray]]
-
-
 def integrate(config: EnvConfig, params: EnvParams, pos: jnp.ndarray, vel: jnp.ndarray,
-              thrust_n: jnp.ndarray, max_speed: jnp.ndarray,
-              sample_current: CurrentSampler) -> tuple[jnp.ndarray, jnp.ndarray]:
-    """Run ``config.substeps`` physics steps; ``sample_current(pos, t_offset) -> (u, du/dt)``.
+              thrust_n: jnp.ndarray, max_speed: jnp.ndarray, water: jnp.ndarray,
+              water_rate: jnp.ndarray) -> tuple[jnp.ndarray, jnp.ndarray]:
+    """Run ``config.substeps`` physics steps from ``pos``, ``vel`` ``[N, 3]``.
 
-    The current is sampled once per decision step, at the vehicles' positions at its start, and
-    carried through the sub-steps as ``u + (du/dt) tau``: a vehicle moves at most ~5 m in a
-    decision step, a twentieth of an ocean grid cell, while sampling at every sub-step would
-    multiply the cost of the current twenty-fold.
+    ``water`` (m/s) and ``water_rate`` (m/s^2), ``[N, 3]``, are the current and its time
+    derivative at the vehicles at the start of the decision step; the sub-steps see
+    ``water + water_rate tau``. A vehicle moves at most ~5 m in a decision step, a twentieth of
+    an ocean grid cell, while sampling at every sub-step would multiply the cost of the current
+    twenty-fold. Both are ignored in still water (``config.current == "none"``).
     """
     dt = config.physics_dt
     decay = jnp.exp(-params.damping * dt)
     still = config.current == "none"  # lift and virtual mass vanish identically in still water
-    u0, dudt = (None, None) if still else tuple(x.T for x in sample_current(pos, jnp.float32(0.0)))
     area = hydro.frontal_area(params.diameter)
     thrust_n = thrust_n.T
+    if not still:
+        # du/dt is held over the decision step, so the virtual-mass force is too.
+        volume = params.mass / params.rho
+        thrust_n = thrust_n + hydro.virtual_mass_force(water_rate.T, params.rho,
+                                                       params.virtual_mass_coef, volume)
+        u0, dudt = water.T, water_rate.T
 
     def substep(carry, k):
         pos, vel = carry
@@ -90,7 +91,7 @@ def integrate(config: EnvConfig, params: EnvParams, pos: jnp.ndarray, vel: jnp.n
             force = thrust_n + hydro.drag_force(-vel, params.rho, params.drag_coef, area, 0)
         else:
             u = u0 + dudt * (k * dt)
-            force = thrust_n + hydro.net_force(u, dudt, vel, params, 0)
+            force = thrust_n + hydro.drag_and_lift(u - vel, hydro.heading(vel, 0), params, 0)
         relative = (vel - u) * decay + force / params.mass * dt
         vel = u + _limit_speed(relative, max_speed)
         pos, vel = _walls(config, pos + vel * dt, vel)

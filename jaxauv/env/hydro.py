@@ -27,11 +27,28 @@ def frontal_area(diameter: jnp.ndarray) -> jnp.ndarray:
     return jnp.pi * jnp.square(diameter) / 4.0
 
 
+def _speed(u_rel: jnp.ndarray, axis: int) -> tuple[jnp.ndarray, jnp.ndarray]:
+    """``|u_rel|^2`` and the smoothed ``sqrt(|u_rel|^2 + tiny^2)``, one reduction for both."""
+    speed2 = jnp.sum(jnp.square(u_rel), axis=axis, keepdims=True)
+    return speed2, jnp.sqrt(speed2 + _TINY**2)
+
+
+def _drag(u_rel, root, rho, drag_coef, area) -> jnp.ndarray:
+    return 0.5 * rho * drag_coef * area * (root - _TINY) * u_rel
+
+
+def _lift(u_rel, head, speed2, root, rho, lift_slope, area, axis: int) -> jnp.ndarray:
+    unit = u_rel / root
+    along = jnp.sum(head * unit, axis=axis, keepdims=True)  # cos(a), signed
+    perpendicular = head - along * unit  # length sin(a)
+    return 0.5 * rho * lift_slope * area * speed2 * jnp.abs(along) * perpendicular
+
+
 def drag_force(u_rel: jnp.ndarray, rho, drag_coef, area, axis: int = -1) -> jnp.ndarray:
     """Drag of Eq. 4 in N, ``[..., 3]``, along ``u_rel`` (m/s). ``axis`` (here and below): the
     vector-component axis (``0`` for the component-major ``[3, N]`` layout of the integrator)."""
-    speed = jnp.sqrt(jnp.sum(jnp.square(u_rel), axis=axis, keepdims=True) + _TINY**2) - _TINY
-    return 0.5 * rho * drag_coef * area * speed * u_rel
+    _, root = _speed(u_rel, axis)
+    return _drag(u_rel, root, rho, drag_coef, area)
 
 
 def heading(vehicle_vel: jnp.ndarray, axis: int = -1) -> jnp.ndarray:
@@ -49,11 +66,8 @@ def lift_force(u_rel: jnp.ndarray, head: jnp.ndarray, rho, lift_slope, area,
     ``F_L = 1/2 rho A c_L_alpha |u_rel|^2 |h.u_hat| (h - (h.u_hat) u_hat)``, where the last factor
     has length ``sin(a)``. Zero in still water (the vehicle points where it goes).
     """
-    speed2 = jnp.sum(jnp.square(u_rel), axis=axis, keepdims=True)
-    unit = u_rel / jnp.sqrt(speed2 + _TINY**2)
-    along = jnp.sum(head * unit, axis=axis, keepdims=True)  # cos(a), signed
-    perpendicular = head - along * unit  # length sin(a)
-    return 0.5 * rho * lift_slope * area * speed2 * jnp.abs(along) * perpendicular
+    speed2, root = _speed(u_rel, axis)
+    return _lift(u_rel, head, speed2, root, rho, lift_slope, area, axis)
 
 
 def virtual_mass_force(dudt: jnp.ndarray, rho, virtual_mass_coef, volume) -> jnp.ndarray:
@@ -61,13 +75,17 @@ def virtual_mass_force(dudt: jnp.ndarray, rho, virtual_mass_coef, volume) -> jnp
     return rho * virtual_mass_coef * volume * dudt
 
 
+def drag_and_lift(u_rel: jnp.ndarray, head: jnp.ndarray, params, axis: int = -1) -> jnp.ndarray:
+    """``drag_force + lift_force`` in N with ``params``' coefficients, sharing ``|u_rel|``."""
+    area = frontal_area(params.diameter)
+    speed2, root = _speed(u_rel, axis)
+    return (_drag(u_rel, root, params.rho, params.drag_coef, area)
+            + _lift(u_rel, head, speed2, root, params.rho, params.lift_slope, area, axis))
+
+
 def net_force(u_water: jnp.ndarray, dudt: jnp.ndarray, vehicle_vel: jnp.ndarray,
               params, axis: int = -1) -> jnp.ndarray:
     """Sum of Eq. 4-6 on each vehicle, ``[N, 3]`` N (Algorithm 1 lines 9-10)."""
-    area = frontal_area(params.diameter)
     volume = params.mass / params.rho
-    u_rel = u_water - vehicle_vel
-    return (drag_force(u_rel, params.rho, params.drag_coef, area, axis)
-            + lift_force(u_rel, heading(vehicle_vel, axis), params.rho, params.lift_slope, area,
-                         axis)
+    return (drag_and_lift(u_water - vehicle_vel, heading(vehicle_vel, axis), params, axis)
             + virtual_mass_force(dudt, params.rho, params.virtual_mass_coef, volume))

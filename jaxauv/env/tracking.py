@@ -3,8 +3,10 @@
 One decision step (paper Algorithm 3 lines 9-11, with Algorithm 1 inside):
 
 1. actions -> thrust (``stay`` and depleted or dead AUVs: none);
-2. ``substeps`` physics steps of ``physics_dt``: current sampled at each vehicle, Eq. 4-6 forces,
-   damping, speed limit, walls (:mod:`jaxauv.env.dynamics`);
+2. ``substeps`` physics steps of ``physics_dt``: the current at each vehicle, Eq. 4-6 forces,
+   damping, speed limit, walls (:mod:`jaxauv.env.dynamics`). The current is sampled once per
+   step, at the vehicles' new positions in the advanced field, for the observation; the state
+   keeps that sample (``water``, ``water_rate``) for the next step's sub-steps;
 3. energy bookkeeping; targets move (bounded random walk of their velocity, kept in the domain);
    the current advances by one decision interval;
 4. reward (Eq. 24-30, :mod:`jaxauv.env.reward`) and sonar observations
@@ -92,9 +94,11 @@ class TrackingEnv:
             step=jnp.zeros((), jnp.int32), auv_pos=auv_pos, auv_vel=zeros, auv_prev_vel=zeros,
             energy=attrs.energy_capacity, alive=jnp.ones((cfg.num_agents,), bool), attrs=attrs,
             target_pos=target_pos, target_vel=target_vel,
-            assignment=jnp.zeros((cfg.num_agents,), jnp.int32), current=current)
-        state = state.replace(assignment=self.assign(state, params))
-        obs, _ = self._observe(k_obs, state, params, current)
+            assignment=jnp.zeros((cfg.num_agents,), jnp.int32), water=zeros, water_rate=zeros,
+            current=current)
+        state = self._sample_water(state.replace(assignment=self.assign(state, params)), params,
+                                   current)
+        obs, _ = observation.sense(k_obs, state, params, state.water, cfg.episode_length)
         return obs, state
 
     def assign(self, state: EnvState, params: EnvParams) -> jnp.ndarray:
@@ -157,20 +161,19 @@ class TrackingEnv:
                         params: EnvParams, current, next_current):
         """:meth:`step` in a current given from outside (e.g. shared by several environments).
 
-        The vehicles move in ``current``; observations see ``next_current``, the field one
-        decision step later. ``state.current`` is passed through untouched.
+        The vehicles move in ``current``, as sampled at their positions in ``state.water`` (by
+        the reset or the previous step, whose ``next_current`` is this step's ``current``);
+        observations see ``next_current``, the field one decision step later, sampled into the
+        returned state's ``water``. ``state.current`` is passed through untouched.
         """
         cfg = self.config
         k_tgt, k_obs = jax.random.split(key)
         actions = jnp.asarray(actions, jnp.int32)
         can_move = state.alive & (state.energy > 0)
         thrust = dynamics.thrust(actions, state.attrs.max_thrust, can_move)
-
-        def sample_current(pos, t_offset):
-            return current_model.sample(cfg, params, current, pos, t_offset)
-
         auv_pos, auv_vel = dynamics.integrate(cfg, params, state.auv_pos, state.auv_vel, thrust,
-                                              state.attrs.max_speed, sample_current)
+                                              state.attrs.max_speed, state.water,
+                                              state.water_rate)
         used = dynamics.energy_used(actions, state.attrs.power, can_move, cfg.decision_dt)
         target_pos, target_vel = self._move_targets(k_tgt, state, params)
         state = state.replace(
@@ -181,7 +184,8 @@ class TrackingEnv:
         rewards, terms = reward.compute(params, cfg.collision_mode, state.auv_pos, state.auv_vel,
                                         state.auv_prev_vel, state.target_pos, state.target_vel,
                                         state.assignment, state.alive)
-        obs, detections = self._observe(k_obs, state, params, next_current)
+        state = self._sample_water(state, params, next_current)
+        obs, detections = observation.sense(k_obs, state, params, state.water, cfg.episode_length)
         terminated = ~jnp.any(state.alive & (state.energy > 0))
         truncated = state.step >= cfg.episode_length
         my_target = state.assignment
@@ -201,9 +205,12 @@ class TrackingEnv:
         }
         return obs, state, rewards, terminated | truncated, info
 
-    def _observe(self, key, state: EnvState, params: EnvParams, current):
-        water, _ = current_model.sample(self.config, params, current, state.auv_pos, 0.0)
-        return observation.sense(key, state, params, water, self.config.episode_length)
+    def _sample_water(self, state: EnvState, params: EnvParams, current) -> EnvState:
+        """``state`` with the current and its rate sampled at the AUVs (one sample per step)."""
+        if self.config.current == "none":
+            return state
+        water, rate = current_model.sample(self.config, params, current, state.auv_pos, 0.0)
+        return state.replace(water=water, water_rate=rate)
 
     def _move_targets(self, key, state: EnvState, params: EnvParams):
         """Bounded random walk of each target's velocity; reflected away from the domain edges."""

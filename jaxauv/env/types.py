@@ -218,7 +218,9 @@ class VehicleAttributes:
 class EnvState:
     """Full simulation state of one environment (pytree).
 
-    Shapes: N agents, M targets. ``current`` is the state of the configured current model.
+    Shapes: N agents, M targets. ``current`` is the state of the configured current model;
+    ``water`` and ``water_rate`` its sample at the AUVs, taken at reset and at the end of each
+    step (for the observation) and reused by the next step's vehicle dynamics.
     """
 
     step: jnp.ndarray  # int32 [], decision steps taken
@@ -231,4 +233,6 @@ class EnvState:
     target_pos: jnp.ndarray  # [M, 3] m
     target_vel: jnp.ndarray  # [M, 3] m/s
     assignment: jnp.ndarray  # [N] int32 target index tracked by each AUV
+    water: jnp.ndarray  # [N, 3] m/s current at each AUV (zeros in still water)
+    water_rate: jnp.ndarray  # [N, 3] m/s^2 its time derivative there
     current: Any  # pytree of the current model
