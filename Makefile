@@ -46,6 +46,7 @@ bench: $(STAMP)  ## environment and ocean-solver throughput benchmarks (JSON in 
 	$(PY) experiments/bench_env.py --quick --devices $(CORES) --json results/bench/env_sharded.json
 	$(PY) experiments/bench_ocean.py --json results/bench/ocean.json
 	$(PY) experiments/bench_ocean.py --quick --threads 1 --json results/bench/ocean_1thread.json
+	$(PY) experiments/bench_ocean.py --quick --scheme rk2 --json results/bench/ocean_rk2.json
 
 bench-train: $(STAMP)  ## training throughput, 4v2/12v4 x 1/8 seeds (JSON in results/bench)
 	$(PY) experiments/bench_train.py --out results/bench/train.json

@@ -10,12 +10,16 @@ skipped and listed as such.
 The solver inside the environment (one realisation per env, or K shared per batch) is measured by
 ``experiments/bench_env.py --currents none rans rans:8``.
 
+``--scheme rk2`` times the SSP-RK2 stepper instead of the default Adams-Bashforth 2 (twice the
+tendencies and projections per step).
+
 ``--threads 1`` runs on one core. XLA's CPU runtime sizes its thread pool from the process's CPU
-affinity, and on a small machine a single 32x32x8 field is faster on one thread: its ~70 kernels of
+affinity, and on a small machine a single 32x32x8 field is faster on one thread: its ~40 kernels of
 ~8k cells each are too small to split, and handing them between threads costs more than it saves.
 
     python experiments/bench_ocean.py --quick --json bench_ocean.json
     python experiments/bench_ocean.py --quick --threads 1
+    python experiments/bench_ocean.py --quick --scheme rk2
 """
 
 from __future__ import annotations
@@ -66,8 +70,10 @@ def _state_mib(shape: tuple[int, int, int], batch: int) -> float:
 
 
 def bench_solver(shape: tuple[int, int, int], batch: int, repeats: int, call_repeats: int,
-                 loop_seconds: float) -> dict:
-    config = ocean.OceanConfig(shape=shape)
+                 loop_seconds: float, scheme: str = "ab2") -> dict:
+    # RK2 keeps its wider Courant limit; the default dt is far inside both.
+    config = ocean.OceanConfig(shape=shape, scheme=scheme,
+                               courant_max=0.8 if scheme == "rk2" else 0.5)
     keys = jax.random.split(jax.random.PRNGKey(0), batch)
     init = jax.jit(jax.vmap(lambda k: ocean.random_init(config, k)))
     states = jax.block_until_ready(init(keys))
@@ -91,14 +97,13 @@ def bench_solver(shape: tuple[int, int, int], batch: int, repeats: int, call_rep
     _timed(loop_compiled, states)
     loop_s = _median_time(loop_compiled, (states,), repeats)
     return {
-        "grid": "x".join(map(str, shape)), "batch": batch, "compile_s": compile_s,
+        "grid": "x".join(map(str, shape)), "batch": batch, "scheme": scheme,
+        "compile_s": compile_s,
         "loop_compile_s": loop_compile_s, "step_call_ms": 1e3 * step_s,
         "loop_steps": n_steps, "loop_ms_per_step": 1e3 * loop_s / n_steps,
         "field_steps_per_s": batch * n_steps / loop_s,
     }
 
-
-# ------------------------------------------------------------------------ environment-level part
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -112,12 +117,14 @@ def main() -> None:
                         help="target duration of one timed fori_loop run")
     parser.add_argument("--max-mib", type=float, default=2048.0,
                         help="skip combinations whose state exceeds this many MiB")
+    parser.add_argument("--scheme", choices=ocean.SCHEMES, default="ab2",
+                        help="time scheme of the solver (default ab2)")
     parser.add_argument("--threads", type=int, default=None,
                         help="run on this many cores (default: all the process may use)")
     args = parser.parse_args()
     cores = (limit_threads(args.threads) if args.threads is not None
              else sorted(os.sched_getaffinity(0)))
-    print(f"running on {len(cores)} core(s): {cores}")
+    print(f"scheme {args.scheme}, running on {len(cores)} core(s): {cores}")
 
     rows, skipped = [], []
     for shape in GRIDS:
@@ -131,7 +138,7 @@ def main() -> None:
             else:
                 rows.append(bench_solver(shape, batch, args.repeats,
                                          args.call_repeats if batch == 1 else args.repeats,
-                                         args.loop_seconds))
+                                         args.loop_seconds, args.scheme))
                 r = rows[-1]
                 print(f"{r['grid']:>9} x{r['batch']:<5} compile {r['compile_s']:6.2f} s  "
                       f"step call {r['step_call_ms']:9.3f} ms  loop {r['loop_ms_per_step']:9.3f} "
@@ -143,7 +150,7 @@ def main() -> None:
         meta = {"jax": jax.__version__, "device": str(jax.devices()[0]),
                 "machine": platform.machine(), "processor": platform.processor(),
                 "repeats": args.repeats, "call_repeats": args.call_repeats, "quick": args.quick,
-                "cores": cores}
+                "cores": cores, "scheme": args.scheme}
         with open(args.json, "w") as f:
             json.dump({"meta": meta, "solver": rows, "skipped": skipped}, f, indent=2)
 

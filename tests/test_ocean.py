@@ -21,11 +21,13 @@ _project = jax.jit(ocean.project, static_argnums=0)
 _divergence = jax.jit(ocean.divergence, static_argnums=0)
 
 
-def _laminar(shape, extent, nu_h=0.0, nu_v=0.0, u_max=1.0, dt=0.05) -> ocean.OceanConfig:
+def _laminar(shape, extent, nu_h=0.0, nu_v=0.0, u_max=1.0, dt=0.04,
+             scheme="ab2") -> ocean.OceanConfig:
     """closure="none" box with viscosity nu (molecular) + the given backgrounds."""
     return ocean.OceanConfig(shape=shape, extent=extent, closure="none", nu_h_background=nu_h,
                              nu_v_background=nu_v, nu_h_max=max(nu_h, 1.0), nu_v_max=max(nu_v, 1.0),
-                             u_max=u_max, w_max=0.0, n_vortices=0, tide_speed=0.0, dt=dt)
+                             u_max=u_max, w_max=0.0, n_vortices=0, tide_speed=0.0, dt=dt,
+                             scheme=scheme)
 
 
 def _columns(field2d: np.ndarray, nz: int) -> np.ndarray:
@@ -34,9 +36,12 @@ def _columns(field2d: np.ndarray, nz: int) -> np.ndarray:
 
 # ----------------------------------------------------------------------------- exact solutions
 
-def _taylor_green_error(n: int, nu_h: float = 0.05, dt: float = 0.05, steps: int = 200) -> float:
+def _taylor_green_error(n: int, scheme: str, dt: float, nu_h: float = 0.05,
+                        duration: float = 10.0) -> float:
     """Relative error of E(t) against exp(-4 nu t) for u = sin x cos y, v = -cos x sin y."""
-    config = _laminar((n, n, 2), ((0.0, TWO_PI), (0.0, TWO_PI), (-1.0, 0.0)), nu_h=nu_h, dt=dt)
+    steps = round(duration / dt)
+    config = _laminar((n, n, 2), ((0.0, TWO_PI), (0.0, TWO_PI), (-1.0, 0.0)), nu_h=nu_h, dt=dt,
+                      scheme=scheme)
     xu, yu, _ = ocean.grid_coordinates(config, 0)
     xv, yv, _ = ocean.grid_coordinates(config, 1)
     u = np.sin(xu)[:, None] * np.cos(yu)[None, :]
@@ -49,10 +54,13 @@ def _taylor_green_error(n: int, nu_h: float = 0.05, dt: float = 0.05, steps: int
     return abs(float(ratio) / exact - 1.0)
 
 
-def test_taylor_green_energy_decay_converges():
-    # 200 steps to t = 10 s, E falls to e^-2; U3 damping and the Laplacian's modified wavenumber
-    # are both second order or better, so refining 24 -> 48 must shrink the error.
-    coarse, fine = _taylor_green_error(24), _taylor_green_error(48)
+@pytest.mark.parametrize("scheme", ocean.SCHEMES)
+def test_taylor_green_energy_decay_converges(scheme):
+    # To t = 10 s, E falls to e^-2; U3 damping, the Laplacian's modified wavenumber and both time
+    # schemes are second order or better, so refining 24 -> 48 (dt within the stability limits,
+    # which shrink with dx) must shrink the error.
+    coarse = _taylor_green_error(24, scheme, dt=0.04)
+    fine = _taylor_green_error(48, scheme, dt=0.016)
     assert coarse < 0.02 and fine < 0.02
     assert fine < 0.5 * coarse, (coarse, fine)
 
@@ -71,10 +79,10 @@ def test_kolmogorov_flow_horizontal():
     # u = A sin(k y) with F = nu k^2 A sin(k y) is an exact steady solution (advection vanishes).
     nu, amp = 0.2, 0.1
     config = _laminar((4, 16, 2), ((0.0, TWO_PI), (0.0, TWO_PI), (-1.0, 0.0)), nu_h=nu,
-                      u_max=amp, dt=0.25)
+                      u_max=amp, dt=0.125)
     _, yu, _ = ocean.grid_coordinates(config, 0)
     profile = np.broadcast_to(np.sin(yu)[None, :, None], config.shape)
-    amplitude = _kolmogorov_amplitude(config, profile, nu * amp, steps=200)  # 10 e-folds
+    amplitude = _kolmogorov_amplitude(config, profile, nu * amp, steps=400)  # 10 e-folds
     assert abs(amplitude / amp - 1.0) < 0.03, amplitude
 
 
@@ -83,10 +91,10 @@ def test_kolmogorov_flow_vertical_free_slip():
     # steady state of the vertical viscous operator including its wall treatment.
     nu, amp = 0.2, 0.1
     config = _laminar((4, 4, 16), ((0.0, 1.0), (0.0, 1.0), (-math.pi, 0.0)), nu_v=nu, u_max=amp,
-                      dt=0.08)
+                      dt=0.04)
     _, _, zu = ocean.grid_coordinates(config, 0)
     profile = np.broadcast_to(np.cos(zu + math.pi)[None, None, :], config.shape)
-    amplitude = _kolmogorov_amplitude(config, profile, nu * amp, steps=600)  # 9.6 e-folds
+    amplitude = _kolmogorov_amplitude(config, profile, nu * amp, steps=1200)  # 9.6 e-folds
     assert abs(amplitude / amp - 1.0) < 0.03, amplitude
 
 
@@ -148,6 +156,19 @@ def test_long_default_run_stays_finite_and_solenoidal(default_config):
     assert float(ocean.max_courant(config, final.velocity, config.dt)) < config.courant_max
     div = _divergence(config, final.velocity)
     assert float(jnp.max(jnp.abs(div))) < 1e-5 * peak / min(config.spacing)
+
+
+def test_ab2_agrees_with_rk2_on_the_default_ocean(default_config):
+    # Both schemes are second order and dt = 2 s is far below the flow's time scales, so over an
+    # episode (300 steps) they must agree closely; a stale Adams-Bashforth history would not.
+    rk2 = dataclasses.replace(default_config, scheme="rk2")
+    key = jax.random.PRNGKey(4)
+    a = _simulate(default_config, _random_init(default_config, key), 300)
+    b = _simulate(rk2, _random_init(rk2, key), 300)
+    scale = float(jnp.max(jnp.abs(b.velocity)))
+    assert float(jnp.max(jnp.abs(a.velocity - b.velocity))) < 1e-4 * scale
+    rate = float(jnp.max(jnp.abs(b.dudt)))
+    assert float(jnp.max(jnp.abs(a.dudt - b.dudt))) < 1e-2 * rate
 
 
 def test_step_jit_vmap_and_dudt(default_config):
@@ -258,10 +279,13 @@ def test_sample_is_exact_for_linear_fields_and_periodic(default_config):
     ("dt", {"dt": -1.0}),
     ("substeps", {"substeps": 0}),
     ("courant_max", {"courant_max": 0.0}),
+    ("courant_max", {"courant_max": 0.7}),  # above AB2's von Neumann limit (0.58)
+    ("scheme", {"scheme": "euler"}),
     ("u_max", {"u_max": 0.0}),
     ("w_max", {"w_max": -1.0}),
     ("advective CFL limit", {"dt": 30.0}),
     ("explicit diffusion limit", {"nu_h_max": 2000.0}),
+    ("combined advection-diffusion limit", {"dt": 6.0}),  # each limit alone holds
 ])
 def test_bad_config_raises(field, kwargs):
     with pytest.raises(ValueError, match=field):
@@ -273,6 +297,7 @@ def test_validate_suggests_a_working_dt(default_config):
         default_config.validate(60.0)
     suggested = float(str(err.value).rsplit("dt <= ", 1)[1].split(" s")[0])
     default_config.validate(suggested * 0.999)
-    sub = dataclasses.replace(default_config, substeps=5)
+    sub = dataclasses.replace(default_config, substeps=15)
     sub.validate(60.0)  # sub-steps lift the limit
+    ocean.OceanConfig(scheme="rk2", courant_max=0.8)  # within RK2's wider limit (0.87)
     assert hash(sub) != hash(default_config)

@@ -84,6 +84,6 @@ def test_shared_realisations():
 
 
 def test_unstable_ocean_config_is_rejected_at_make():
-    coarse_fast = ocean.OceanConfig(shape=(64, 64, 8), nu_h_max=100.0)
+    coarse_fast = ocean.OceanConfig(shape=(64, 64, 8), nu_h_max=20.0)  # valid at dt = 2 s
     with pytest.raises(ValueError, match="limit"):
         jaxauv.make("4v2", current="rans", substeps=100, ocean=coarse_fast)

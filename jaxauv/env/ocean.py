@@ -58,19 +58,28 @@ Discretisation
   a fourth-order centred difference plus a ``|u| dx^3 / 12`` hyper-diffusion that damps only the
   grid scale. Velocities are averaged to each component's points.
 * Diffusion: conservative flux form, second order, viscosity averaged to the flux points.
-* Time: SSP Runge-Kutta 2 (Heun; Shu & Osher 1988, J. Comput. Phys. 77, 439) with a Chorin (1968)
-  projection after each of its two stages; the eddy viscosity is frozen over one (sub-)step.
+* Time (``scheme``): Adams-Bashforth 2 by default, ``u* = u^n + h (3/2 F^n - 1/2 F^(n-1))`` with
+  ``F`` advection, diffusion and body force, then one Chorin (1968) projection per step (the
+  classic explicit projection method; AB2 is the momentum stepper of e.g. MITgcm). One tendency and
+  one projection per step; the previous tendency is kept in the state, and the first step (from
+  :func:`init`) is forward Euler. ``scheme="rk2"``: SSP Runge-Kutta 2 (Heun; Shu & Osher 1988,
+  J. Comput. Phys. 77, 439) with a projection after each of its two stages, twice the work for a
+  wider stability region. The eddy viscosity is frozen over one (sub-)step in both.
 * Projection: in vertical modes (cosine, DCT-II, for u, v and p, which are even about the lids;
   sine, DST-I, for w on the interior faces) the Poisson equation ``D G p = D u`` of the MAC grid
   splits into one periodic 2D problem per mode, diagonal under rfft2 with the exact eigenvalues of
   the compact operators. The mode transforms are small dense matrix products, so the whole
   projection is exact to round-off.
-* Stability (host-side, :meth:`OceanConfig.validate`): advective CFL
-  ``dt (u_max/dx + u_max/dy + w_max/dz) <= courant_max`` (default 0.8; von Neumann analysis of U3
-  with SSP-RK2 gives 0.87 in 1D) and explicit diffusion
-  ``dt <= 1 / (2 (nu_h_max (1/dx^2 + 1/dy^2) + nu_v_max/dz^2))`` (the ``dx^2/(2 d nu)`` limit for an
-  anisotropic viscosity; ``closure="none"`` uses its constant viscosities), with ``dt`` per sub-step.
-  Defaults: ``dt = 2 s`` (one environment decision), limits 13.0 s (CFL) and 20.5 s (diffusion).
+* Stability (host-side, :meth:`OceanConfig.validate`), with ``h = dt / substeps``: advective CFL
+  ``h (u_max/dx + u_max/dy + w_max/dz) <= courant_max`` (default 0.5; von Neumann analysis of U3
+  gives 0.58 with AB2, 0.87 with SSP-RK2, in 1D), explicit diffusion
+  ``h <= r / (4 (nu_h_max (1/dx^2 + 1/dy^2) + nu_v_max/dz^2))`` (``r`` the reach of the scheme's
+  stability region along the negative real axis: 1 for AB2, 2 for RK2; ``closure="none"`` uses its
+  constant viscosities), and both together, ``h / h_cfl + h / h_diffusion <= 1``: each limit alone
+  is not enough, since advection and diffusion each at its limit are unstable together, while the
+  sum rule held for every mixture on the 1D symbols of both schemes.
+  Defaults: ``dt = 2 s`` (one environment decision), limits 8.1 s (CFL), 10.3 s (diffusion) and
+  4.5 s (combined).
 
 Forcing ``F`` (drawn per episode by :func:`random_init`)
 --------------------------------------------------------
@@ -101,6 +110,14 @@ import numpy as np
 from flax import struct
 
 CLOSURES = ("smagorinsky_mixing", "none")
+SCHEMES = ("ab2", "rk2")
+# Time schemes with the U3 advection: the largest 1D Courant number of von Neumann stability, and
+# the reach of the stability region along the negative real axis (explicit diffusion), in units of
+# dt times the eigenvalue: AB2 [-1, 0], SSP-RK2 [-2, 0]. The Courant limits come from the
+# amplification factors of the U3 symbol ``-c (i (8 sin t - sin 2t) / 6 + (1 - cos t)^2 / 3)``
+# scanned over t in (0, pi] (computed for this module; AB2 0.58, RK2 0.87).
+_COURANT_LIMIT = {"ab2": 0.58, "rk2": 0.87}
+_REAL_AXIS_REACH = {"ab2": 1.0, "rk2": 2.0}
 
 # Peak swirl of a Lamb-Oseen vortex, v_max = 0.63817 Gamma / (2 pi r_c) at r = 1.1209 r_c
 # (Saffman, "Vortex Dynamics", 1992, Sec. 2.6).
@@ -140,8 +157,11 @@ class OceanConfig:
         vortex_radius_range: core radius range (m); vortex_speed_range: peak swirl range (m/s).
         vortex_depth_scale: e-folding depth of the vortices (m); ``inf`` for depth-uniform.
         vortex_source_timescale: time scale (s) of the vortex-source body force; ``inf`` disables.
-        dt: default step (s) of one :func:`step`; substeps: RK2 sub-steps per :func:`step`.
-        courant_max: largest advective Courant number allowed by :meth:`validate`.
+        dt: default step (s) of one :func:`step`; substeps: time steps per :func:`step`.
+        scheme: time integration, ``"ab2"`` (Adams-Bashforth 2, one tendency and one projection
+            per step) or ``"rk2"`` (SSP-RK2 / Heun, two of each; a wider stability region).
+        courant_max: largest advective Courant number allowed by :meth:`validate`; at most the
+            scheme's von Neumann limit with U3 advection (AB2 0.58, RK2 0.87).
         u_max: horizontal speed bound (m/s) for the CFL check; ``None`` derives it from the forcing
             ranges (:attr:`speed_bound`). w_max: vertical speed bound (m/s) for the CFL check.
     """
@@ -168,7 +188,8 @@ class OceanConfig:
     vortex_source_timescale: float = 3600.0
     dt: float = 2.0
     substeps: int = 1
-    courant_max: float = 0.8
+    scheme: str = "ab2"
+    courant_max: float = 0.5
     u_max: float | None = None
     w_max: float = 0.1
 
@@ -218,6 +239,12 @@ class OceanConfig:
                 raise _fail(name, value, "must be finite and >= 0")
         if self.closure not in CLOSURES:
             raise _fail("closure", self.closure, f"must be one of {CLOSURES}")
+        if self.scheme not in SCHEMES:
+            raise _fail("scheme", self.scheme, f"must be one of {SCHEMES}")
+        if self.courant_max > _COURANT_LIMIT[self.scheme]:
+            raise _fail("courant_max", self.courant_max,
+                        f"must be <= {_COURANT_LIMIT[self.scheme]}, the von Neumann limit of "
+                        f"scheme={self.scheme!r} with U3 advection")
         if self.smagorinsky_cs > 1:
             raise _fail("smagorinsky_cs", self.smagorinsky_cs, "expected 0 < C_s <= 1 (0.1-0.2)")
         for name, floor in (("nu_h_max", self.nu + self.nu_h_background),
@@ -267,41 +294,53 @@ class OceanConfig:
             return self.nu + self.nu_h_background, self.nu + self.nu_v_background
         return self.nu_h_max, self.nu_v_max
 
-    def stability_limits(self) -> tuple[float, float]:
-        """Largest sub-step (s) allowed by the advective CFL and by the explicit diffusion limit."""
+    def stability_limits(self) -> tuple[float, float, float]:
+        """Largest sub-step (s) allowed by the advective CFL alone, by explicit diffusion alone,
+        and by both together: ``h / cfl + h / diffusion <= 1``. Each limit alone is not enough
+        (advection and diffusion at their limits together are unstable for both schemes); the
+        sum rule is stable for all their mixtures, checked on the 1D von Neumann symbols."""
         dx, dy, dz = self.spacing
         u, w = self.speed_bound, self.w_max
         rate = u / dx + u / dy + w / dz
         cfl = self.courant_max / rate if rate > 0 else math.inf
         nu_h, nu_v = self._viscosity_bounds()
-        diff_rate = 2.0 * (nu_h * (1 / dx**2 + 1 / dy**2) + nu_v / dz**2)
-        diffusion = 1.0 / diff_rate if diff_rate > 0 else math.inf
-        return cfl, diffusion
+        diff_rate = 4.0 * (nu_h * (1 / dx**2 + 1 / dy**2) + nu_v / dz**2)  # largest eigenvalue
+        diffusion = _REAL_AXIS_REACH[self.scheme] / diff_rate if diff_rate > 0 else math.inf
+        both_unbounded = cfl == diffusion == math.inf
+        combined = math.inf if both_unbounded else 1.0 / (1.0 / cfl + 1.0 / diffusion)
+        return cfl, diffusion, combined
 
     def validate(self, dt: float | None = None) -> None:
         """Host-side stability check of a :func:`step` of ``dt`` seconds (default ``self.dt``),
         split into ``substeps`` sub-steps. Raises ``ValueError`` naming the broken limit, the
-        value, and a ``dt`` that would work."""
+        value, and a ``dt`` that would work (the combined limit)."""
         dt = self.dt if dt is None else float(dt)
         if not (math.isfinite(dt) and dt > 0):
             raise _fail("dt", dt, "must be finite and > 0")
         h, n = dt / self.substeps, self.substeps
-        cfl, diffusion = self.stability_limits()
+        cfl, diffusion, combined = self.stability_limits()
         dx, dy, dz = self.spacing
+        nu_h, nu_v = self._viscosity_bounds()
+        fix = f"use dt <= {combined * n:.4g} s or more substeps"
         if h > cfl:
             courant = self.courant_max * h / cfl
             raise ValueError(
                 f"OceanConfig: dt={dt:g} s (substeps={n}) breaks the advective CFL limit: Courant "
                 f"number {courant:.3g} > courant_max={self.courant_max:g}, assuming |u|,|v| <= "
                 f"{self.speed_bound:g} m/s and |w| <= {self.w_max:g} m/s on dx={dx:g}, dy={dy:g}, "
-                f"dz={dz:g} m; use dt <= {cfl * n:.4g} s or more substeps")
+                f"dz={dz:g} m; {fix}")
+        reach = _REAL_AXIS_REACH[self.scheme]
         if h > diffusion:
-            nu_h, nu_v = self._viscosity_bounds()
             raise ValueError(
-                f"OceanConfig: dt={dt:g} s (substeps={n}) breaks the explicit diffusion limit: "
-                f"dt/substeps={h:g} s > 1/(2 (nu_h (1/dx^2 + 1/dy^2) + nu_v/dz^2)) = "
-                f"{diffusion:.4g} s with nu_h <= {nu_h:g}, nu_v <= {nu_v:g} m^2/s; use dt <= "
-                f"{diffusion * n:.4g} s or more substeps")
+                f"OceanConfig: dt={dt:g} s (substeps={n}) breaks the explicit diffusion limit of "
+                f"scheme={self.scheme!r}: dt/substeps={h:g} s > {reach:g}/(4 (nu_h (1/dx^2 + "
+                f"1/dy^2) + nu_v/dz^2)) = {diffusion:.4g} s with nu_h <= {nu_h:g}, nu_v <= "
+                f"{nu_v:g} m^2/s; {fix}")
+        if h > combined:
+            raise ValueError(
+                f"OceanConfig: dt={dt:g} s (substeps={n}) breaks the combined advection-diffusion "
+                f"limit: h/cfl + h/diffusion = {h / cfl + h / diffusion:.3g} > 1 with the CFL "
+                f"limit {cfl:.4g} s and the diffusion limit {diffusion:.4g} s; {fix}")
 
 
 @struct.dataclass
@@ -311,6 +350,11 @@ class OceanState:
     Attributes:
         velocity: ``[3, nx, ny, nz]`` m/s, (u, v, w) on the staggered faces (module docstring).
         dudt: ``[3, nx, ny, nz]`` m/s^2, Eulerian ``(u_new - u_old) / dt`` over the last step.
+        tendency: ``[3, nx, ny, m]`` m/s^2, the unprojected right-hand side (advection,
+            diffusion, body force) at the last step's start, in vertical modes (cosine modes of
+            u and v, sine modes of w; ``m`` indexes the mode): the Adams-Bashforth history
+            (``scheme="ab2"``; :func:`init` sets it at the initial field, so the first step is
+            forward Euler). Zeros and unused with ``scheme="rk2"``.
         time: ``[]`` s since the start of the episode.
         force: ``[3, nx, ny, nz]`` m/s^2, steady body force (vortex sources), same layout.
         tide_accel: ``[3]`` m/s^2, amplitude vector of the tidal body force.
@@ -320,6 +364,7 @@ class OceanState:
 
     velocity: jax.Array
     dudt: jax.Array
+    tendency: jax.Array
     time: jax.Array
     force: jax.Array
     tide_accel: jax.Array
@@ -472,17 +517,23 @@ def divergence(config: OceanConfig, velocity: jax.Array) -> jax.Array:
     return _divergence(config, *_split(velocity))
 
 
-def _project(config: OceanConfig, components: Components) -> Components:
+def _analyse(config: OceanConfig, components: Components) -> Components:
+    """Vertical-mode coefficients ``[..., x, y, m]`` of (u, v, w): cosine modes for u and v,
+    sine modes for w (which drops the surface face: the lid)."""
+    ops = _modes(config)
+    u, v, w = components
+    return u @ ops.cos_analysis.T, v @ ops.cos_analysis.T, w @ ops.sin_analysis.T
+
+
+def _project_modes(config: OceanConfig, modes: Components) -> Components:
+    """Divergence-free part, on the grid, of a field given by its vertical modes."""
     # In vertical modes the MAC Poisson problem splits into one periodic 2D problem per mode,
     # solved by rfft2. The dense mode transforms are exact (to round-off) and, as matrix products
     # over the minor (z) axis, read the stage results in place without re-evaluating them.
     nx, ny, _ = config.shape
     dx, dy, _ = config.spacing
     ops = _modes(config)
-    u, v, w = components
-    um = u @ ops.cos_analysis.T  # [..., x, y, m]
-    vm = v @ ops.cos_analysis.T
-    wm = w @ ops.sin_analysis.T
+    um, vm, wm = modes
     div = (um - _xs(um, -1)) / dx + (vm - _ys(vm, -1)) / dy + ops.sigma * wm
     p_hat = jnp.fft.rfft2(div, axes=(-3, -2)) * ops.inverse
     p = jnp.fft.irfft2(p_hat, s=(nx, ny), axes=(-3, -2))
@@ -490,6 +541,10 @@ def _project(config: OceanConfig, components: Components) -> Components:
     vm = vm - (_ys(p, 1) - p) / dy
     wm = wm + ops.sigma * p
     return um @ ops.cos_synthesis.T, vm @ ops.cos_synthesis.T, wm @ ops.sin_synthesis.T
+
+
+def _project(config: OceanConfig, components: Components) -> Components:
+    return _project_modes(config, _analyse(config, components))
 
 
 def project(config: OceanConfig, velocity: jax.Array) -> jax.Array:
@@ -637,37 +692,72 @@ def _body_force(state: OceanState, t: jax.Array) -> Components:
     return tuple(state.force[c] + tide[c] for c in range(3))
 
 
-def _substep(config: OceanConfig, state: OceanState, u0: Components, t: jax.Array,
-             h: jax.Array) -> Components:
+def _tendency(config: OceanConfig, state: OceanState, u: Components, halos: _Halos,
+              nu: _Viscosity, t: jax.Array) -> Components:
+    """Right-hand side without the pressure gradient: ``div(nu grad u) - (u . grad) u + F``."""
+    terms = zip(_diffusion(config, halos, nu), _advection(config, halos), _body_force(state, t),
+                strict=True)
+    return tuple(diff - adv + force for diff, adv, force in terms)
+
+
+def _rk2_step(config: OceanConfig, state: OceanState, u0: Components, t: jax.Array,
+              h: jax.Array) -> Components:
     """One SSP-RK2 (Heun) step of size h, projected after each stage, viscosity frozen at u0."""
     halos0 = _velocity_halos(u0)
     nu = _viscosity_halos(config, halos0)
 
     def euler(u: Components, halos: _Halos, tt: jax.Array) -> Components:
-        terms = zip(u, _diffusion(config, halos, nu), _advection(config, halos),
-                    _body_force(state, tt), strict=True)
-        return tuple(f + h * (diff - adv + force) for f, diff, adv, force in terms)
+        rhs = _tendency(config, state, u, halos, nu, tt)
+        return tuple(f + h * r for f, r in zip(u, rhs, strict=True))
 
     u1 = _project(config, euler(u0, halos0, t))
     u2 = euler(u1, _velocity_halos(u1), t + h)
     return _project(config, tuple(0.5 * (a + b) for a, b in zip(u0, u2, strict=True)))
 
 
+def _tendency_modes(config: OceanConfig, state: OceanState, u: Components, t: jax.Array
+                    ) -> Components:
+    """:func:`_tendency` at ``u`` in vertical modes. Its only consumers are the mode matrix
+    products, so its stencils are evaluated once; a grid-space copy for the next step's history
+    would be fused into a second consumer and evaluated again."""
+    halos = _velocity_halos(u)
+    return _analyse(config, _tendency(config, state, u, halos, _viscosity_halos(config, halos),
+                                      t))
+
+
+def _ab2_step(config: OceanConfig, state: OceanState, u: Components, previous: Components,
+              t: jax.Array, h: jax.Array) -> tuple[Components, Components]:
+    """One Adams-Bashforth 2 step of size h, ``u* = u + h (3/2 F(u) - 1/2 F_previous)``, then
+    projected (the classic explicit projection method), all in vertical modes. ``previous`` and
+    the returned ``F(u)`` are mode coefficients (:func:`_analyse`)."""
+    rhs = _tendency_modes(config, state, u, t)
+    predicted = tuple(f + h * (1.5 * r - 0.5 * p)
+                      for f, r, p in zip(_analyse(config, u), rhs, previous, strict=True))
+    return _project_modes(config, predicted), rhs
+
+
 def step(config: OceanConfig, state: OceanState, dt: float | jax.Array | None = None
          ) -> OceanState:
     """Advance the mean flow by ``dt`` seconds (default ``config.dt``) in ``config.substeps``
-    sub-steps; sets ``dudt = (u_new - u_old) / dt`` (m/s^2) and ``time += dt``. Check a ``dt``
-    other than the default with ``config.validate(dt)`` on the host first."""
+    sub-steps of ``config.scheme``; sets ``dudt = (u_new - u_old) / dt`` (m/s^2) and
+    ``time += dt``. Check a ``dt`` other than the default with ``config.validate(dt)`` on the host
+    first."""
     dt = jnp.asarray(config.dt if dt is None else dt, jnp.float32)
     h = dt / config.substeps
 
     def body(_, carry):
-        u, t = carry
-        return _substep(config, state, u, t, h), t + h
+        u, previous, t = carry
+        if config.scheme == "rk2":
+            return _rk2_step(config, state, u, t, h), previous, t + h
+        u, rhs = _ab2_step(config, state, u, previous, t, h)
+        return u, rhs, t + h
 
-    u, _ = jax.lax.fori_loop(0, config.substeps, body, (_split(state.velocity), state.time))
+    u, previous, _ = jax.lax.fori_loop(
+        0, config.substeps, body, (_split(state.velocity), _split(state.tendency), state.time))
     u = _stack(u)
-    return state.replace(velocity=u, dudt=(u - state.velocity) / dt, time=state.time + dt)
+    tendency = state.tendency if config.scheme == "rk2" else _stack(previous)
+    return state.replace(velocity=u, dudt=(u - state.velocity) / dt, tendency=tendency,
+                         time=state.time + dt)
 
 
 def simulate(config: OceanConfig, state: OceanState, num_steps: int,
@@ -685,9 +775,10 @@ def init(config: OceanConfig, velocity: jax.Array, force: jax.Array | None = Non
     ``tide_accel [3]`` (m/s^2) to 0 (no tide); the tidal frequency comes from ``tide_period``."""
     velocity = project(config, jnp.asarray(velocity, jnp.float32))
     zeros = jnp.zeros_like(velocity)
-    return OceanState(
+    state = OceanState(
         velocity=velocity,
         dudt=zeros,
+        tendency=zeros,
         time=jnp.zeros((), jnp.float32),
         force=zeros if force is None else jnp.asarray(force, jnp.float32),
         tide_accel=(jnp.zeros((3,), jnp.float32) if tide_accel is None
@@ -695,6 +786,10 @@ def init(config: OceanConfig, velocity: jax.Array, force: jax.Array | None = Non
         tide_omega=jnp.asarray(2.0 * np.pi / config.tide_period, jnp.float32),
         tide_phase=jnp.asarray(tide_phase, jnp.float32),
     )
+    if config.scheme == "rk2":
+        return state
+    return state.replace(tendency=_stack(_tendency_modes(config, state, _split(velocity),
+                                                         state.time)))
 
 
 def _vortex_field(config: OceanConfig, centres: jax.Array, radii: jax.Array,
