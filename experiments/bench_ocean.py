@@ -71,8 +71,9 @@ def _state_mib(shape: tuple[int, int, int], batch: int) -> float:
 
 def bench_solver(shape: tuple[int, int, int], batch: int, repeats: int, call_repeats: int,
                  loop_seconds: float, scheme: str = "ab2") -> dict:
-    # RK2 keeps its wider Courant limit; the default dt is far inside both.
-    config = ocean.OceanConfig(shape=shape, scheme=scheme,
+    # The viscosity cap only clips, so it changes no arithmetic; 20 m^2/s (default 100) lets the
+    # default 2 s step pass the AB2 stability limits on the 64x64x16 grid too.
+    config = ocean.OceanConfig(shape=shape, scheme=scheme, nu_h_max=20.0,
                                courant_max=0.8 if scheme == "rk2" else 0.5)
     keys = jax.random.split(jax.random.PRNGKey(0), batch)
     init = jax.jit(jax.vmap(lambda k: ocean.random_init(config, k)))

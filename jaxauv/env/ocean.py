@@ -322,6 +322,8 @@ class OceanConfig:
         dx, dy, dz = self.spacing
         nu_h, nu_v = self._viscosity_bounds()
         fix = f"use dt <= {combined * n:.4g} s or more substeps"
+        viscous_fix = (f"{fix} (or lower nu_h_max / nu_v_max"
+                       + (", or scheme='rk2')" if self.scheme == "ab2" else ")"))
         if h > cfl:
             courant = self.courant_max * h / cfl
             raise ValueError(
@@ -335,12 +337,12 @@ class OceanConfig:
                 f"OceanConfig: dt={dt:g} s (substeps={n}) breaks the explicit diffusion limit of "
                 f"scheme={self.scheme!r}: dt/substeps={h:g} s > {reach:g}/(4 (nu_h (1/dx^2 + "
                 f"1/dy^2) + nu_v/dz^2)) = {diffusion:.4g} s with nu_h <= {nu_h:g}, nu_v <= "
-                f"{nu_v:g} m^2/s; {fix}")
+                f"{nu_v:g} m^2/s; {viscous_fix}")
         if h > combined:
             raise ValueError(
                 f"OceanConfig: dt={dt:g} s (substeps={n}) breaks the combined advection-diffusion "
                 f"limit: h/cfl + h/diffusion = {h / cfl + h / diffusion:.3g} > 1 with the CFL "
-                f"limit {cfl:.4g} s and the diffusion limit {diffusion:.4g} s; {fix}")
+                f"limit {cfl:.4g} s and the diffusion limit {diffusion:.4g} s; {viscous_fix}")
 
 
 @struct.dataclass
