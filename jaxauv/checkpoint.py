@@ -38,5 +38,12 @@ def restore(directory: Path, carry: Any, metrics: dict[str, np.ndarray]
             return None
         target = jax.tree.map(ocp.utils.to_shape_dtype_struct, {"carry": carry,
                                                                 "metrics": metrics})
-        tree = manager.restore(step, args=ocp.args.StandardRestore(target))
+        try:
+            tree = manager.restore(step, args=ocp.args.StandardRestore(target))
+        except ValueError as err:
+            raise ValueError(
+                f"the checkpoint in {directory} does not match this run's training state (its "
+                "structure differs: written by another jaxauv version or config); resume it with "
+                "the version that wrote it, or start a fresh run in another output directory"
+            ) from err
     return step, tree["carry"], {k: np.asarray(v) for k, v in tree["metrics"].items()}

@@ -134,6 +134,16 @@ def test_resume_with_different_config_raises(smoke_run):
         train.run(other, out=out, resume=True, progress=False)
 
 
+def test_checkpoint_of_another_structure_raises_a_clear_error(tmp_path):
+    # E.g. a run written before the state gained a field: say what is wrong, not only which key.
+    from jaxauv import checkpoint
+    metrics = {"m": np.zeros(2, np.float32)}
+    checkpoint.save(tmp_path, 1, {"a": np.ones(3, np.float32)}, metrics)
+    newer = {"a": np.ones(3, np.float32), "b": np.ones(2, np.float32)}
+    with pytest.raises(ValueError, match="does not match this run's training state"):
+        checkpoint.restore(tmp_path, newer, metrics)
+
+
 def test_unknown_budget_raises():
     with pytest.raises(ValueError, match="budget"):
         budget("huge")
