@@ -2,9 +2,10 @@
 
 Solver part: one step on 16x16x4, 32x32x8 and 64x64x16 grids (default domain, dt = 2 s), for a
 single field and vmapped over 64 and 1024 fields. For each combination it reports the compile time,
-the latency of one jitted ``step`` call (median of ``--call-repeats`` timed calls, each ended by
-``jax.block_until_ready``) and the throughput of a jitted ``lax.fori_loop`` of steps (median of
-``--repeats`` runs), in field-steps/s. Combinations whose state would exceed ``--max-mib`` are
+the latency of one jitted ``step`` call that donates its state, as a Python loop of steps would
+(median of ``--call-repeats`` timed calls, each ended by ``jax.block_until_ready``), and the
+throughput of a jitted ``lax.fori_loop`` of steps (median of ``--repeats`` runs), in
+field-steps/s. Combinations whose state would exceed ``--max-mib`` are
 skipped and listed as such.
 
 The solver inside the environment (one realisation per env, or K shared per batch) is measured by
@@ -65,8 +66,19 @@ def _median_time(fn, args, repeats: int) -> float:
 
 
 def _state_mib(shape: tuple[int, int, int], batch: int) -> float:
-    # velocity, dudt, force (+ the step's temporaries: about 3x more)
+    # velocity, dudt, tendency, force: 4 fields of 3 float32 components per cell
     return 4 * 3 * 4 * batch * shape[0] * shape[1] * shape[2] / 2**20
+
+
+def _call_latency(compiled, states, repeats: int):
+    """Median time of one call that consumes (donates) its state and returns the next, as a
+    Python loop of steps would; returns it with the last state."""
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        states = jax.block_until_ready(compiled(states))
+        times.append(time.perf_counter() - start)
+    return statistics.median(times), states
 
 
 def bench_solver(shape: tuple[int, int, int], batch: int, repeats: int, call_repeats: int,
@@ -82,13 +94,13 @@ def bench_solver(shape: tuple[int, int, int], batch: int, repeats: int, call_rep
     def one(s):
         return ocean.step(config, s)
 
-    step_fn = jax.jit(jax.vmap(one)) if batch > 1 else jax.jit(one)
+    step_fn = jax.vmap(one) if batch > 1 else one
     states = states if batch > 1 else jax.tree.map(lambda x: x[0], states)
     start = time.perf_counter()
-    compiled = step_fn.lower(states).compile()
+    compiled = jax.jit(step_fn, donate_argnums=0).lower(states).compile()
     compile_s = time.perf_counter() - start
-    _timed(compiled, states)  # warm-up
-    step_s = _median_time(compiled, (states,), call_repeats)
+    _, states = _call_latency(compiled, states, 1)  # warm-up
+    step_s, states = _call_latency(compiled, states, call_repeats)
     # Enough steps per loop run for about ``loop_seconds``.
     n_steps = max(1, min(1000, round(loop_seconds / max(step_s, 1e-6))))
     loop = jax.jit(lambda s: jax.lax.fori_loop(0, n_steps, lambda _, x: step_fn(x), s))
