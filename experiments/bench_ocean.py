@@ -5,8 +5,7 @@ single field and vmapped over 64 and 1024 fields. For each combination it report
 the latency of one jitted ``step`` call that donates its state, as a Python loop of steps would
 (median of ``--call-repeats`` timed calls, each ended by ``jax.block_until_ready``), and the
 throughput of a jitted ``lax.fori_loop`` of steps (median of ``--repeats`` runs), in
-field-steps/s. Combinations whose state would exceed ``--max-mib`` are
-skipped and listed as such.
+field-steps/s. Combinations whose state would exceed ``--max-mib`` are skipped and listed.
 
 The solver inside the environment (one realisation per env, or K shared per batch) is measured by
 ``experiments/bench_env.py --currents none rans rans:8``.
