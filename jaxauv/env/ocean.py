@@ -694,8 +694,8 @@ def _body_force(state: OceanState, t: jax.Array) -> Components:
     return tuple(state.force[c] + tide[c] for c in range(3))
 
 
-def _tendency(config: OceanConfig, state: OceanState, u: Components, halos: _Halos,
-              nu: _Viscosity, t: jax.Array) -> Components:
+def _tendency(config: OceanConfig, state: OceanState, halos: _Halos, nu: _Viscosity,
+              t: jax.Array) -> Components:
     """Right-hand side without the pressure gradient: ``div(nu grad u) - (u . grad) u + F``."""
     terms = zip(_diffusion(config, halos, nu), _advection(config, halos), _body_force(state, t),
                 strict=True)
@@ -709,7 +709,7 @@ def _rk2_step(config: OceanConfig, state: OceanState, u0: Components, t: jax.Arr
     nu = _viscosity_halos(config, halos0)
 
     def euler(u: Components, halos: _Halos, tt: jax.Array) -> Components:
-        rhs = _tendency(config, state, u, halos, nu, tt)
+        rhs = _tendency(config, state, halos, nu, tt)
         return tuple(f + h * r for f, r in zip(u, rhs, strict=True))
 
     u1 = _project(config, euler(u0, halos0, t))
@@ -723,8 +723,7 @@ def _tendency_modes(config: OceanConfig, state: OceanState, u: Components, t: ja
     products, so its stencils are evaluated once; a grid-space copy for the next step's history
     would be fused into a second consumer and evaluated again."""
     halos = _velocity_halos(u)
-    return _analyse(config, _tendency(config, state, u, halos, _viscosity_halos(config, halos),
-                                      t))
+    return _analyse(config, _tendency(config, state, halos, _viscosity_halos(config, halos), t))
 
 
 def _ab2_step(config: OceanConfig, state: OceanState, u: Components, previous: Components,

@@ -154,17 +154,17 @@ class TrackingEnv:
         next_current = current_model.advance(self.config, params, state.current,
                                               self.config.decision_dt)
         obs, state, rewards, done, info = self.step_in_current(key, state, actions, params,
-                                                               state.current, next_current)
+                                                               next_current)
         return obs, state.replace(current=next_current), rewards, done, info
 
     def step_in_current(self, key: jax.Array, state: EnvState, actions: jnp.ndarray,
-                        params: EnvParams, current, next_current):
+                        params: EnvParams, next_current):
         """:meth:`step` in a current given from outside (e.g. shared by several environments).
 
-        The vehicles move in ``current``, as sampled at their positions in ``state.water`` (by
-        the reset or the previous step, whose ``next_current`` is this step's ``current``);
-        observations see ``next_current``, the field one decision step later, sampled into the
-        returned state's ``water``. ``state.current`` is passed through untouched.
+        The vehicles move in the current as sampled at their positions in ``state.water`` (by
+        the reset, or by the previous step in its ``next_current``); ``next_current`` is the
+        field one decision step later, which the observations see, sampled into the returned
+        state's ``water``. ``state.current`` is passed through untouched.
         """
         cfg = self.config
         k_tgt, k_obs = jax.random.split(key)

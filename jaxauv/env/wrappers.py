@@ -123,10 +123,9 @@ class VecEnv:
         cfg = self.env.config
         nxt = jax.vmap(lambda c: current_model.advance(cfg, params, c, cfg.decision_dt))(
             vstate.currents)
-        in_group = jax.vmap(self.env.step_in_current, in_axes=(0, 0, 0, None, None, None))
-        out = jax.vmap(in_group, in_axes=(0, 0, 0, None, 0, 0))(
-            self._grouped(keys), self._grouped(vstate.envs), self._grouped(actions), params,
-            vstate.currents, nxt)
+        in_group = jax.vmap(self.env.step_in_current, in_axes=(0, 0, 0, None, None))
+        out = jax.vmap(in_group, in_axes=(0, 0, 0, None, 0))(
+            self._grouped(keys), self._grouped(vstate.envs), self._grouped(actions), params, nxt)
         return (*self._flat(out), nxt)
 
     def step(self, key, vstate: VecState, actions, params: EnvParams):
