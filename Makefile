@@ -52,7 +52,7 @@ bench: $(STAMP)  ## environment, ocean-solver and JaxMARL-adapter throughput ben
 bench-train: $(STAMP)  ## training throughput, 4v2/12v4 x 1/8 seeds (JSON in results/bench)
 	$(PY) experiments/bench_train.py --out results/bench/train.json
 
-check-learning: $(STAMP)  ## every algorithm on 4v2, 8 seeds, small budget, vs random and scripted
+check-learning: $(STAMP)  ## every algorithm, SEEDS seeds, 4v2 and 12v4 with and without current, small budget; steady-state table vs scripted and random
 	$(PY) experiments/check_learning.py --seeds $(SEEDS)
 
 lint: $(STAMP)

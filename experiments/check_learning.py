@@ -1,77 +1,156 @@
-"""Do the algorithms learn? 4v2 without current, 8 seeds each, the ``small`` budget, every
-algorithm next to the random policy and the scripted controller.
+"""Do the algorithms learn to track? Every algorithm, 8 seeds each, on 4v2 and 12v4 with and
+without current, one shared budget, beside the scripted controller and the random policy on the
+same keys.
 
     .venv/bin/python experiments/check_learning.py [--seeds 8] [--algos dsbm maddpg ...]
-        [--current off] [--out results/paper/small]
+        [--scenarios 4v2 12v4] [--currents off on] [--budget small]
+        [--out results/check_learning/<budget>]
 
-The sweeps are those of ``make paper BUDGET=small`` for 4v2 (run by ``experiments/paper.py``
-into the same directory, so a later ``make paper`` reuses them, and a killed check resumes).
-Reports per algorithm the mean (95% t-interval over seeds) of its greedy evaluation episodes
-(``jaxauv evaluate``): final AUV-target distance (m and normalised, 1 km = 1), return per AUV and
-tracking accuracy; then the random policy and the scripted controller on the same keys. Writes ``check_learning.json`` in ``--out``.
+The sweeps are ``make paper``'s jobs (``experiments/paper.py``, one process per sweep, run
+directories under ``<out>/runs``, resumable). Each trained sweep is then evaluated with
+``jaxauv.evaluate.evaluate_run``: ``eval_envs`` greedy episodes of the run's length per seed;
+the first algorithm's run of each scenario also runs the scripted and the random controllers on
+the same keys. Columns, each the mean over seeds with its 95% Student-t interval:
+
+* **accuracy**: steady-state tracking accuracy, the fraction of AUV-steps with |d - 80 m| <= 5 m
+  over the second half of each episode ([300, 600) for the paper's 600 decisions);
+* **legacy**: the same over steps [200, 400) (the README's earlier window);
+* **|d - 80|**: mean distance error over the same window, m;
+* **arrival**: mean first step within 100 m of the target (AUVs that arrive);
+* **return**: episode return per AUV (environment reward units);
+* **episodes to 90%**: training episodes until the return covered 90% of its way to its final
+  value.
+
+Writes ``check_learning.md`` (the table, the paper's Table 5 beside the 12v4 rows, the ranking
+as measured) and ``check_learning.json`` into ``--out``.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import subprocess
 import sys
 from pathlib import Path
 
 import numpy as np
 
-from jaxauv import report
+from jaxauv import evaluate, report, results
 from jaxauv.config import ALGORITHMS
-from jaxauv.env.observation import POSITION_SCALE
 from jaxauv.plots import ALGO_LABELS
 from jaxauv.train import t_interval
 
+#: the paper's Table 5 (12 ET-AUVs tracking 4 targets), tracking accuracy in %
+PAPER_TABLE5 = {
+    "off": {"dsbm": 94.23, "maddpg_sac": 49.83, "maac": 55.40, "maddpg": 50.30, "matd3": 83.30,
+            "mappo": 88.40, "masac": 46.83},
+    "on": {"dsbm": 99.90, "maddpg_sac": 28.77, "maac": 27.67, "maddpg": 26.77, "matd3": 38.37,
+           "mappo": 41.97, "masac": 38.47},
+}
+#: column -> (key of an ``evaluate.summarise`` member, scale, format)
+COLUMNS = {
+    "accuracy %": ("tracking_accuracy", 100.0, ".1f"),
+    "legacy % [200,400)": ("tracking_accuracy_legacy", 100.0, ".1f"),
+    "|d - 80| m": ("distance_error_mean_m", 1.0, ".1f"),
+    "arrival step": ("arrival_step_mean", 1.0, ".0f"),
+    "return": ("return_mean", 1.0, ".0f"),
+}
 
-def _row(label: str, distance, ret, accuracy) -> dict:
-    d, dh = t_interval(np.asarray(distance))
-    r, rh = t_interval(np.asarray(ret))
-    a, ah = t_interval(np.asarray(accuracy)) if len(accuracy) else (float("nan"), 0.0)
-    print(f"{label:>11}: final distance {d:7.1f} ± {dh:6.1f} m ({d / POSITION_SCALE:.4f}), "
-          f"return {r:8.1f} ± {rh:6.1f}, tracking accuracy {100 * a:5.1f} ± {100 * ah:4.1f} %")
-    return {"distance_m": [d, dh], "distance_norm": [d / POSITION_SCALE, dh / POSITION_SCALE],
-            "return": [r, rh], "tracking_accuracy": [a, ah],
-            "per_seed_distance_m": np.asarray(distance).tolist()}
+
+def _interval(values, fmt: str) -> tuple[str, list[float]]:
+    values = np.asarray([v for v in values if v is not None and math.isfinite(v)], np.float64)
+    if not values.size:
+        return "n/a", [math.nan, math.nan]
+    mean, half = t_interval(values)
+    return f"{mean:{fmt}} ± {half:{fmt}}", [mean, half]
 
 
-def _summary_row(label: str, members: list[dict]) -> dict:
-    """A row from ``episodes.json`` member summaries (all policies on the same keys)."""
-    return _row(label, [m["distance_final_m"] for m in members],
-                [m["return_mean"] for m in members], [m["tracking_accuracy"] for m in members])
+def row(members: list[dict], episodes_to_90: np.ndarray | None = None) -> dict:
+    """Cells (text) and numbers ``[mean, half-width]`` of one policy's member summaries."""
+    cells, numbers = {}, {}
+    for column, (key, scale, fmt) in COLUMNS.items():
+        values = [None if m[key] is None else m[key] * scale for m in members]
+        cells[column], numbers[column] = _interval(values, fmt)
+    if episodes_to_90 is not None:
+        cells["episodes to 90%"], numbers["episodes to 90%"] = _interval(episodes_to_90, ".0f")
+    else:
+        cells["episodes to 90%"], numbers["episodes to 90%"] = "-", [math.nan, math.nan]
+    return {"cells": cells, "numbers": numbers,
+            "per_seed_accuracy": [m["tracking_accuracy"] for m in members]}
+
+
+def evaluated(run_dir: Path, references: bool) -> dict:
+    """``episodes.json`` of a run, (re)computed when missing or lacking the references."""
+    run = results.load_run(run_dir)
+    episodes = report.load_episodes(run)
+    if episodes is None or (references and "scripted" not in episodes) \
+            or "tracking_accuracy_legacy" not in episodes["learned"]["members"][0]:
+        episodes = evaluate.evaluate_run(run_dir, references=references)
+    return episodes
+
+
+def table(rows: dict[tuple[str, str], dict[str, dict]], budget: str, seeds: int) -> str:
+    header = ["scenario", "current", "policy", *COLUMNS, "episodes to 90%", "paper Table 5 %"]
+    lines = [f"# Learning check: budget `{budget}`, {seeds} seeds per algorithm", "",
+             "Mean ± 95% t-interval over seeds; steady state = the second half of each "
+             "600-decision episode; scripted and random on the same keys.", "",
+             "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    ranking = []
+    for (scenario, current), policies in rows.items():
+        measured = []
+        for name, entry in policies.items():
+            paper = PAPER_TABLE5[current].get(name) if scenario == "12v4" else None
+            label = ALGO_LABELS.get(name, name)
+            cells = [entry["cells"][c] for c in (*COLUMNS, "episodes to 90%")]
+            lines.append(f"| {scenario} | {current} | {label} | " + " | ".join(cells)
+                         + f" | {'-' if paper is None else f'{paper:.2f}'} |")
+            if name in ALGORITHMS:
+                measured.append((entry["numbers"]["accuracy %"][0], label))
+        order = " > ".join(f"{label} ({acc:.1f}%)" for acc, label in
+                           sorted(measured, key=lambda x: -x[0] if math.isfinite(x[0]) else 0))
+        ranking.append(f"- {scenario}, current {current}: {order}")
+    return "\n".join(lines + ["", "Ranking by steady-state accuracy, as measured:", *ranking])
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=8)
     parser.add_argument("--algos", nargs="+", default=list(ALGORITHMS), choices=ALGORITHMS)
-    parser.add_argument("--current", default="off", choices=("off", "on"))
-    parser.add_argument("--out", type=Path, default=Path("results/paper/small"))
+    parser.add_argument("--scenarios", nargs="+", default=["4v2", "12v4"])
+    parser.add_argument("--currents", nargs="+", default=["off", "on"], choices=("off", "on"))
+    parser.add_argument("--budget", default="small", choices=("smoke", "small", "paper"))
+    parser.add_argument("--workers", type=int, default=1,
+                        help="sweeps run at once (each uses every core already)")
+    parser.add_argument("--out", type=Path, default=None)
     args = parser.parse_args()
-    paper = [sys.executable, str(Path(__file__).parent / "paper.py"), "--budget", "small",
-             "--seeds", str(args.seeds), "--scenarios", "4v2", "--currents", args.current,
-             "--algos", *args.algos, "--no-ablations", "--out", str(args.out)]
-    subprocess.run(paper, check=True)
-    report_rows: dict[str, dict] = {}
-    print(f"\n4v2, current {args.current}, budget small, {args.seeds} seeds per algorithm")
-    references = None
-    for algo in args.algos:
-        run = report.results.load_run(args.out / "runs" / f"{algo}_4v2_current-{args.current}")
-        episodes = report.load_episodes(run)
-        report_rows[algo] = _summary_row(ALGO_LABELS[algo], episodes["learned"]["members"])
-        report_rows[algo]["timing"] = json.loads((run.path / "timing.json").read_text())
-        if "scripted" in episodes:
-            references = (run, episodes)
-    if references is not None:
-        run, episodes = references
-        for name in ("random", "scripted"):
-            report_rows[name] = _summary_row(name, episodes[name]["members"])
-    (args.out / "check_learning.json").write_text(json.dumps(report_rows, indent=2))
-    print(f"wrote {args.out / 'check_learning.json'}")
+    out = args.out or Path("results") / "check_learning" / args.budget
+    subprocess.run([sys.executable, str(Path(__file__).parent / "paper.py"), "--budget",
+                    args.budget, "--seeds", str(args.seeds), "--scenarios", *args.scenarios,
+                    "--currents", *args.currents, "--algos", *args.algos, "--no-ablations",
+                    "--workers", str(args.workers), "--no-report", "--out", str(out)],
+                   check=True)
+    rows: dict[tuple[str, str], dict[str, dict]] = {}
+    for scenario in args.scenarios:
+        for current in args.currents:
+            policies: dict[str, dict] = {}
+            references = None
+            for index, algo in enumerate(args.algos):
+                run_dir = out / "runs" / f"{algo}_{scenario}_current-{current}"
+                episodes = evaluated(run_dir, references=index == 0)
+                policies[algo] = row(episodes["learned"]["members"],
+                                     report.episodes_to_fraction(results.load_run(run_dir)))
+                if index == 0:
+                    references = episodes
+            for name in ("scripted", "random"):
+                policies[name] = row(references[name]["members"])
+            rows[(scenario, current)] = policies
+    text = table(rows, args.budget, args.seeds)
+    print(text)
+    (out / "check_learning.md").write_text(text + "\n")
+    (out / "check_learning.json").write_text(json.dumps(
+        {f"{s}_current-{c}": v for (s, c), v in rows.items()}, indent=1))
+    print(f"wrote {out / 'check_learning.md'}")
 
 
 if __name__ == "__main__":

@@ -117,6 +117,8 @@ def main() -> None:
     parser.add_argument("--currents", nargs="+", default=["off", "on"], choices=("off", "on"))
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--no-ablations", action="store_true", help="skip the DSBM ablations")
+    parser.add_argument("--no-report", action="store_true",
+                        help="run the sweeps only (experiments/check_learning.py tabulates them)")
     parser.add_argument("--report-only", action="store_true",
                         help="write the report from the finished runs, run nothing")
     args = parser.parse_args()
@@ -140,8 +142,9 @@ def main() -> None:
             if code != 0:
                 failed.append(job.name)
             bar.update(1)
-    written = report.write_report(out, paper_budget=args.budget)
-    print(f"report: {written}")
+    if not args.no_report:
+        written = report.write_report(out, paper_budget=args.budget)
+        print(f"report: {written}")
     if failed:
         raise SystemExit(f"{len(failed)} sweep(s) failed: {', '.join(failed)}")
 

@@ -35,7 +35,7 @@ class TrainArgs:
     algo: Literal["dsbm", "maddpg", "matd3", "masac", "maddpg_sac", "maac", "mappo"] = "dsbm"
     """algorithm: DSBM or one of the paper's six baselines"""
     scenario: str = "4v2"
-    """4v2, 6v3 or 12v4"""
+    """4v2, 6v3 or 12v4 (or 1v1, a single AUV: the smallest task)"""
     current: Literal["on", "off"] = "off"
     """ocean current"""
     seeds: int = 1
@@ -43,7 +43,7 @@ class TrainArgs:
     seed: int = 0
     """base seed"""
     budget: Literal["smoke", "small", "paper"] = "small"
-    """smoke (seconds), small (minutes on a CPU), paper (Table 2)"""
+    """smoke (seconds), small (96k transitions per seed, minutes on a CPU), paper (Table 2: 3M)"""
     out: Path | None = None
     """run directory (default runs/<algo>_<scenario>_current-<on|off>_<budget>)"""
     resume: bool = False
@@ -54,6 +54,14 @@ class TrainArgs:
     """soft-update coefficients to sweep (default: 0.01)"""
     reshape: Literal["on", "off"] = "on"
     """reward reshaping (Eq. 29-30)"""
+    precision: float | None = None
+    """weight of the precision term (not in the paper; 0 = the paper's reward; budgets: 1)"""
+    observation: Literal["egocentric", "paper"] | None = None
+    """observation layout: egocentric blocks in front of the paper's, or Sec. III-C as written"""
+    best_auv: Literal["previous", "outcome"] | None = None
+    """DSBM: rank AUVs by the rewards before the action, or by its outcome (Eq. 15 literally)"""
+    start_distance: tuple[float, float] | None = None
+    """horizontal start distance range from the targets in m (default: the paper's ~1 km)"""
     weights: Literal["softmax", "literal"] | None = None
     """Eq. 50 attention weights"""
     attention: bool | None = None
@@ -89,7 +97,10 @@ class TrainArgs:
 
         top = {k: v for k, v in (("num_envs", self.num_envs), ("total_steps", self.total_steps),
                                  ("episode_length", self.episode_length),
-                                 ("updates_per_iter", self.updates_per_iter)) if v is not None}
+                                 ("updates_per_iter", self.updates_per_iter),
+                                 ("precision_weight", self.precision),
+                                 ("observation", self.observation),
+                                 ("start_distance", self.start_distance)) if v is not None}
         if self.num_currents is not None:
             top["num_currents"] = self.num_currents or None
         cfg = budget(self.budget, algo=self.algo, scenario=self.scenario, current=self.current == "on",
@@ -99,6 +110,7 @@ class TrainArgs:
         algo = {k: v for k, v in (("weights", self.weights),
                                   ("resample", self.resample), ("attention", self.attention),
                                   ("critic_scope", self.critic_scope),
+                                  ("best_auv", self.best_auv),
                                   ("batch_size", self.batch_size)) if v is not None}
         return dataclasses.replace(cfg, algo=dataclasses.replace(cfg.algo, **algo)).validate()
 
@@ -146,16 +158,19 @@ def evaluate_command(args: EvaluateArgs) -> None:
     print(f"\n{out['algo']} {out['scenario']} current={'on' if out['current'] else 'off'}: "
           f"{out['num_envs']} episodes per seed, window from step "
           f"{out['learned']['members'][0]['settle_steps']}")
-    rows = [("policy", "accuracy", "dist m", "|d-80| m", "dv m/s", "alike", "energy left")]
+    columns = (("accuracy", "tracking_accuracy", ".3f"),
+               ("from arrival", "tracking_accuracy_after_arrival", ".3f"),
+               ("arrival step", "arrival_step_mean", ".0f"),
+               ("|d-80| m", "distance_error_mean_m", ".1f"), ("dist m", "distance_mean_m", ".1f"),
+               ("dv m/s", "velocity_difference_mean_ms", ".2f"),
+               ("alike", "consistency_all_alike", ".2f"),
+               ("energy left", "energy_final_fraction", ".3f"))
+    rows = [("policy", *(label for label, _, _ in columns))]
     for name in ("learned", "scripted", "random"):
         if name in out:
             m = out[name]["mean"]
-            rows.append((name, f"{m['tracking_accuracy']:.3f}", f"{m['distance_mean_m']:.1f}",
-                         f"{m['distance_error_mean_m']:.1f}",
-                         f"{m['velocity_difference_mean_ms']:.2f}",
-                         "n/a" if m["consistency_all_alike"] is None
-                         else f"{m['consistency_all_alike']:.2f}",
-                         f"{m['energy_final_fraction']:.3f}"))
+            rows.append((name, *("n/a" if m[key] is None else f"{m[key]:{fmt}}"
+                                 for _, key, fmt in columns)))
     for row in rows:
         print(" ".join(f"{cell:>12}" for cell in row))
     print(f"wrote {Path(args.run) / 'episodes.json'} and record.npz")

@@ -14,6 +14,7 @@ import math
 from typing import Any
 
 from jaxauv.env.scenarios import SCENARIOS
+from jaxauv.env.types import OBSERVATION_LAYOUTS
 
 #: every algorithm :mod:`jaxauv.algos` offers (DSBM and the paper's six baselines)
 ALGORITHMS = ("dsbm", "maddpg", "matd3", "masac", "maddpg_sac", "maac", "mappo")
@@ -21,6 +22,7 @@ ALGORITHMS = ("dsbm", "maddpg", "matd3", "masac", "maddpg_sac", "maac", "mappo")
 ON_POLICY = ("mappo",)
 WEIGHT_MODES = ("softmax", "literal")
 TEAM_REWARDS = ("mean", "sum")
+BEST_AUV_RULES = ("previous", "outcome")  # DSBM: rewards before the action, or its outcome
 BUDGETS = ("smoke", "small", "paper")
 CRITIC_SCOPES = ("all", "local")  # HSARL: every AUV, or those of the same local controller
 
@@ -61,6 +63,10 @@ class AlgoConfig:
         attention: DSBM's Dynamic-Switching Attention on (Eq. 15-20) or off (ablation: the
             critic sees its own ``(o_i, a_i)`` and the uniform mean of the others' features).
         resample: Dynamic-Switching Resampling on (second critic update on D2) or off.
+        best_auv: DSBM: the rewards that pick the best AUV of a sample (Eq. 15) and weight the
+            rest (Eq. 50): ``"previous"`` (default; the rewards of the step before, known before
+            the action) or ``"outcome"`` (the sample's own post-step rewards, Eq. 15 read
+            literally: the outcome leaks into the critic's inputs; an ablation).
         team_reward: ``"mean"`` or ``"sum"`` over AUVs: the score ranking D1 samples for D2.
         gumbel_temperature: temperature of the Gumbel-softmax relaxation and of exploration
             sampling.
@@ -74,9 +80,9 @@ class AlgoConfig:
             (Eq. 15-20 as written) or ``"local"``, those of the same local controller
             (formation), per sample.
         policy_delay: MATD3: critic updates per actor and target update (Fujimoto et al. 2018: 2).
-        target_noise, target_noise_clip: MATD3 target-policy smoothing: Gaussian noise of this
-            standard deviation, clipped to +-clip, added to the target actors' relaxed one-hot
-            actions (Ackermann et al. 2019 / TD3: 0.2 and 0.5).
+        target_noise: MATD3 target-policy smoothing for discrete actions: the probability that
+            a target actor's action is replaced by a uniformly random one (TD3's noise scale,
+            0.2, read as a probability; see :mod:`jaxauv.algos.matd3`).
         init_alpha: MASAC / MADDPG-SAC: initial entropy temperature (tuned automatically).
         target_entropy_ratio: MASAC / MADDPG-SAC: target entropy as this fraction of the
             maximum ``log(num_actions)`` (discrete SAC, Christodoulou 2019 uses 0.98; lower keeps
@@ -105,6 +111,7 @@ class AlgoConfig:
     weight_temperature: float = 1.0
     attention: bool = True
     resample: bool = True
+    best_auv: str = "previous"
     team_reward: str = "mean"
     gumbel_temperature: float = 1.0
     eps_start: float = 1.0
@@ -115,7 +122,6 @@ class AlgoConfig:
     critic_scope: str = "all"
     policy_delay: int = 2
     target_noise: float = 0.2
-    target_noise_clip: float = 0.5
     init_alpha: float = 0.1
     target_entropy_ratio: float = 0.5
     attention_heads: int = 4
@@ -140,12 +146,12 @@ class AlgoConfig:
         _positive("AlgoConfig", self, ("hidden", "feature_dim", "batch_size", "buffer_size",
                                        "min_buffer", "policy_delay", "attention_heads",
                                        "ppo_epochs", "num_minibatches"), integer=True)
-        _positive("AlgoConfig", self, ("init_alpha", "clip_eps", "value_clip_eps",
-                                       "target_noise_clip"), integer=False)
-        for name in ("target_entropy_ratio", "gae_lambda"):
+        _positive("AlgoConfig", self, ("init_alpha", "clip_eps", "value_clip_eps"),
+                  integer=False)
+        for name in ("target_entropy_ratio", "gae_lambda", "target_noise"):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 _fail("AlgoConfig", name, getattr(self, name), "must be in [0, 1]")
-        for name in ("target_noise", "entropy_coef"):
+        for name in ("entropy_coef",):
             if not (math.isfinite(getattr(self, name)) and getattr(self, name) >= 0):
                 _fail("AlgoConfig", name, getattr(self, name), "must be >= 0")
         if self.hidden % self.attention_heads:
@@ -168,6 +174,8 @@ class AlgoConfig:
         if self.critic_scope not in CRITIC_SCOPES:
             _fail("AlgoConfig", "critic_scope", self.critic_scope,
                   f"must be one of {CRITIC_SCOPES}")
+        if self.best_auv not in BEST_AUV_RULES:
+            _fail("AlgoConfig", "best_auv", self.best_auv, f"must be one of {BEST_AUV_RULES}")
         if self.team_reward not in TEAM_REWARDS:
             _fail("AlgoConfig", "team_reward", self.team_reward, f"must be one of {TEAM_REWARDS}")
         for name in ("eps_start", "eps_end"):
@@ -179,6 +187,9 @@ class AlgoConfig:
         return self
 
 
+#: MAAC's entropy temperature relative to unscaled rewards (its code: 1 / reward_scale = 1/100)
+MAAC_ALPHA_UNSCALED = 0.01
+
 #: each algorithm's departures from the shared (Table 2) defaults of :class:`AlgoConfig`; the
 #: hyperparameters the paper's Table 2 sets (lr, tau, gamma, hidden, batch, buffer) stay shared
 #: so the comparison is like for like, except where on-policy learning needs its own.
@@ -188,7 +199,11 @@ ALGO_DEFAULTS: dict[str, dict[str, Any]] = {
     "matd3": {},
     "masac": {},
     "maddpg_sac": {},
-    "maac": {},
+    # MAAC's code (Iqbal and Sha 2019) subtracts log_pi / reward_scale with reward_scale 100:
+    # alpha = 0.01 on unscaled rewards. The trainer multiplies rewards by
+    # TrainConfig.reward_scale (0.1) first, so the same weight of entropy against reward is
+    # 0.01 * 0.1 = 1e-3 here (0.01 would make entropy 10x heavier than in MAAC).
+    "maac": {"entropy_coef": MAAC_ALPHA_UNSCALED * 0.1},
     # Yu et al. 2022 (MPE): Adam 7e-4, gradient-norm clip 10
     "mappo": {"lr": 7e-4, "max_grad_norm": 10.0},
 }
@@ -247,6 +262,14 @@ class TrainConfig:
             iteration, once the buffer holds ``min_buffer`` transitions.
         chunks: the run is cut into this many jitted chunks (progress, checkpoints, resume).
         reshape_weight: weight of the reshaping term (Eq. 29-30): 1 on, 0 off.
+        precision_weight: weight of the precision term (not in the paper:
+            :func:`jaxauv.env.reward.precision_reward`, a 5 m wide bump at 80 m); 0 = the paper's
+            reward.
+        observation: the observation layout, ``"egocentric"`` or ``"paper"`` (Sec. III-C as
+            written; see :mod:`jaxauv.env.observation`).
+        start_distance: ``(low, high)`` horizontal start distance of the AUVs from the targets
+            in m (training and evaluation); ``None``: the paper's ~1 km
+            (``EnvParams.start_distance_range``, 900-1100 m).
         reward_scale: rewards are multiplied by this before learning (keeps Q targets O(10)).
         eval_envs: environments of the greedy evaluation episode at the end of the run.
         num_currents: with ``current``, the number of distinct ocean realisations the
@@ -268,6 +291,9 @@ class TrainConfig:
     updates_per_iter: int = 1
     chunks: int = 10
     reshape_weight: float = 1.0
+    precision_weight: float = 0.0
+    observation: str = "egocentric"
+    start_distance: tuple[float, float] | None = None
     reward_scale: float = 0.1
     eval_envs: int = 16
     num_currents: int | None = None
@@ -316,8 +342,19 @@ class TrainConfig:
         if not self.algo.on_policy and self.num_envs > self.algo.buffer_size:
             _fail("TrainConfig", "num_envs", self.num_envs,
                   f"must be <= algo.buffer_size={self.algo.buffer_size}")
-        if not (math.isfinite(self.reshape_weight) and self.reshape_weight >= 0):
-            _fail("TrainConfig", "reshape_weight", self.reshape_weight, "must be >= 0")
+        for name in ("reshape_weight", "precision_weight"):
+            value = getattr(self, name)
+            if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
+                _fail("TrainConfig", name, value, "must be >= 0")
+        if self.start_distance is not None and not (
+                len(self.start_distance) == 2
+                and all(isinstance(v, int | float) and math.isfinite(v) for v in self.start_distance)
+                and 0 <= self.start_distance[0] <= self.start_distance[1]):
+            _fail("TrainConfig", "start_distance", self.start_distance,
+                  "must be None or (low, high) in m with 0 <= low <= high")
+        if self.observation not in OBSERVATION_LAYOUTS:
+            _fail("TrainConfig", "observation", self.observation,
+                  f"must be one of {OBSERVATION_LAYOUTS}")
         return self
 
     def to_dict(self) -> dict:
@@ -328,6 +365,8 @@ class TrainConfig:
         data = dict(data)
         sweep = dict(data.pop("sweep"))
         sweep = SweepConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in sweep.items()})
+        if data.get("start_distance") is not None:
+            data["start_distance"] = tuple(data["start_distance"])
         return TrainConfig(algo=AlgoConfig(**data.pop("algo")), sweep=sweep, **data)
 
 
@@ -337,37 +376,63 @@ def budget(name: str, algo: str = "dsbm", **overrides: Any) -> TrainConfig:
     (MAPPO) collect them as rollouts of ``update_every`` steps (``ON_POLICY_ROLLOUT``), one PPO
     update per rollout, instead of updating every few steps from a replay buffer.
 
-    * ``smoke``: seconds; for tests and a first look (tiny buffer, batch and episodes).
-    * ``small``: the default of ``make train`` / ``make sweep``: 4v2 without current learns to
-      close most of the 1 km start distance; 8 seeds fit in under 15 min on a 2-core CPU. With
-      current, a member's 16 environments share one ocean realisation per episode
-      (``num_currents=1``): one solver step per vectorised step instead of 16.
-    * ``paper``: Table 2: 5000 episodes of 600 decisions in one environment, update interval
-      2000, min buffer 4000, batch 512, buffer 100,000. Read literally (one update per 2000
-      steps) that is only 1500 gradient updates, 40% of ``small``'s 3750; raise
-      ``updates_per_iter`` for a run meant to learn (e.g. ``updates_per_iter=16`` for ~1 update
-      per 128 transitions, the ratio ``small`` learns with).
+    The learning budgets (``small``, ``paper``) share one recipe; they differ only in length:
+
+    * episodes of the paper's 600 decisions (Table 2), 16 environments per member;
+    * the off-policy methods update every ``update_every`` vectorised steps, so that each
+      transition is replayed about 8 times (update-to-data ratio: batch / (update_every x
+      num_envs) = 8);
+    * epsilon exploration decays over the first 15% of the run;
+    * the reward carries the precision term (``precision_weight`` =
+      :data:`PRECISION_WEIGHT`, not in the paper; see :func:`jaxauv.env.reward.precision_reward`)
+      that makes the last metres of the 80 m tracking distance count; ``precision_weight=0``
+      trains on the paper's reward.
+
+    Budgets:
+
+    * ``smoke``: seconds; for tests and a first look (tiny buffer, batch and 25-step episodes).
+    * ``small``: the default of ``make train`` / ``make sweep`` and of ``make check-learning``:
+      16 envs x 6,000 steps = 96,000 transitions (160 episodes) per member, 3,000 updates of
+      batch 256 (MAPPO: 60 rollouts of 100 steps). With current, a member's 16 environments
+      share one ocean realisation per episode (``num_currents=1``).
+    * ``paper``: Table 2's 5000 episodes of 600 decisions, 3,000,000 transitions per member,
+      buffer 100,000, batch 512, min buffer 4000; 46,875 gradient updates (one every 4
+      vectorised steps of 16 envs: each transition replayed 8 times). Table 2's update interval
+      of 2000 steps, read literally, would give 1500 updates, each transition replayed 0.26
+      times; that is ``budget("paper", update_every=2000, num_envs=1, total_steps=3_000_000)``.
     """
     if name not in BUDGETS:
         raise ValueError(f"budget={name!r} is invalid: must be one of {BUDGETS}")
+    learning = {"explore_fraction": 0.15}
     if name == "smoke":
         cfg = TrainConfig(algo=algo_config(algo, batch_size=32, buffer_size=2_000, min_buffer=64,
                                            hidden=32, feature_dim=32),
                           episode_length=25, num_envs=4, total_steps=100, update_every=5,
-                          updates_per_iter=1, chunks=2, eval_envs=4, num_currents=1)
+                          updates_per_iter=1, chunks=2, eval_envs=4, num_currents=1,
+                          precision_weight=PRECISION_WEIGHT)
     elif name == "small":
-        cfg = TrainConfig(algo=algo_config(algo, batch_size=256, buffer_size=50_000,
-                                           min_buffer=2_000, explore_fraction=0.6),
-                          episode_length=400, num_envs=16, total_steps=30_000, update_every=8,
-                          updates_per_iter=1, chunks=10, eval_envs=16, num_currents=1)
+        cfg = TrainConfig(algo=algo_config(algo, batch_size=256, buffer_size=100_000,
+                                           min_buffer=2_000, **learning),
+                          episode_length=600, num_envs=16, total_steps=6_000, update_every=2,
+                          updates_per_iter=1, chunks=10, eval_envs=16, num_currents=1,
+                          precision_weight=PRECISION_WEIGHT)
     else:
-        cfg = TrainConfig(algo=algo_config(algo), episode_length=600, num_envs=1,
-                          total_steps=5000 * 600, update_every=2000, updates_per_iter=1, chunks=50)
+        cfg = TrainConfig(algo=algo_config(algo, batch_size=512, buffer_size=100_000,
+                                           min_buffer=4_000, **learning),
+                          episode_length=600, num_envs=16, total_steps=187_500, update_every=4,
+                          updates_per_iter=1, chunks=75, eval_envs=16, num_currents=1,
+                          precision_weight=PRECISION_WEIGHT)
     if cfg.algo.on_policy:
         cfg = dataclasses.replace(cfg, update_every=ON_POLICY_ROLLOUT[name], updates_per_iter=1)
     return dataclasses.replace(cfg, **overrides)
 
 
+#: weight of the precision term in the budgets' reward (not the paper's; see
+#: jaxauv.env.reward.precision_reward). One DSBM seed on 4v2 (small budget, 96k transitions):
+#: steady-state accuracy 14% with 0 (the paper's reward), 52% with 1, 77% with 3; two seeds
+#: with 5: 80% and 93%.
+PRECISION_WEIGHT = 5.0
+
 #: rollout length (vectorised steps per PPO update) of each budget for on-policy algorithms;
 #: each divides the budget's total_steps into a number of iterations its chunks divide
-ON_POLICY_ROLLOUT = {"smoke": 25, "small": 100, "paper": 2000}
+ON_POLICY_ROLLOUT = {"smoke": 25, "small": 100, "paper": 2500}

@@ -76,6 +76,11 @@ VELOCITY_EDGES = np.linspace(0.0, 5.0, 51)
 QUANTILES = (0.05, 0.25, 0.5, 0.75, 0.95)
 #: Paper Sec. VI-B: "within 0.005 of the preset distance", normalised by POSITION_SCALE (5 m).
 TRACKING_TOLERANCE = 0.005
+#: Radius (m) inside which an AUV has *arrived* at its target (time to arrival).
+ARRIVAL_RADIUS = 100.0
+#: The steady-state window of the README's earlier numbers (400-step episodes, steps [200, 400)),
+#: kept as a secondary column so old and new results can be compared.
+LEGACY_WINDOW = (200, 400)
 
 
 # ------------------------------------------------------------------------------ recording
@@ -308,6 +313,40 @@ def tracking_accuracy(distance: np.ndarray, preset: float = 80.0,
     return float(accurate.mean()) if accurate.size else math.nan
 
 
+def arrival_steps(distance: np.ndarray, alive: np.ndarray | None = None,
+                  radius: float = ARRIVAL_RADIUS) -> np.ndarray:
+    """Time to arrival: per episode and AUV, the first step (0-based index into the record)
+    at which the AUV is within ``radius`` m of its assigned target.
+
+    Args:
+        distance: ``[E, T, N]`` AUV-target distances in m.
+        alive: optional bool ``[E, T, N]``; steps of a dead AUV do not count as arrived.
+        radius: arrival radius in m (default 100 m: 20 m outside the 80 m tracking distance).
+
+    Returns:
+        float ``[E, N]``: the step index, ``NaN`` where the AUV never arrives.
+    """
+    inside = np.asarray(distance, np.float64) <= float(radius)
+    if alive is not None:
+        inside &= np.asarray(alive, bool)
+    first = np.argmax(inside, axis=1).astype(np.float64)
+    return np.where(inside.any(axis=1), first, np.nan)
+
+
+def accuracy_after_arrival(distance: np.ndarray, alive: np.ndarray | None = None,
+                           preset: float = 80.0, tolerance: float = TRACKING_TOLERANCE,
+                           radius: float = ARRIVAL_RADIUS) -> float:
+    """:func:`tracking_accuracy` over each AUV's steps from its arrival (:func:`arrival_steps`)
+    to the end of the episode; AUVs that never arrive contribute no step (NaN if none does)."""
+    distance = np.asarray(distance, np.float64)
+    arrival = arrival_steps(distance, alive, radius)  # [E, N]
+    steps = np.arange(distance.shape[1])[None, :, None]
+    mask = steps >= np.where(np.isnan(arrival), np.inf, arrival)[:, None, :]
+    if alive is not None:
+        mask &= np.asarray(alive, bool)
+    return tracking_accuracy(distance, preset, tolerance, mask=mask)
+
+
 # ------------------------------------------------------------------------------ convergence
 def _per_seed_x(x: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
     return np.broadcast_to(np.asarray(x, np.float64), shape)
@@ -453,8 +492,13 @@ def summarise(record: Mapping[str, Any], params: EnvParams, settle_steps: int | 
     Keys: ``num_envs``, ``num_steps``, ``settle_steps``;
     ``distance_start_m`` (mean at reset), ``distance_final_m`` (mean at the last step),
     ``distance_mean_m``, ``distance_median_m``, ``distance_error_mean_m`` (mean ``|d - d_be|``)
-    over the window; ``tracking_accuracy`` (window, :func:`tracking_accuracy`) and
-    ``tracking_tolerance_m``; ``velocity_difference_mean_ms``, ``velocity_difference_median_ms``
+    over the window; ``tracking_accuracy`` (the steady-state accuracy: window,
+    :func:`tracking_accuracy`) and ``tracking_tolerance_m``; ``tracking_accuracy_after_arrival``
+    (from each AUV's arrival within :data:`ARRIVAL_RADIUS`, :func:`accuracy_after_arrival`);
+    ``tracking_accuracy_legacy`` (steps :data:`LEGACY_WINDOW`, the README's earlier window;
+    ``None`` for shorter episodes); ``arrival_step_mean`` (over AUVs that arrive) and
+    ``arrived_fraction`` (:func:`arrival_steps`); ``distance_error_median_m`` and
+    ``distance_error_p90_m`` (``|d - d_be|`` over the window); ``velocity_difference_mean_ms``, ``velocity_difference_median_ms``
     (window); ``consistency_all_alike``, ``consistency_partly_alike``,
     ``consistency_all_different``, ``formation_steps`` (window, all formations of >= 2 live
     AUVs, :func:`formation_consistency`); ``energy_final_fraction`` (remaining system energy at
@@ -472,6 +516,7 @@ def summarise(record: Mapping[str, Any], params: EnvParams, settle_steps: int | 
                                         _window(rec["assignment"], start), alive,
                                         rec["target_pos"].shape[2])
     final_alive = rec["alive"][:, -1]
+    arrival = arrival_steps(rec["distance"], rec["alive"])
     energy = system_energy(rec["energy"][:, -1]) / system_energy(rec["initial_energy"])
 
     def mean(x: np.ndarray) -> float:
@@ -488,6 +533,17 @@ def summarise(record: Mapping[str, Any], params: EnvParams, settle_steps: int | 
         "distance_error_mean_m": mean(np.abs(distance - preset)),
         "tracking_accuracy": tracking_accuracy(distance, preset, tolerance),
         "tracking_tolerance_m": tolerance * POSITION_SCALE,
+        "tracking_accuracy_after_arrival": accuracy_after_arrival(
+            rec["distance"], rec["alive"], preset, tolerance),
+        "tracking_accuracy_legacy": (tracking_accuracy(
+            _window(rec["distance"], *LEGACY_WINDOW), preset, tolerance,
+            mask=_window(rec["alive"], *LEGACY_WINDOW)) if num_steps >= LEGACY_WINDOW[1]
+            else math.nan),
+        "arrival_step_mean": mean(arrival[np.isfinite(arrival)]),
+        "arrived_fraction": mean(np.isfinite(arrival).astype(np.float64)),
+        "distance_error_median_m": median(np.abs(distance - preset)),
+        "distance_error_p90_m": (float(np.quantile(np.abs(distance - preset), 0.9))
+                                 if distance.size else math.nan),
         "velocity_difference_mean_ms": mean(velocity),
         "velocity_difference_median_ms": median(velocity),
         "consistency_all_alike": consistency["all_alike"],

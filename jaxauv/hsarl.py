@@ -78,7 +78,7 @@ from flax import struct
 
 from jaxauv import asma
 from jaxauv.env.interface import Wrapper, stack_name
-from jaxauv.env.observation import OWN_DIM, POSITION_SCALE, VELOCITY_SCALE
+from jaxauv.env.observation import POSITION_SCALE, VELOCITY_SCALE, ObservationLayout
 from jaxauv.env.tracking import TrackingEnv
 from jaxauv.env.types import EnvParams, EnvState
 
@@ -499,17 +499,18 @@ def critic_mask(assignment: jax.Array, scope: str) -> jax.Array:
     raise ValueError(f"critic_scope={scope!r} is invalid: must be one of {CRITIC_SCOPES}")
 
 
-def sonar_estimates(obs: jax.Array, state: EnvState, m: int) -> tuple[jax.Array, TargetView]:
-    """Own detections from the env's observation (layout of :mod:`jaxauv.env.observation`).
+def sonar_estimates(obs: jax.Array, state: EnvState,
+                    layout: ObservationLayout) -> tuple[jax.Array, TargetView]:
+    """Own detections from the env's observation (its ``targets`` block).
 
     Returns ``detected [N, M]`` bool and absolute estimates ``[N, M]`` (stamp 0; set by caller).
     """
     n = obs.shape[0]
-    block = obs[:, OWN_DIM:OWN_DIM + 8 * m].reshape(n, m, 8)
+    block = obs[:, layout.slice("targets")].reshape(n, layout.num_targets, 8)
     detected = block[..., 6] > 0.5
     pos = state.auv_pos[:, None] + block[..., 0:3] * POSITION_SCALE
     vel = state.auv_vel[:, None] + block[..., 3:6] * VELOCITY_SCALE
-    return detected, TargetView(pos=pos, vel=vel, stamp=jnp.zeros((n, m), jnp.float32))
+    return detected, TargetView(pos=pos, vel=vel, stamp=jnp.zeros((n, layout.num_targets), jnp.float32))
 
 
 def augment_observations(obs: jax.Array, auv_pos: jax.Array, knowledge: TargetView,
@@ -609,7 +610,7 @@ class HSARLWrapper(Wrapper):
                              stamp=jnp.zeros((m,), jnp.float32))
         all_alive = jnp.ones((n,), bool)
         hosts = elect_hosts(es.assignment, all_alive, es.energy, jnp.zeros((m,), jnp.int32))
-        detected, estimates = sonar_estimates(obs, es, m)
+        detected, estimates = sonar_estimates(obs, es, self.env.layout)
         knowledge = merge(jax.tree.map(lambda x: jnp.broadcast_to(x, (n,) + x.shape), targets),
                           estimates, detected)
         broadcast_m = lambda x: jnp.broadcast_to(x, (m,) + x.shape)  # noqa: E731
@@ -866,7 +867,7 @@ class HSARLWrapper(Wrapper):
     def _observe(self, hs: HSARLState, es: EnvState, obs, now):
         """After physics: own detections into each AUV's knowledge; LC hosts refresh their view."""
         n, m = self.num_agents, self.num_targets
-        detected, estimates = sonar_estimates(obs, es, m)
+        detected, estimates = sonar_estimates(obs, es, self.env.layout)
         estimates = estimates.replace(stamp=jnp.full((n, m), now, jnp.float32))
         knowledge = merge(hs.auv_targets, estimates, detected)
         host_alive = es.alive[hs.lc_host]

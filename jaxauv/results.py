@@ -92,7 +92,7 @@ def algorithm(run: Run):
 
     cfg = run.config
     env, params = train.env_for(cfg)
-    spec = EnvSpec(env.num_agents, env.obs_dim, env.num_actions)
+    spec = EnvSpec(env.num_agents, env.obs_dim, env.num_actions, env.layout)
     rollout = {"num_envs": cfg.num_envs, "rollout_length": cfg.update_every} \
         if cfg.algo.on_policy else {}
     return REGISTRY[cfg.algo.name](cfg.algo, spec, cfg.total_steps, **rollout), env, params

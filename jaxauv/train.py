@@ -33,6 +33,8 @@ from jaxauv.config import TrainConfig
 from jaxauv.env import LogWrapper, VecEnv
 from jaxauv.env.observation import POSITION_SCALE
 from jaxauv.env.scenarios import make as make_env
+from jaxauv.evaluate import ARRIVAL_RADIUS, TRACKING_TOLERANCE
+from jaxauv.rollout import scripted_policy
 
 #: metrics the trainer records every iteration, each ``[members, iterations]`` in the results;
 #: the algorithm's own (the keys of its ``update`` metrics: losses, entropy, ...) follow them.
@@ -53,6 +55,8 @@ class Carry(struct.PyTreeNode):
             last finished episode (the start distance until one finishes).
         final_energy: float32 ``[E]`` remaining system energy (J, sum over AUVs) at the end of
             each env's last finished episode (the initial energy until one finishes).
+        last_rewards: float32 ``[E, N]`` the scaled rewards of each env's latest step (zeros
+            after a reset): the next transition's ``prev_rewards``.
     """
 
     algo: Any
@@ -63,6 +67,7 @@ class Carry(struct.PyTreeNode):
     episodes: jax.Array
     final_distance: jax.Array
     final_energy: jax.Array
+    last_rewards: jax.Array
 
 
 class Trainer(NamedTuple):
@@ -72,10 +77,14 @@ class Trainer(NamedTuple):
         init: ``(key uint32 [2], hp) -> Carry``.
         chunk: ``(Carry, hp) -> (Carry, metrics {name: float32 [iterations_per_chunk]})``.
         train: ``(key, hp) -> (Carry, metrics {name: [num_iterations]})``: the whole run.
-        evaluate: ``(Carry, key, random_policy=False) -> {"distance", "return"}``: one
-            episode in each of ``eval_envs`` fresh environments with the greedy policy (or the
-            uniform random policy), mean over envs and AUVs; distance in m at the last step,
-            return per AUV in environment reward units (unscaled).
+        evaluate: ``(Carry, key, policy=0) -> {"distance", "return", "accuracy", "error",
+            "arrival"}``: one episode in each of ``eval_envs`` fresh environments with the greedy
+            policy (``policy`` 0), the uniform random policy (1) or the scripted controller (2;
+            :func:`jaxauv.rollout.scripted_policy`), pooled over envs and AUVs: distance in m at
+            the last step; return per AUV in environment reward units (unscaled); steady-state
+            tracking accuracy (fraction of live AUV-steps within 5 m of 80 m over the second
+            half of the episode) and mean ``|d - 80 m|`` there; mean arrival step (first step
+            within 100 m, over the AUVs that arrive; NaN if none does).
         hparams: the config's :class:`HParams` (one member).
     """
 
@@ -87,9 +96,15 @@ class Trainer(NamedTuple):
 
 
 def env_for(cfg: TrainConfig):
-    """The environment and parameters a config trains on (reshaping weight applied)."""
-    env, params = make_env(cfg.scenario, current=cfg.current, episode_length=cfg.episode_length)
-    return env, params.replace(reshape_weight=jnp.float32(cfg.reshape_weight))
+    """The environment and parameters a config trains on (reshaping and precision weights
+    applied)."""
+    env, params = make_env(cfg.scenario, current=cfg.current, episode_length=cfg.episode_length,
+                           observation=cfg.observation)
+    params = params.replace(reshape_weight=jnp.float32(cfg.reshape_weight),
+                            w_precision=jnp.float32(cfg.precision_weight))
+    if cfg.start_distance is not None:
+        params = params.replace(start_distance_range=jnp.asarray(cfg.start_distance, jnp.float32))
+    return env, params
 
 
 def make_train(cfg: TrainConfig) -> Trainer:
@@ -117,7 +132,7 @@ def make_train(cfg: TrainConfig) -> Trainer:
 
         def env_states(log_state):
             return log_state.env_state
-    spec = EnvSpec(env.num_agents, env.obs_dim, env.num_actions)
+    spec = EnvSpec(env.num_agents, env.obs_dim, env.num_actions, base_env.layout)
     # on-policy algorithms size their rollout storage: update_every steps of num_envs envs
     rollout = {"num_envs": cfg.num_envs, "rollout_length": cfg.update_every} \
         if cfg.algo.on_policy else {}
@@ -130,20 +145,23 @@ def make_train(cfg: TrainConfig) -> Trainer:
         start = jnp.linalg.norm(states.auv_pos - states.target_pos[
             jnp.arange(e)[:, None], states.assignment], axis=-1).mean(-1)
         return Carry(algo.init(k_algo, hp), env_state, obs, key, jnp.zeros((), jnp.int32),
-                     jnp.zeros((), jnp.int32), start, states.energy.sum(-1))
+                     jnp.zeros((), jnp.int32), start, states.energy.sum(-1),
+                     jnp.zeros((e, env.num_agents), jnp.float32))
 
     def env_step(carry: Carry, _):
         key, k_act, k_env = jax.random.split(carry.key, 3)
         actions = algo.act(carry.algo, carry.obs, k_act, True, carry.step)
         obs, env_state, rewards, done, info = step_envs(k_env, carry.env_state, actions, params)
-        items = Transition(carry.obs, actions, rewards * cfg.reward_scale,
-                           info["final_observation"], info["terminated"].astype(jnp.float32),
-                           done.astype(jnp.float32))
+        scaled = rewards * cfg.reward_scale
+        items = Transition(carry.obs, actions, scaled, info["final_observation"],
+                           info["terminated"].astype(jnp.float32), done.astype(jnp.float32),
+                           carry.last_rewards)
         return carry.replace(
             algo=algo.observe(carry.algo, items), env_state=env_state, obs=obs, key=key,
             step=carry.step + 1, episodes=carry.episodes + jnp.sum(done, dtype=jnp.int32),
             final_distance=jnp.where(done, info["distance"].mean(-1), carry.final_distance),
             final_energy=jnp.where(done, info["energy"].sum(-1), carry.final_energy),
+            last_rewards=jnp.where(done[:, None], 0.0, scaled),
         ), None
 
     def iteration(carry: Carry, hp: HParams):
@@ -172,25 +190,40 @@ def make_train(cfg: TrainConfig) -> Trainer:
         carry, metrics = jax.lax.scan(lambda c, _: chunk(c, hp), init(key, hp), None, cfg.chunks)
         return carry, jax.tree.map(lambda x: x.reshape(-1), metrics)
 
-    def evaluate(carry: Carry, key: jax.Array, random_policy: jax.Array | bool = False):
+    scripted = jax.vmap(scripted_policy(base_env, params))
+    window = cfg.episode_length // 2  # steady state: the second half of each episode
+
+    def evaluate(carry: Carry, key: jax.Array, policy: jax.Array | int = 0):
         keys = jax.random.split(key, cfg.eval_envs + 1)
         obs, state = jax.vmap(base_env.reset, in_axes=(0, None))(keys[1:], params)
 
         def step(c, k):
             obs, state, ret = c
             k_act, k_env = jax.random.split(k)
-            # one traced policy for both cases: compiled once, run for the learner and random
+            # one traced program for the three policies: compiled once, run for each
             greedy = algo.act(carry.algo, obs, k_act, False, carry.step)
-            actions = jnp.where(random_policy,
-                                jax.random.randint(k_act, greedy.shape, 0, env.num_actions),
-                                greedy)
+            options = jnp.stack([
+                greedy, jax.random.randint(k_act, greedy.shape, 0, env.num_actions),
+                scripted(jax.random.split(k_act, cfg.eval_envs), obs, state)])
+            actions = options[policy]
             obs, state, rewards, _, info = jax.vmap(base_env.step, in_axes=(0, 0, 0, None))(
                 jax.random.split(k_env, cfg.eval_envs), state, actions, params)
-            return (obs, state, ret + rewards), info["distance"]
+            return (obs, state, ret + rewards), (info["distance"], info["alive"])
 
-        (_, _, ret), distance = jax.lax.scan(step, (obs, state, jnp.zeros_like(obs[..., 0])),
-                                             jax.random.split(keys[0], cfg.episode_length))
-        return {"distance": jnp.mean(distance[-1]), "return": jnp.mean(ret)}
+        (_, _, ret), (distance, alive) = jax.lax.scan(
+            step, (obs, state, jnp.zeros_like(obs[..., 0])),
+            jax.random.split(keys[0], cfg.episode_length))
+        error = jnp.abs(distance - params.best_track_distance)[window:]  # [T - window, E, N]
+        live = alive[window:]
+        tolerance = TRACKING_TOLERANCE * POSITION_SCALE
+        inside = (distance <= ARRIVAL_RADIUS) & alive  # [T, E, N]
+        arrived = jnp.any(inside, axis=0)
+        arrival = jnp.sum(jnp.where(arrived, jnp.argmax(inside, axis=0), 0)) \
+            / jnp.maximum(jnp.sum(arrived), 1)
+        return {"distance": jnp.mean(distance[-1]), "return": jnp.mean(ret),
+                "accuracy": jnp.sum((error <= tolerance) & live) / jnp.maximum(jnp.sum(live), 1),
+                "error": jnp.sum(error * live) / jnp.maximum(jnp.sum(live), 1),
+                "arrival": jnp.where(jnp.any(arrived), arrival, jnp.nan)}
 
     hp = HParams(lr=jnp.float32(cfg.algo.lr), tau=jnp.float32(cfg.algo.tau))
     return Trainer(init, chunk, train, evaluate, hp)
@@ -241,7 +274,7 @@ class SweepFunctions(NamedTuple):
     sharding: NamedSharding | None
     init: Any  # (keys [M, 2], hp [M]) -> Carry
     chunk: Any  # (Carry, hp) -> (Carry, metrics {name: [M, iterations_per_chunk]})
-    evaluate: Any  # (Carry, keys, random_policy [M]) -> {"distance", "return": [M]}
+    evaluate: Any  # (Carry, keys, policy [M]) -> {"distance", "return", "accuracy", ...: [M]}
 
 
 def jit_sweep(trainer: Trainer, sharding: NamedSharding | None = None) -> SweepFunctions:
@@ -271,7 +304,9 @@ class Results:
         config: the resolved config.
         members: the sweep members.
         metrics: ``{name: float32 [M, num_iterations]}``.
-        evaluation: ``{"distance", "return", "random_distance", "random_return": [M]}``.
+        evaluation: ``{"distance", "return", "accuracy", "error", "arrival": [M]}`` of the
+            greedy policy (see :attr:`Trainer.evaluate`), the same with prefixes ``random_``
+            and ``scripted_`` for the references on the same keys.
         carry: the final :class:`Carry` (leaves ``[M, ...]``).
         seconds: wall time of the training chunks (excluding the first chunk's compile).
         compile_seconds: wall time of the first chunk (compile + run).
@@ -381,11 +416,10 @@ def run(cfg: TrainConfig, out: str | Path | None = None, resume: bool = False,
     evaluation: dict[str, np.ndarray] = {}
     if end == cfg.chunks:
         eval_keys = jax.vmap(lambda k: jax.random.fold_in(k, 2**20))(keys)
-        flags = jax.device_put(np.zeros(m, bool), place)
-        learned = jax.device_get(fns.evaluate(carry, eval_keys, flags))
-        random = jax.device_get(fns.evaluate(carry, eval_keys, ~flags))
-        evaluation = {"distance": learned["distance"], "return": learned["return"],
-                      "random_distance": random["distance"], "random_return": random["return"]}
+        for index, prefix in enumerate(("", "random_", "scripted_")):
+            which = jax.device_put(np.full(m, index, np.int32), place)
+            scores = jax.device_get(fns.evaluate(carry, eval_keys, which))
+            evaluation.update({prefix + name: value for name, value in scores.items()})
     results = Results(cfg, members, metrics, evaluation, carry, seconds, compile_seconds)
     if out is not None and evaluation:
         write_results(results, out)
@@ -407,20 +441,33 @@ def t_interval(values: np.ndarray, confidence: float = 0.95) -> tuple[float, flo
 
 
 def summary_table(results: Results) -> str:
-    """Per-member and mean (95% t-interval) final evaluation return and distance."""
+    """Per-member final greedy evaluation, then the mean (95% t-interval over members) of the
+    learned policy, the scripted controller and the random policy on the same keys: steady-state
+    tracking accuracy (second half of each episode, |d - 80 m| <= 5 m), mean |d - 80 m| there,
+    final distance, mean arrival step (first step within 100 m) and return per AUV."""
     ev, mem = results.evaluation, results.members
-    lines = [f"{'member':>6} {'seed':>4} {'lr':>9} {'tau':>7} {'return':>10} {'dist m':>9} "
-             f"{'dist (1 km=1)':>13}"]
+    lines = [f"{'member':>6} {'seed':>4} {'lr':>9} {'tau':>7} {'accuracy %':>10} "
+             f"{'|d-80| m':>9} {'dist m':>8} {'arrival':>8} {'return':>9}"]
     for k in range(len(mem)):
         lines.append(f"{k:>6} {mem.seed[k]:>4} {mem.lr[k]:>9.2e} {mem.tau[k]:>7.3f} "
-                     f"{ev['return'][k]:>10.1f} {ev['distance'][k]:>9.1f} "
-                     f"{ev['distance'][k] / POSITION_SCALE:>13.4f}")
-    for label, ret, dist in (("mean", ev["return"], ev["distance"]),
-                             ("random", ev["random_return"], ev["random_distance"])):
-        r, rh = t_interval(ret)
-        d, dh = t_interval(dist)
-        lines.append(f"{label:>6} {'':>4} {'':>9} {'':>7} {r:>7.1f}±{rh:<5.1f} {d:>6.1f}±{dh:<5.1f}"
-                     f" {d / POSITION_SCALE:>7.4f}±{dh / POSITION_SCALE:.4f}")
+                     f"{100 * ev['accuracy'][k]:>10.1f} {ev['error'][k]:>9.1f} "
+                     f"{ev['distance'][k]:>8.1f} {ev['arrival'][k]:>8.0f} {ev['return'][k]:>9.1f}")
+    lines.append("")
+    lines.append(f"{'policy':>9} {'accuracy %':>13} {'|d-80| m':>13} {'final dist m':>15} "
+                 f"{'arrival step':>13} {'return':>17}")
+    for label, prefix in (("learned", ""), ("scripted", "scripted_"), ("random", "random_")):
+        cells = []
+        for name, scale, width in (("accuracy", 100.0, 13), ("error", 1.0, 13),
+                                   ("distance", 1.0, 15), ("arrival", 1.0, 13),
+                                   ("return", 1.0, 17)):
+            values = np.asarray(ev[prefix + name], np.float64) * scale
+            values = values[np.isfinite(values)]
+            if values.size:
+                mean, half = t_interval(values)
+                cells.append(f"{f'{mean:.1f}±{half:.1f}':>{width}}")
+            else:  # e.g. no AUV ever arrived
+                cells.append(f"{'n/a':>{width}}")
+        lines.append(f"{label:>9} " + " ".join(cells))
     return "\n".join(lines)
 
 

@@ -95,7 +95,7 @@ def test_resampling_keeps_exactly_the_top_half(team):
     rewards = jax.random.normal(jax.random.PRNGKey(1), (b, 4))
     batch = Transition(jnp.arange(b)[:, None, None] * jnp.ones((b, 4, 3)),
                        jnp.zeros((b, 4), jnp.int32), rewards, jnp.zeros((b, 4, 3)),
-                       jnp.zeros(b), jnp.zeros(b))
+                       jnp.zeros(b), jnp.zeros(b), jnp.zeros((b, 4)))
     d2, idx = dsbm.resample_top_half(batch, team)
     score = np.asarray(rewards.mean(-1) if team == "mean" else rewards.sum(-1))
     top = set(np.argsort(-score)[: b // 2])
@@ -147,7 +147,7 @@ def tiny_dsbm():
                        jax.random.randint(jax.random.PRNGKey(2), (32, 4), 0, 7),
                        -jax.random.uniform(jax.random.PRNGKey(3), (32, 4)),
                        jax.random.normal(jax.random.PRNGKey(4), (32, 4, 5)), jnp.zeros(32),
-                       jnp.zeros(32))
+                       jnp.zeros(32), -jax.random.uniform(jax.random.PRNGKey(5), (32, 4)))
     return algo, hp, state, items
 
 
@@ -187,9 +187,9 @@ def test_formation_mask_from_observations_and_local_scope():
     env, params = jaxauv.make("6v3", current=False)
     obs, state = env.reset(jax.random.PRNGKey(2), params)
     same = np.asarray(state.assignment)[:, None] == np.asarray(state.assignment)[None, :]
-    np.testing.assert_array_equal(formation_mask(obs, 6), same)
-    np.testing.assert_array_equal(formation_mask(obs[None], 6)[0], same)  # batched
-    scope = np.asarray(formation_mask(obs, 6)[0])
+    np.testing.assert_array_equal(formation_mask(obs, env.layout), same)
+    np.testing.assert_array_equal(formation_mask(obs[None], env.layout)[0], same)  # batched
+    scope = np.asarray(formation_mask(obs, env.layout)[0])
     for k in range(5):  # a local-scope critic selects only its formation-mates
         sel = select_auvs(jax.random.PRNGKey(k), jnp.arange(6.0), 0, jnp.asarray(scope))
         slots = np.asarray(sel.slots)[np.asarray(sel.valid)]
@@ -197,3 +197,34 @@ def test_formation_mask_from_observations_and_local_scope():
         assert not np.asarray(sel.remaining)[~scope].any()
     with pytest.raises(ValueError, match="critic_scope"):
         AlgoConfig(critic_scope="global").validate()
+
+
+def test_best_auv_comes_from_rewards_before_the_action():
+    """The default selection ranks AUVs by the previous step's rewards, so Q(o, a)'s inputs
+    (slots, is-best flag, Eq. 50 weights) do not change when only the outcome r changes; the
+    literal "outcome" rule's do (the leak)."""
+    b, n = 64, 4
+    k = jax.random.split(jax.random.PRNGKey(3), 3)
+    prev = -jax.random.uniform(k[0], (b, n))
+    outcome = -jax.random.uniform(k[1], (b, n))
+    other_outcome = outcome[:, ::-1]  # same values, the best AUV moved
+    scope = jnp.ones((n,), bool)
+
+    def picks(batch, rule):
+        scores, _ = dsbm.selection_rewards(batch, rule)
+        return jax.vmap(lambda key, r: dsbm.select_auvs(key, r, 0, scope))(
+            jax.random.split(k[2], b), scores)
+
+    def batch(rewards):
+        return Transition(jnp.zeros((b, n, 3)), jnp.zeros((b, n), jnp.int32), rewards,
+                          jnp.zeros((b, n, 3)), jnp.zeros(b), jnp.zeros(b), prev)
+
+    fair = [picks(batch(r), "previous") for r in (outcome, other_outcome)]
+    for leaf_a, leaf_b in zip(jax.tree.leaves(fair[0]), jax.tree.leaves(fair[1]), strict=True):
+        np.testing.assert_array_equal(leaf_a, leaf_b)
+    np.testing.assert_array_equal(fair[0].is_best, np.argmax(prev, -1) == 0)
+    leaky = [picks(batch(r), "outcome") for r in (outcome, other_outcome)]
+    assert np.any(np.asarray(leaky[0].is_best) != np.asarray(leaky[1].is_best))
+    np.testing.assert_array_equal(leaky[0].is_best, np.argmax(outcome, -1) == 0)
+    with pytest.raises(ValueError, match="best_auv"):
+        AlgoConfig(best_auv="hindsight").validate()

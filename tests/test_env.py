@@ -25,7 +25,8 @@ def test_shapes_and_dtypes_vmapped(name, n, m, current):
     step = jax.jit(jax.vmap(env.step, in_axes=(0, 0, 0, None)))
     obs2, state2, reward, done, info = step(keys, state, actions, params)
     assert obs.shape == obs2.shape == (3, n, env.obs_dim) and obs.dtype == jnp.float32
-    assert env.obs_dim == 11 + 9 * m + 9 * (n - 1)
+    # egocentric blocks (own target 11, own limits 2, 4 per mate slot) + Sec. III-C's blocks
+    assert env.obs_dim == 13 + 4 * (-(-n // m) - 1) + 11 + 9 * m + 9 * (n - 1)
     assert reward.shape == (3, n) and reward.dtype == jnp.float32
     assert done.shape == (3,) and done.dtype == jnp.bool_
     assert info["distance"].shape == (3, n)

@@ -186,3 +186,46 @@ def test_scripted_controller_closes_in_and_summary_is_json(recording):
     assert summary["tracking_accuracy"] == 0.0  # still ~1 km away
     assert 0.0 < summary["energy_final_fraction"] < 1.0
     assert summary["formation_steps"] == 2 * 10 * 2  # envs x window x two formations of two
+
+
+def _hand_record(distance: np.ndarray, alive: np.ndarray | None = None) -> dict:
+    """A record with only the fields the distance metrics read, from ``distance [E, T, N]``."""
+    e, t, n = distance.shape
+    return {"distance": distance, "alive": np.ones((e, t, n), bool) if alive is None else alive,
+            "velocity_difference": np.zeros((e, t, n)), "actions": np.zeros((e, t, n), int),
+            "assignment": np.zeros((e, t, n), int), "target_pos": np.zeros((e, t, 1, 3)),
+            "energy": np.ones((e, t, n)), "initial_energy": np.ones((e, n)),
+            "initial_distance": distance[:, 0], "reward": np.zeros((e, t, n))}
+
+
+def test_arrival_and_steady_state_window_on_a_hand_made_record():
+    # one episode of 8 steps, two AUVs: AUV 0 approaches, arrives (<= 100 m) at step 3 and then
+    # holds 80 m except one step at 90 m; AUV 1 never comes within 100 m
+    d0 = [300.0, 200.0, 120.0, 100.0, 84.0, 80.0, 90.0, 76.0]
+    d1 = [500.0, 450.0, 400.0, 350.0, 300.0, 250.0, 200.0, 150.0]
+    distance = np.stack([d0, d1], -1)[None]
+    np.testing.assert_array_equal(ev.arrival_steps(distance), [[3.0, np.nan]])
+    # from arrival: AUV 0's steps 3..7 = 100, 84, 80, 90, 76 -> 84, 80 and 76 within 5 m
+    assert ev.accuracy_after_arrival(distance) == pytest.approx(3 / 5)
+    summary = ev.summarise(_hand_record(distance), jaxauv.EnvParams(), settle_steps=4)
+    # window [4, 8): AUV 0 has 84, 80, 90, 76 (3 of 4 within 5 m), AUV 1 none: 3 of 8
+    assert summary["tracking_accuracy"] == pytest.approx(3 / 8)
+    assert summary["arrival_step_mean"] == 3.0 and summary["arrived_fraction"] == 0.5
+    errors = np.abs(np.concatenate([d0[4:], d1[4:]]) - 80.0)
+    assert summary["distance_error_median_m"] == pytest.approx(float(np.median(errors)))
+    assert summary["tracking_accuracy_legacy"] is None  # the [200, 400) window needs 400 steps
+    # a dead AUV does not arrive, and its steps do not count
+    alive = np.ones_like(distance, bool)
+    alive[0, :, 0] = np.arange(8) < 3
+    assert np.isnan(ev.arrival_steps(distance, alive)).all()
+    assert np.isnan(ev.accuracy_after_arrival(distance, alive))
+
+
+def test_legacy_window_is_steps_200_to_400():
+    distance = np.full((1, 600, 1), 300.0)
+    distance[0, 200:400] = 80.0  # on station exactly in the old window, then gone
+    summary = ev.summarise(_hand_record(distance), jaxauv.EnvParams())
+    assert summary["tracking_accuracy_legacy"] == 1.0
+    # the default window [300, 600) holds 100 of those steps
+    assert summary["tracking_accuracy"] == pytest.approx(1 / 3)
+    assert summary["settle_steps"] == 300

@@ -138,7 +138,7 @@ def test_augmented_observation_layout(sim):
     env_dim, m = sim.env.obs_dim, sim.env.num_targets
     assert obs.shape == (4, sim.wrapper.obs_dim) and sim.wrapper.obs_dim == env_dim + 4 * m
     extra = np.asarray(obs[:, env_dim:]).reshape(4, m, 4)
-    block = np.asarray(obs[:, 11:11 + 8 * m]).reshape(4, m, 8)
+    block = np.asarray(obs[:, sim.env.layout.slice("targets")]).reshape(4, m, 8)
     detected = np.asarray(info["detected_targets"])
     assert detected.any()
     # Detected targets: the own sonar estimate (same relative position), age 0.
@@ -258,7 +258,8 @@ def test_vmap_step_matches_single_steps(sim):
         single = sim.step(keys[b], resets[b][1], actions[b], params)
         # The env's sonar noise comes from an RBG key, whose bits change under vmap: compare the
         # noise-free parts (own state, reward, ages of the view, message counts).
-        np.testing.assert_allclose(obs[b][:, :11], single[0][:, :11], rtol=1e-5, atol=1e-6)
+        own = sim.env.layout.slice("own")
+        np.testing.assert_allclose(obs[b][:, own], single[0][:, own], rtol=1e-5, atol=1e-6)
         np.testing.assert_allclose(obs[b][:, ages], single[0][:, ages], atol=1e-6)
         np.testing.assert_allclose(reward[b], single[2], rtol=1e-4, atol=1e-5)
         for name in ("messages_sent", "messages_delivered", "messages_lost", "num_alive"):

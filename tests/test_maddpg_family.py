@@ -25,7 +25,7 @@ def _batch(b: int, seed: int = 0, terminated=None) -> Transition:
     term = jnp.zeros(b) if terminated is None else jnp.asarray(terminated, jnp.float32)
     return Transition(jax.random.normal(k[0], (b, n, d)), jax.random.randint(k[1], (b, n), 0, a),
                       -jax.random.uniform(k[2], (b, n)), jax.random.normal(k[3], (b, n, d)),
-                      term, term)
+                      term, term, jnp.zeros((b, n)))
 
 
 def _constant_output(params, values):
@@ -111,21 +111,23 @@ def test_twin_target_is_reward_plus_discounted_min_of_twins(tiny):
     np.testing.assert_allclose(y, expected, rtol=1e-6, atol=1e-6)
 
 
-def test_smoothing_noise_is_clipped_and_zero_mean(tiny):
-    noise = matd3.smoothing_noise(jax.random.PRNGKey(3), (20_000,), 0.2, 0.5)
-    assert float(jnp.max(jnp.abs(noise))) <= 0.5
-    assert bool(jnp.any(jnp.abs(noise) == 0.5)), "the tails get clipped"
-    assert abs(float(noise.mean())) < 0.01 and 0.17 < float(noise.std()) < 0.2
-    # the target actors' one-hot actions carry that noise: a near-deterministic target actor
-    cfg = algo_config("matd3", **TINY, target_noise=0.3, target_noise_clip=0.4)
+def test_discrete_smoothing_keeps_one_hot_actions_and_swaps_at_the_rate(tiny):
+    # a near-deterministic target actor (always action 0); 30% of its actions get replaced
+    cfg = algo_config("matd3", **TINY, target_noise=0.3)
     ac = maddpg.ActorCritic(cfg, SPEC, 100)
     actor = _constant_output(tiny("matd3")[2].actor,
                              jnp.broadcast_to(jnp.asarray([50.0] + [0.0] * 6), (3, 7)))
-    obs = jax.random.normal(jax.random.PRNGKey(5), (500, 3, 4))
-    smoothed = matd3.smoothed_target_actions(ac, actor, obs, jax.random.PRNGKey(6))
-    added = smoothed - jax.nn.one_hot(jnp.zeros((500, 3), jnp.int32), 7)
-    assert float(jnp.max(jnp.abs(added))) <= 0.4 + 1e-6 and abs(float(added.mean())) < 0.01
-    assert 0.25 < float(added.std()) < 0.3
+    obs = jax.random.normal(jax.random.PRNGKey(5), (4000, 3, 4))
+    smoothed = np.asarray(matd3.smoothed_target_actions(ac, actor, obs, jax.random.PRNGKey(6)))
+    # every row is exactly one-hot: the critics are never queried off the actions they learn on
+    assert set(np.unique(smoothed)) == {0.0, 1.0} and np.all(smoothed.sum(-1) == 1.0)
+    chosen = smoothed.argmax(-1)
+    # P(action != 0) = 0.3 * 6/7 (a random swap can draw action 0 again): binomial, 12000 draws
+    assert abs(float(np.mean(chosen != 0)) - 0.3 * 6 / 7) < 0.015
+    counts = np.bincount(chosen[chosen != 0], minlength=7)[1:]
+    assert counts.min() > 0.8 * counts.mean()  # the swaps are uniform over the other actions
+    unsmoothed = matd3.smooth_one_hot(jax.random.PRNGKey(1), jnp.eye(7), 0.0)
+    np.testing.assert_array_equal(unsmoothed, np.eye(7))
 
 
 def test_actor_and_targets_change_only_every_policy_delay_updates(tiny):

@@ -133,7 +133,8 @@ def _items(count: int) -> Transition:
     return Transition(jax.random.normal(ks[0], (count, n, d)),
                       jax.random.randint(ks[1], (count, n), 0, SPEC.num_actions),
                       -jax.random.uniform(ks[2], (count, n)),
-                      jax.random.normal(ks[3], (count, n, d)), jnp.zeros(count), jnp.zeros(count))
+                      jax.random.normal(ks[3], (count, n, d)), jnp.zeros(count), jnp.zeros(count),
+                      jnp.zeros((count, n)))
 
 
 @pytest.fixture(scope="module", params=["masac", "maac"])
@@ -186,3 +187,13 @@ def test_smoke_training_run(name):
     assert metrics["critic_loss"][:, -1].min() > 0, "updates ran"
     assert np.isfinite(results.evaluation["distance"]).all()
     assert np.isfinite(results.evaluation["return"]).all()
+
+
+def test_maac_temperature_is_maacs_on_the_trainers_reward_scale():
+    # MAAC's code: target -= log_pi / reward_scale with reward_scale = 100, i.e. alpha = 0.01
+    # against unscaled rewards; the trainer scales rewards by reward_scale before learning
+    from jaxauv.config import budget
+
+    for name in ("smoke", "small", "paper"):
+        cfg = budget(name, algo="maac")
+        assert cfg.algo.entropy_coef / cfg.reward_scale == pytest.approx(1 / 100)

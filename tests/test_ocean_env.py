@@ -17,6 +17,9 @@ def test_no_nan_over_a_full_episode_with_rans_current(name):
     env, params = jaxauv.make(name, current=True)
     assert env.env_config.current == "rans"
 
+    own = env.layout.blocks["own"][0]
+    water = slice(own + 6, own + 9)  # water velocity / 2.5 m/s
+
     def episode(key):
         obs, state = env.reset(key, params)
 
@@ -24,7 +27,7 @@ def test_no_nan_over_a_full_episode_with_rans_current(name):
             a = jax.random.randint(k, (env.num_agents,), 0, 7)
             obs, state, r, _, info = env.step(k, state, a, params)
             ok = jnp.all(jnp.isfinite(obs)) & jnp.all(jnp.isfinite(r))
-            return state, (ok, jnp.max(jnp.abs(obs[:, 6:9])))
+            return state, (ok, jnp.max(jnp.abs(obs[:, water])))
 
         state, (ok, water) = jax.lax.scan(body, state, jax.random.split(key, 600))
         return ok, water, state.current.time

@@ -113,11 +113,13 @@ def test_undetected_echoes_are_masked(env4):
     far = PARAMS.replace(noise_level_db=150.0)  # drowns every echo
     obs, state = env4.reset(jnp.zeros(2, jnp.uint32), far)
     n, m = 4, 2
-    targets = obs[:, 11:11 + 8 * m].reshape(n, m, 8)
+    targets = obs[:, env4.env.layout.slice("targets")].reshape(n, m, 8)
     assert float(jnp.abs(targets[..., :7]).sum()) == 0.0  # positions, velocities and flags
     assert float(jnp.abs(obs[:, -(m + n - 1):]).sum()) == 0.0  # echo intensities
+    ego = obs[:, env4.env.layout.slice("ego_target")]
+    assert float(jnp.abs(ego).sum()) == 0.0  # the own target hidden too
     obs, state = env4.reset(jnp.zeros(2, jnp.uint32), PARAMS)
-    targets = obs[:, 11:11 + 8 * m].reshape(n, m, 8)
+    targets = obs[:, env4.env.layout.slice("targets")].reshape(n, m, 8)
     assert bool(jnp.all(targets[..., 6] == 1.0))  # all detected at ~1 km
 
 

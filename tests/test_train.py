@@ -37,8 +37,12 @@ def test_smoke_run_is_finite_and_writes_results(smoke_run):
         assert np.isfinite(values).all(), name
     assert res.metrics["episodes"][:, -1].min() > 0
     assert res.metrics["critic_loss"][:, -1].min() > 0, "updates ran"
-    for name in ("distance", "return", "random_distance", "random_return"):
-        assert res.evaluation[name].shape == (2,) and np.isfinite(res.evaluation[name]).all()
+    for prefix in ("", "random_", "scripted_"):
+        for name in ("distance", "return", "accuracy", "error"):
+            values = res.evaluation[prefix + name]
+            assert values.shape == (2,) and np.isfinite(values).all(), prefix + name
+        assert ((0 <= res.evaluation[prefix + "accuracy"])
+                & (res.evaluation[prefix + "accuracy"] <= 1)).all()
     saved = json.loads((out / "config.json").read_text())
     assert saved["algo"]["name"] == "dsbm" and saved["sweep"]["seeds"] == 2
     npz = np.load(out / "metrics.npz")
@@ -47,7 +51,8 @@ def test_smoke_run_is_finite_and_writes_results(smoke_run):
         rows = list(csv.DictReader(f))  # long format: one row per (member, iteration)
     assert len(rows) == 2 * CFG.num_iterations and {"seed", "lr", "episode_return"} <= set(rows[0])
     assert (out / "learning_curve.png").stat().st_size > 1000
-    assert "mean" in (out / "summary.txt").read_text()
+    summary = (out / "summary.txt").read_text()
+    assert all(word in summary for word in ("learned", "scripted", "random", "accuracy %"))
 
 
 def test_same_key_same_result(smoke_run):

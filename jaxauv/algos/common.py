@@ -29,6 +29,9 @@ class EnvSpec:
     num_agents: int = struct.field(pytree_node=False)
     obs_dim: int = struct.field(pytree_node=False)
     num_actions: int = struct.field(pytree_node=False)
+    #: the observations' :class:`jaxauv.env.observation.ObservationLayout` (``None``: unknown;
+    #: needed only by code that reads named blocks, e.g. DSBM's ``critic_scope="local"``)
+    layout: Any = struct.field(pytree_node=False, default=None)
 
 
 @struct.dataclass
@@ -54,13 +57,16 @@ class Transition(NamedTuple):
     terminated: jax.Array  # [...] float32 1.0 where the episode terminated (not truncated)
     done: jax.Array  # [...] float32 1.0 where the episode ended (terminated or truncated): the
     # next stored obs is a reset, so on-policy returns (GAE) must not run across it
+    prev_rewards: jax.Array  # [..., N] float32 the rewards of the step *before* this one in the
+    # same environment (zeros on an episode's first step): known before this step's action, so
+    # a critic may condition on them (DSBM's best-AUV selection) without seeing the outcome
 
 
 def example_transition(num_agents: int, obs_dim: int) -> Transition:
     """One all-zero transition (no leading axis): the item template of buffers and rollouts."""
     return Transition(jnp.zeros((num_agents, obs_dim)), jnp.zeros((num_agents,), jnp.int32),
                       jnp.zeros((num_agents,)), jnp.zeros((num_agents, obs_dim)), jnp.zeros(()),
-                      jnp.zeros(()))
+                      jnp.zeros(()), jnp.zeros((num_agents,)))
 
 
 class Algorithm(NamedTuple):

@@ -11,7 +11,10 @@ A MADDPG-style actor-critic over the 7 discrete actions, read top to bottom:
    ``explore_fraction`` of the run. Evaluation is greedy (``argmax`` of the logits).
 2. **Dynamic-Switching Attention critics** ``Q_i(o, a)`` (Eq. 15-20), one per AUV, stacked too.
    For each sample and each critic ``i``:
-   * the best AUV of the round is the one with the highest reward *in that sample* (Eq. 15);
+   * the best AUV of the round is the one with the highest reward (Eq. 15) *before* the action:
+     the reward of the sample's previous step (``AlgoConfig.best_auv="previous"``, default), so
+     the critic's inputs do not carry the outcome of ``a``; ``"outcome"`` uses the sample's own
+     post-step reward, Eq. 15 read literally, as an ablation (:func:`selection_rewards`);
    * the selected set ``AUV_ad`` has the fixed size 3 so shapes are static: ``[i, best, one
      random]`` when ``i`` is not the best, ``[i, two random]`` when it is (Eq. 16: the random ones
      come from ``R*``, the AUVs other than the best, and never repeat ``i``); ``i``'s own
@@ -28,7 +31,9 @@ A MADDPG-style actor-critic over the 7 discrete actions, read top to bottom:
    sample's formation (HSARL: the AUVs of one local controller), read from the observations.
 3. **Shared critic loss** (Eq. 22): ``sum_i E[(Q_i(o, a) - y_i)^2]`` with
    ``y_i = r_i + gamma (1 - terminated) Q^target_i(o', a')``, ``a'`` a Gumbel sample of the target
-   actors, the selected sets of the sample reused for ``o'``. Truncated episodes bootstrap.
+   actors, the selected sets for ``o'`` ranked by the sample's reward (the reward just before
+   ``a'``; with ``best_auv="outcome"`` the sets of ``o`` are reused). Truncated episodes
+   bootstrap.
 4. **Dynamic-Switching Resampling**: every update draws ``D1`` (``batch_size`` samples) uniformly,
    updates the critics on it, then updates them again on ``D2``, the half of ``D1`` with the
    highest team reward (mean or sum over AUVs). The actors are then updated on ``D1``
@@ -157,6 +162,24 @@ def static_selection(i: jax.Array | int, scope: jax.Array) -> Selection:
                      jnp.zeros((), bool), remaining, remaining.astype(jnp.float32) / count)
 
 
+def selection_rewards(batch: Transition, best_auv: str) -> tuple[jax.Array, jax.Array]:
+    """The rewards that rank the AUVs (Eq. 15) and weight them (Eq. 50) for ``Q(o, a)`` and for
+    the target's ``Q(o', a')``, ``[B, N]`` each.
+
+    * ``"previous"`` (default): the reward each AUV received just before the action, known when
+      it acts: ``prev_rewards`` for ``o`` and the sample's own ``rewards`` for ``o'``.
+    * ``"outcome"``: Eq. 15 read literally, the sample's own post-step ``rewards`` for both (the
+      same selection reused for ``o'``). The critic then sees which AUV did best *as a result of*
+      ``a``, an input that explains the reward without the action (a leak of the outcome into
+      ``Q``); kept as an ablation.
+    """
+    if best_auv == "outcome":
+        return batch.rewards, batch.rewards
+    if best_auv == "previous":
+        return batch.prev_rewards, batch.rewards
+    raise ValueError(f"best_auv={best_auv!r} is invalid: must be 'previous' or 'outcome'")
+
+
 def resample_top_half(batch: Transition, team: str = "mean") -> tuple[Transition, jax.Array]:
     """Dynamic-Switching Resampling: the ``B // 2`` samples of ``batch`` (D1) with the highest
     team reward (``"mean"`` or ``"sum"`` of ``rewards`` over AUVs). Returns ``(D2, indices)``."""
@@ -225,6 +248,9 @@ def make_dsbm(cfg: AlgoConfig, spec: EnvSpec, total_steps: int,
     mask = jnp.ones((n, n), bool) if critic_mask is None else jnp.asarray(critic_mask, bool)
     if mask.shape != (n, n) or not bool(jnp.all(jnp.diag(mask))):
         raise ValueError(f"critic_mask must be bool [{n}, {n}] with a True diagonal")
+    if cfg.critic_scope == "local" and spec.layout is None:
+        raise ValueError("critic_scope='local' reads the same-formation flags from the "
+                         "observations: EnvSpec.layout must be the env's ObservationLayout")
     actor_net = MLP((cfg.hidden, cfg.hidden), a)
     critic_net = AttentionCritic(cfg.hidden, cfg.feature_dim)
     optimizer = make_optimizer(cfg.max_grad_norm)
@@ -239,7 +265,7 @@ def make_dsbm(cfg: AlgoConfig, spec: EnvSpec, total_steps: int,
         keys = jax.random.split(key, (b, n))
         scopes = jnp.broadcast_to(mask, (b, n, n))
         if cfg.critic_scope == "local":  # HSARL: only the AUVs of the same local controller
-            scopes = scopes & formation_mask(obs, n)
+            scopes = scopes & formation_mask(obs, spec.layout)
         if not cfg.attention:
             per_critic = jax.vmap(static_selection)
             return jax.vmap(per_critic, in_axes=(None, 0))(jnp.arange(n), scopes)
@@ -309,12 +335,15 @@ def make_dsbm(cfg: AlgoConfig, spec: EnvSpec, total_steps: int,
         return state.replace(actor=actor, actor_opt=opt), loss
 
     def gradient_update(state: DSBMState, key: jax.Array, hp: HParams):
-        k_batch, k_sel, k_next, k_actor = jax.random.split(key, 4)
+        k_batch, k_sel, k_next_sel, k_next, k_actor = jax.random.split(key, 5)
         d1 = buffer_sample(state.buffer, k_batch, cfg.batch_size)
-        sel = selections(k_sel, d1.rewards, d1.obs)
+        before, before_next = selection_rewards(d1, cfg.best_auv)
+        sel = selections(k_sel, before, d1.obs)
+        sel_next = sel if cfg.best_auv == "outcome" else selections(k_next_sel, before_next,
+                                                                    d1.next_obs)
         next_actions = gumbel_softmax(k_next, actor_logits(state.target_actor, d1.next_obs),
                                       cfg.gumbel_temperature)
-        q_next = q_values(state.target_critic, d1.next_obs, next_actions, sel)
+        q_next = q_values(state.target_critic, d1.next_obs, next_actions, sel_next)
         y = d1.rewards + cfg.gamma * (1.0 - d1.terminated)[:, None] * q_next
         y = jax.lax.stop_gradient(y)
         state, loss1, q_mean = critic_step(state, hp, d1, sel, y)

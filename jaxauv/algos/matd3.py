@@ -7,15 +7,13 @@ carried to MADDPG). Networks, exploration, the actor step and the gated update a
 1. **Twin centralised critics** ``Q_{i,1}, Q_{i,2}(x, a_1..a_N)`` per AUV: two independently
    initialised MADDPG critics, parameters stacked ``[2, N]`` (twins, agents).
 2. **Target-policy smoothing**, discrete adaptation: TD3 adds clipped Gaussian noise to the
-   target actor's continuous action. Here every target actor's action is its straight-through
-   Gumbel one-hot sample ``a'_k`` (as in MADDPG) and the noise
-   ``clip(N(0, target_noise^2), -target_noise_clip, +target_noise_clip)``, drawn independently
-   per action component, is added to that one-hot vector before the target critics read it
-   (:func:`smoothed_target_actions`). The noisy vector is not projected back onto the simplex:
-   TD3 clips to the action bounds only so the environment could execute the action, and here
-   it only feeds the critic, which is thereby made smooth around each one-hot action; clipping
-   each component to [0, 1] would also bias the noise (only positive on zeros, only negative
-   on the one).
+   target actor's continuous action, so the target averages Q over actions *near* the policy's.
+   Discrete actions have no neighbourhood and the critics are trained on one-hot actions only,
+   so Gaussian noise on a one-hot vector would query them where they were never fitted. Here
+   each target actor's one-hot Gumbel sample ``a'_k`` (as in MADDPG) is replaced, with
+   probability ``target_noise`` (independently per agent and sample), by a uniformly random
+   one-hot action (:func:`smoothed_target_actions`): the target is then an expectation over
+   an epsilon-smoothed target policy, and the critics only ever see valid one-hot actions.
 3. **Clipped double-Q target**: ``y_i = r_i + gamma (1 - terminated) min_j Q'_{i,j}(x', a')``
    with the smoothed ``a'`` (:func:`twin_target`); both twins regress on the same ``y_i``
    (the loss sums over twins and agents).
@@ -36,19 +34,25 @@ from jaxauv.algos.maddpg import ActorCritic, MADDPGState, td_target
 from jaxauv.config import AlgoConfig
 
 
-def smoothing_noise(key: jax.Array, shape: tuple[int, ...], std: float, clip: float
-                    ) -> jax.Array:
-    """TD3's target-policy noise ``clip(N(0, std^2), -clip, clip)`` of ``shape``."""
-    return jnp.clip(std * jax.random.normal(key, shape), -clip, clip)
+def smooth_one_hot(key: jax.Array, one_hot: jax.Array, probability: float | jax.Array
+                   ) -> jax.Array:
+    """``one_hot [..., A]`` with each row replaced, with ``probability``, by the one-hot of a
+    uniformly random action (discrete target-policy smoothing); rows stay exactly one-hot."""
+    k_swap, k_action = jax.random.split(key)
+    num_actions = one_hot.shape[-1]
+    swap = jax.random.uniform(k_swap, one_hot.shape[:-1]) < probability
+    random = jax.nn.one_hot(jax.random.randint(k_action, one_hot.shape[:-1], 0, num_actions),
+                            num_actions, dtype=one_hot.dtype)
+    return jnp.where(swap[..., None], random, one_hot)
 
 
 def smoothed_target_actions(ac: ActorCritic, target_actor: PyTree, next_obs: jax.Array,
                             key: jax.Array) -> jax.Array:
-    """The target actors' one-hot Gumbel samples plus clipped noise: ``[B, N, A]``."""
+    """The target actors' one-hot Gumbel samples, each replaced by a uniformly random action
+    with probability ``target_noise``: ``[B, N, A]``."""
     k_sample, k_noise = jax.random.split(key)
     one_hot = ac.relaxed_actions(k_sample, ac.logits(target_actor, next_obs))
-    return one_hot + smoothing_noise(k_noise, one_hot.shape, ac.cfg.target_noise,
-                                     ac.cfg.target_noise_clip)
+    return smooth_one_hot(k_noise, jax.lax.stop_gradient(one_hot), ac.cfg.target_noise)
 
 
 def twin_q(ac: ActorCritic, params: PyTree, obs: jax.Array, actions: jax.Array) -> jax.Array:
@@ -75,8 +79,7 @@ def make_matd3(cfg: AlgoConfig, spec: EnvSpec, total_steps: int) -> Algorithm:
     """Build MATD3's pure functions (see :class:`jaxauv.algos.common.Algorithm`).
 
     Args:
-        cfg: validated :class:`AlgoConfig` (``policy_delay``, ``target_noise``,
-            ``target_noise_clip``).
+        cfg: validated :class:`AlgoConfig` (``policy_delay``, ``target_noise``).
         spec: environment sizes.
         total_steps: vectorised env steps of the run (for the epsilon schedule).
     """

@@ -1,7 +1,8 @@
 """Reward of Eq. 24-28 with the reshaping term of Eq. 29-30.
 
 ``R_i = alpha r_track + beta r_collision + delta r_current + gamma r_velocity`` (Eq. 24) and, with
-reshaping on, ``Re_i = R_i + w_phi phi_i`` (Eq. 30). Divisions by speeds carry ``speed_eps``
+reshaping on, ``Re_i = R_i + w_phi phi_i`` (Eq. 30). One optional term that is not the paper's,
+:func:`precision_reward` (weight ``w_precision``, 0 by default), rewards the last metres. Divisions by speeds carry ``speed_eps``
 (m/s), so a vehicle or target at rest gives a finite reward. Dead AUVs get zero reward and are
 ignored by the others' collision terms.
 """
@@ -27,6 +28,16 @@ def tracking_reward(distance: jnp.ndarray, params: EnvParams) -> jnp.ndarray:
     """Eq. 25: ``-omega_1 |d - d_be| / d_be`` for each AUV's distance to its target."""
     best = params.best_track_distance
     return -params.omega_track * jnp.abs(distance - best) / best
+
+
+def precision_reward(distance: jnp.ndarray, params: EnvParams) -> jnp.ndarray:
+    """Not in the paper: ``exp(-(d - d_be)^2 / (2 sigma^2))``, a bump of height 1 and width
+    ``sigma = params.precision_width`` (5 m, the tracking tolerance) at the best tracking
+    distance. Eq. 25 pays only 1/80 per metre of error, so the last few metres, which decide the
+    tracking accuracy, are worth almost nothing against the other terms; this term makes them
+    count. Weighted by ``params.w_precision`` (0 in the paper's reward, the default)."""
+    error = distance - params.best_track_distance
+    return jnp.exp(-0.5 * jnp.square(error / params.precision_width))
 
 
 def collision_reward(auv_distances: jnp.ndarray, same_formation: jnp.ndarray,
@@ -95,6 +106,8 @@ def compute(params: EnvParams, collision_mode: str, auv_pos: jnp.ndarray, auv_ve
         "current": params.w_current * current_stability_reward(auv_vel, auv_prev_vel, params),
         "velocity": params.w_velocity * velocity_matching_reward(auv_vel, my_target_vel, params),
         "reshape": params.reshape_weight * reshaping_term(auv_pos, auv_vel, my_target_pos, params),
+        "precision": params.w_precision * precision_reward(_norm(auv_pos - my_target_pos),
+                                                           params),
     }
     total = sum(terms.values())
     return jnp.where(alive, total, 0.0), terms

@@ -7,8 +7,10 @@ import dataclasses
 from jaxauv.env.tracking import TrackingEnv
 from jaxauv.env.types import EnvConfig, EnvParams
 
-#: scenario name -> (ET-AUVs, targets); the paper evaluates 4v2, 6v3 and 12v4.
-SCENARIOS: dict[str, tuple[int, int]] = {"4v2": (4, 2), "6v3": (6, 3), "12v4": (12, 4)}
+#: scenario name -> (ET-AUVs, targets); the paper evaluates 4v2, 6v3 and 12v4. ``1v1`` (one AUV,
+#: one target) is not the paper's: the smallest task, for tutorials and fast learning tests.
+SCENARIOS: dict[str, tuple[int, int]] = {"1v1": (1, 1), "4v2": (4, 2), "6v3": (6, 3),
+                                         "12v4": (12, 4)}
 
 #: what ``current=True`` means: the in-loop RANS solver (paper Sec. III-B, Algorithm 1).
 DEFAULT_CURRENT = "rans"

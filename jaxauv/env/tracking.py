@@ -67,6 +67,7 @@ class TrackingEnv(Environment):
 
     Attributes:
         num_agents, num_targets, num_actions (7), obs_dim, agents (names ``"auv_0"`` ...).
+        layout: the :class:`~jaxauv.env.observation.ObservationLayout` of the observations.
     """
 
     supports_shared_current = True
@@ -77,7 +78,9 @@ class TrackingEnv(Environment):
         self.num_agents = config.num_agents
         self.num_targets = config.num_targets
         self.num_actions = dynamics.NUM_ACTIONS
-        self.obs_dim = observation.obs_dim(config.num_agents, config.num_targets)
+        self.layout = observation.ObservationLayout(config.num_agents, config.num_targets,
+                                                    config.observation)
+        self.obs_dim = self.layout.size
         self.agents = tuple(f"auv_{i}" for i in range(config.num_agents))
 
     def __repr__(self) -> str:
@@ -110,7 +113,8 @@ class TrackingEnv(Environment):
             current=None)
         state = self._sample_water(state.replace(assignment=self.assign(state, params)), params,
                                    current)
-        obs, _ = observation.sense(k_obs, state, params, state.water, cfg.episode_length)
+        obs, _ = observation.sense(k_obs, state, params, state.water, cfg.episode_length,
+                                     self.layout)
         return obs, state
 
     def assign(self, state: EnvState, params: EnvParams) -> jnp.ndarray:
@@ -198,7 +202,8 @@ class TrackingEnv(Environment):
                                         state.auv_prev_vel, state.target_pos, state.target_vel,
                                         state.assignment, state.alive)
         state = self._sample_water(state, params, next_current)
-        obs, detections = observation.sense(k_obs, state, params, state.water, cfg.episode_length)
+        obs, detections = observation.sense(k_obs, state, params, state.water,
+                                            cfg.episode_length, self.layout)
         terminated = ~jnp.any(state.alive & (state.energy > 0))
         truncated = state.step >= cfg.episode_length
         my_target = state.assignment

@@ -25,6 +25,7 @@ from jaxauv.env import ocean as ocean_solver
 CURRENT_MODES = ("none", "analytic", "rans")
 COLLISION_MODES = ("formation", "all_pairs", "repulsive")
 ASSIGNMENT_RULES = ("balanced_nearest", "asma", "asma_balanced")
+OBSERVATION_LAYOUTS = ("egocentric", "paper")  # jaxauv.env.observation.LAYOUTS
 
 
 def _fail(field: str, value: Any, allowed: str) -> None:
@@ -59,6 +60,9 @@ class EnvConfig:
             (:attr:`current_physics`); its grid, closure and time stepping serve
             ``current="rans"``, whose extent and time step are always set from the domain and
             ``decision_dt`` (:meth:`ocean_config`).
+        observation: observation layout, ``"egocentric"`` (default: egocentric blocks of the own
+            target, own limits and formation-mates in front of the paper's blocks) or
+            ``"paper"`` (Sec. III-C as written); see :mod:`jaxauv.env.observation`.
     """
 
     num_agents: int
@@ -72,6 +76,7 @@ class EnvConfig:
     domain_half_width: float = 1500.0
     domain_depth: float = 200.0
     ocean: Any = None
+    observation: str = "egocentric"
 
     def __post_init__(self) -> None:
         self.validate()
@@ -92,7 +97,8 @@ class EnvConfig:
         if self.ocean is not None and not isinstance(self.ocean, ocean_solver.OceanConfig):
             _fail("ocean", self.ocean, "must be None or a jaxauv.env.ocean.OceanConfig")
         for name, allowed in (("current", CURRENT_MODES), ("collision_mode", COLLISION_MODES),
-                              ("assignment", ASSIGNMENT_RULES)):
+                              ("assignment", ASSIGNMENT_RULES),
+                              ("observation", OBSERVATION_LAYOUTS)):
             if getattr(self, name) not in allowed:
                 _fail(name, getattr(self, name), f"must be one of {allowed}")
         if self.current == "rans":
@@ -189,6 +195,11 @@ class EnvParams:
     best_auv_distance: jnp.ndarray = 80.0  # m
     speed_eps: jnp.ndarray = 0.1  # m/s, regularises the speed divisions of Eq. 27-29
     reshape_weight: jnp.ndarray = 1.0  # weight of the Eq. 29 term; 0 switches reshaping off
+    # Not in the paper: a bump of height w_precision and width precision_width (m) at d_be
+    # (reward.precision_reward). 0 = the paper's reward; training configs set it
+    # (TrainConfig.precision_weight).
+    w_precision: jnp.ndarray = 0.0
+    precision_width: jnp.ndarray = 5.0  # m, the tracking tolerance of Sec. VI-B
     # Targets.
     target_speed_range: jnp.ndarray = dataclasses.field(
         default_factory=lambda: _pair(0.3, 0.8))  # m/s
@@ -217,7 +228,8 @@ class EnvParams:
                 if bool(jnp.any(value[..., 0] > value[..., 1])):
                     raise ValueError(f"EnvParams.{field.name}={value}: low must be <= high")
         for name in ("rho", "mass", "diameter", "best_track_distance", "best_auv_distance",
-                     "speed_eps", "frequency_khz", "bandwidth_hz", "propulsive_efficiency"):
+                     "speed_eps", "frequency_khz", "bandwidth_hz", "propulsive_efficiency",
+                     "precision_width"):
             if bool(jnp.any(jnp.asarray(getattr(self, name)) <= 0)):
                 raise ValueError(f"EnvParams.{name}={getattr(self, name)} must be > 0")
         if bool(jnp.any(jnp.asarray(self.propulsive_efficiency) > 1)):
