@@ -76,7 +76,7 @@ def row(members: list[dict], episodes_to_90: np.ndarray | None = None) -> dict:
         cells["episodes to 90%"], numbers["episodes to 90%"] = _interval(episodes_to_90, ".0f")
     else:
         cells["episodes to 90%"], numbers["episodes to 90%"] = "-", [math.nan, math.nan]
-    return {"cells": cells, "numbers": numbers,
+    return {"cells": cells, "numbers": numbers, "seeds": len(members),
             "per_seed_accuracy": [m["tracking_accuracy"] for m in members]}
 
 
@@ -90,9 +90,10 @@ def evaluated(run_dir: Path, references: bool) -> dict:
     return episodes
 
 
-def table(rows: dict[tuple[str, str], dict[str, dict]], budget: str, seeds: int) -> str:
-    header = ["scenario", "current", "policy", *COLUMNS, "episodes to 90%", "paper Table 5 %"]
-    lines = [f"# Learning check: budget `{budget}`, {seeds} seeds per algorithm", "",
+def table(rows: dict[tuple[str, str], dict[str, dict]], budget: str) -> str:
+    header = ["scenario", "current", "policy", "seeds", *COLUMNS, "episodes to 90%",
+              "paper Table 5 %"]
+    lines = [f"# Learning check: budget `{budget}`", "",
              "Mean ± 95% t-interval over seeds; steady state = the second half of each "
              "600-decision episode; scripted and random on the same keys.", "",
              "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
@@ -103,7 +104,8 @@ def table(rows: dict[tuple[str, str], dict[str, dict]], budget: str, seeds: int)
             paper = PAPER_TABLE5[current].get(name) if scenario == "12v4" else None
             label = ALGO_LABELS.get(name, name)
             cells = [entry["cells"][c] for c in (*COLUMNS, "episodes to 90%")]
-            lines.append(f"| {scenario} | {current} | {label} | " + " | ".join(cells)
+            lines.append(f"| {scenario} | {current} | {label} | {entry['seeds']} | "
+                         + " | ".join(cells)
                          + f" | {'-' if paper is None else f'{paper:.2f}'} |")
             if name in ALGORITHMS:
                 measured.append((entry["numbers"]["accuracy %"][0], label))
@@ -145,7 +147,7 @@ def main() -> None:
             for name in ("scripted", "random"):
                 policies[name] = row(references[name]["members"])
             rows[(scenario, current)] = policies
-    text = table(rows, args.budget, args.seeds)
+    text = table(rows, args.budget)
     print(text)
     (out / "check_learning.md").write_text(text + "\n")
     (out / "check_learning.json").write_text(json.dumps(

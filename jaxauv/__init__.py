@@ -10,6 +10,7 @@ from jaxauv.env import (
     EnvParams,
     EnvState,
     LogWrapper,
+    ObservationLayout,
     TrackingEnv,
     VecEnv,
     Wrapper,
@@ -22,6 +23,6 @@ __version__ = "0.1.0"
 __all__ = [
     "HSARLConfig", "HSARLParams", "HSARLWrapper", "LinkParams",
     "ACTION_NAMES", "SCENARIOS", "AgentDictWrapper", "AutoResetWrapper", "EnvConfig", "EnvParams",
-    "EnvState", "Environment", "LogWrapper", "TrackingEnv", "VecEnv", "Wrapper", "check_actions",
+    "EnvState", "Environment", "LogWrapper", "ObservationLayout", "TrackingEnv", "VecEnv", "Wrapper", "check_actions",
     "make",
 ]

@@ -90,22 +90,31 @@ def episodes_to_fraction(run: results.Run, fraction: float = 0.9) -> np.ndarray:
     return steps_to_fraction(returns, episodes, fraction, max(returns.shape[1] // 10, 1))
 
 
+def _percent(evaluation: dict, key: str) -> str:
+    """``evaluation[key]`` (fractions, one per seed) as a percentage interval, or n/a."""
+    return _ci(np.asarray(evaluation[key]) * 100) if key in evaluation else "n/a"
+
+
 def final_table(runs: list[results.Run]) -> str:
-    """Markdown: final greedy evaluation of each sweep (distance m, normalised, return; mean and
-    95% t-interval over seeds) with the random policy on the same keys, and the training
-    episodes to 90% of the final return."""
-    lines = ["| scenario | current | algorithm | seeds | final distance (m) | normalised (1 km = 1) "
-             "| return per AUV | episodes to 90% | random: distance (m) |",
-             "|---|---|---|---|---|---|---|---|---|"]
+    """Markdown: final greedy evaluation of each sweep (steady-state tracking accuracy, distance
+    m, normalised, return; mean and 95% t-interval over seeds) with the scripted controller's
+    accuracy and the random policy's distance on the same keys, and the training episodes to 90%
+    of the final return. Runs from before the steady-state metrics show n/a there."""
+    lines = ["| scenario | current | algorithm | seeds | steady-state accuracy % "
+             "| final distance (m) | normalised (1 km = 1) | return per AUV | episodes to 90% "
+             "| scripted: accuracy % | random: distance (m) |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
     for run in _order(runs):
         ev, cfg = run.evaluation, run.config
         name = ALGO_LABELS.get(cfg.algo.name, cfg.algo.name)
         if ablation_of(run):
             name += f" ({ablation_of(run)})"
         dist = np.asarray(ev["distance"])
+
         lines.append(f"| {cfg.scenario} | {'on' if cfg.current else 'off'} | {name} | "
-                     f"{len(dist)} | {_ci(dist)} | {_ci_norm(dist / POSITION_SCALE)} | "
-                     f"{_ci(ev['return'])} | {_ci(episodes_to_fraction(run))} | "
+                     f"{len(dist)} | {_percent(ev, 'accuracy')} | {_ci(dist)} | "
+                     f"{_ci_norm(dist / POSITION_SCALE)} | {_ci(ev['return'])} | "
+                     f"{_ci(episodes_to_fraction(run))} | {_percent(ev, 'scripted_accuracy')} | "
                      f"{_ci(ev['random_distance'])} |")
     return "\n".join(lines)
 

@@ -2,7 +2,7 @@
 
 from jaxauv.env.dynamics import ACTION_NAMES, NUM_ACTIONS
 from jaxauv.env.interface import ArraySpec, DiscreteSpec, Environment, Wrapper
-from jaxauv.env.observation import obs_dim
+from jaxauv.env.observation import ObservationLayout, obs_dim
 from jaxauv.env.scenarios import SCENARIOS, make
 from jaxauv.env.tracking import TrackingEnv
 from jaxauv.env.types import EnvConfig, EnvParams, EnvState, VehicleAttributes
@@ -18,6 +18,6 @@ from jaxauv.env.wrappers import (
 __all__ = [
     "ACTION_NAMES", "NUM_ACTIONS", "SCENARIOS", "AgentDictWrapper", "ArraySpec",
     "AutoResetWrapper", "DiscreteSpec", "EnvConfig", "EnvParams", "EnvState", "Environment",
-    "LogWrapper", "TrackingEnv", "VecEnv", "VecState", "VehicleAttributes", "Wrapper",
+    "LogWrapper", "ObservationLayout", "TrackingEnv", "VecEnv", "VecState", "VehicleAttributes", "Wrapper",
     "check_actions", "make", "obs_dim",
 ]
