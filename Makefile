@@ -24,7 +24,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 test: $(STAMP)  ## the default test suite (excludes tests marked slow); two workers, one per core
-	$(PY) -m pytest -n 2 --dist loadfile
+	$(PY) -m pytest -n 2 --dist loadfile --durations=15
 
 test-all: $(STAMP)  ## every test, including the slow end-to-end ones
 	$(PY) -m pytest -m ''

@@ -125,25 +125,32 @@ def main() -> None:
     parser.add_argument("--workers", type=int, default=1,
                         help="sweeps run at once (each uses every core already)")
     parser.add_argument("--out", type=Path, default=None)
+    parser.add_argument("--table-only", action="store_true",
+                        help="train nothing: tabulate the finished sweeps in --out")
     args = parser.parse_args()
     out = args.out or Path("results") / "check_learning" / args.budget
-    subprocess.run([sys.executable, str(Path(__file__).parent / "paper.py"), "--budget",
-                    args.budget, "--seeds", str(args.seeds), "--scenarios", *args.scenarios,
-                    "--currents", *args.currents, "--algos", *args.algos, "--no-ablations",
+    if not args.table_only:
+        subprocess.run([sys.executable, str(Path(__file__).parent / "paper.py"), "--budget",
+                        args.budget, "--seeds", str(args.seeds), "--scenarios", *args.scenarios,
+                        "--currents", *args.currents, "--algos", *args.algos, "--no-ablations",
                     "--workers", str(args.workers), "--no-report", "--out", str(out)],
-                   check=True)
+                       check=True)
     rows: dict[tuple[str, str], dict[str, dict]] = {}
     for scenario in args.scenarios:
         for current in args.currents:
             policies: dict[str, dict] = {}
             references = None
-            for index, algo in enumerate(args.algos):
+            for algo in args.algos:
                 run_dir = out / "runs" / f"{algo}_{scenario}_current-{current}"
-                episodes = evaluated(run_dir, references=index == 0)
+                if not (run_dir / "evaluation.json").exists():  # --table-only: not trained
+                    print(f"not run: {run_dir}")
+                    continue
+                episodes = evaluated(run_dir, references=references is None)
                 policies[algo] = row(episodes["learned"]["members"],
                                      report.episodes_to_fraction(results.load_run(run_dir)))
-                if index == 0:
-                    references = episodes
+                references = references or episodes
+            if references is None:
+                continue
             for name in ("scripted", "random"):
                 policies[name] = row(references[name]["members"])
             rows[(scenario, current)] = policies
