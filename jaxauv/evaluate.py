@@ -347,6 +347,25 @@ def accuracy_after_arrival(distance: np.ndarray, alive: np.ndarray | None = None
     return tracking_accuracy(distance, preset, tolerance, mask=mask)
 
 
+def steady_state(distance: np.ndarray, alive: np.ndarray, preset: float = 80.0,
+                 start: int | None = None, tolerance: float = TRACKING_TOLERANCE
+                 ) -> dict[str, float]:
+    """The steady-state scores of ``distance`` / ``alive`` ``[E, T, N]`` (live AUVs only):
+    ``accuracy`` (:func:`tracking_accuracy` over steps ``[start, T)``, default ``T // 2``),
+    ``error`` (mean ``|d - preset|`` there, m), ``arrival`` (mean :func:`arrival_steps` of the
+    AUVs that arrive; NaN if none does) and ``final_distance`` (mean at the last step, m)."""
+    distance, alive = np.asarray(distance, np.float64), np.asarray(alive, bool)
+    start = distance.shape[1] // 2 if start is None else start
+    window = distance[:, start:][alive[:, start:]]
+    arrival = arrival_steps(distance, alive)
+    arrival = arrival[np.isfinite(arrival)]
+    final = distance[:, -1][alive[:, -1]]
+    return {"accuracy": tracking_accuracy(window, preset, tolerance),
+            "error": float(np.mean(np.abs(window - preset))) if window.size else math.nan,
+            "arrival": float(arrival.mean()) if arrival.size else math.nan,
+            "final_distance": float(final.mean()) if final.size else math.nan}
+
+
 # ------------------------------------------------------------------------------ convergence
 def _per_seed_x(x: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
     return np.broadcast_to(np.asarray(x, np.float64), shape)
@@ -515,8 +534,8 @@ def summarise(record: Mapping[str, Any], params: EnvParams, settle_steps: int | 
     consistency = formation_consistency(_window(rec["actions"], start),
                                         _window(rec["assignment"], start), alive,
                                         rec["target_pos"].shape[2])
-    final_alive = rec["alive"][:, -1]
     arrival = arrival_steps(rec["distance"], rec["alive"])
+    scores = steady_state(rec["distance"], rec["alive"], preset, start, tolerance)
     energy = system_energy(rec["energy"][:, -1]) / system_energy(rec["initial_energy"])
 
     def mean(x: np.ndarray) -> float:
@@ -527,11 +546,11 @@ def summarise(record: Mapping[str, Any], params: EnvParams, settle_steps: int | 
 
     summary = {
         "distance_start_m": mean(rec["initial_distance"]),
-        "distance_final_m": mean(rec["distance"][:, -1][final_alive]),
+        "distance_final_m": scores["final_distance"],
         "distance_mean_m": mean(distance),
         "distance_median_m": median(distance),
-        "distance_error_mean_m": mean(np.abs(distance - preset)),
-        "tracking_accuracy": tracking_accuracy(distance, preset, tolerance),
+        "distance_error_mean_m": scores["error"],
+        "tracking_accuracy": scores["accuracy"],
         "tracking_tolerance_m": tolerance * POSITION_SCALE,
         "tracking_accuracy_after_arrival": accuracy_after_arrival(
             rec["distance"], rec["alive"], preset, tolerance),
@@ -539,7 +558,7 @@ def summarise(record: Mapping[str, Any], params: EnvParams, settle_steps: int | 
             _window(rec["distance"], *LEGACY_WINDOW), preset, tolerance,
             mask=_window(rec["alive"], *LEGACY_WINDOW)) if num_steps >= LEGACY_WINDOW[1]
             else math.nan),
-        "arrival_step_mean": mean(arrival[np.isfinite(arrival)]),
+        "arrival_step_mean": scores["arrival"],
         "arrived_fraction": mean(np.isfinite(arrival).astype(np.float64)),
         "distance_error_median_m": median(np.abs(distance - preset)),
         "distance_error_p90_m": (float(np.quantile(np.abs(distance - preset), 0.9))

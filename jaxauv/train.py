@@ -33,12 +33,16 @@ from jaxauv.config import TrainConfig
 from jaxauv.env import LogWrapper, VecEnv
 from jaxauv.env.observation import POSITION_SCALE
 from jaxauv.env.scenarios import make as make_env
-from jaxauv.evaluate import ARRIVAL_RADIUS, TRACKING_TOLERANCE
+from jaxauv.evaluate import steady_state
 from jaxauv.rollout import scripted_policy
 
 #: metrics the trainer records every iteration, each ``[members, iterations]`` in the results;
 #: the algorithm's own (the keys of its ``update`` metrics: losses, entropy, ...) follow them.
 METRICS = ("env_steps", "episodes", "episode_return", "final_distance", "final_energy")
+#: the final evaluation's scores (``Results.evaluation`` keys) and their
+#: :func:`jaxauv.evaluate.steady_state` names; ``return`` is added beside them
+EVALUATION_SCORES = {"distance": "final_distance", "accuracy": "accuracy", "error": "error",
+                     "arrival": "arrival"}
 
 
 class Carry(struct.PyTreeNode):
@@ -77,14 +81,12 @@ class Trainer(NamedTuple):
         init: ``(key uint32 [2], hp) -> Carry``.
         chunk: ``(Carry, hp) -> (Carry, metrics {name: float32 [iterations_per_chunk]})``.
         train: ``(key, hp) -> (Carry, metrics {name: [num_iterations]})``: the whole run.
-        evaluate: ``(Carry, key, policy=0) -> {"distance", "return", "accuracy", "error",
-            "arrival"}``: one episode in each of ``eval_envs`` fresh environments with the greedy
+        evaluate: ``(Carry, key, policy=0) -> {"distance", "alive": [E, T, N], "return":
+            [E, N]}``: one episode in each of ``eval_envs`` fresh environments with the greedy
             policy (``policy`` 0), the uniform random policy (1) or the scripted controller (2;
-            :func:`jaxauv.rollout.scripted_policy`), pooled over envs and AUVs: distance in m at
-            the last step; return per AUV in environment reward units (unscaled); steady-state
-            tracking accuracy (fraction of live AUV-steps within 5 m of 80 m over the second
-            half of the episode) and mean ``|d - 80 m|`` there; mean arrival step (first step
-            within 100 m, over the AUVs that arrive; NaN if none does).
+            :func:`jaxauv.rollout.scripted_policy`): each AUV's distance to its target (m) and
+            liveness at every step, and its episode return (environment reward units,
+            unscaled). :func:`run` scores them with :func:`jaxauv.evaluate.steady_state`.
         hparams: the config's :class:`HParams` (one member).
     """
 
@@ -191,7 +193,6 @@ def make_train(cfg: TrainConfig) -> Trainer:
         return carry, jax.tree.map(lambda x: x.reshape(-1), metrics)
 
     scripted = jax.vmap(scripted_policy(base_env, params))
-    window = cfg.episode_length // 2  # steady state: the second half of each episode
 
     def evaluate(carry: Carry, key: jax.Array, policy: jax.Array | int = 0):
         keys = jax.random.split(key, cfg.eval_envs + 1)
@@ -213,17 +214,8 @@ def make_train(cfg: TrainConfig) -> Trainer:
         (_, _, ret), (distance, alive) = jax.lax.scan(
             step, (obs, state, jnp.zeros_like(obs[..., 0])),
             jax.random.split(keys[0], cfg.episode_length))
-        error = jnp.abs(distance - params.best_track_distance)[window:]  # [T - window, E, N]
-        live = alive[window:]
-        tolerance = TRACKING_TOLERANCE * POSITION_SCALE
-        inside = (distance <= ARRIVAL_RADIUS) & alive  # [T, E, N]
-        arrived = jnp.any(inside, axis=0)
-        arrival = jnp.sum(jnp.where(arrived, jnp.argmax(inside, axis=0), 0)) \
-            / jnp.maximum(jnp.sum(arrived), 1)
-        return {"distance": jnp.mean(distance[-1]), "return": jnp.mean(ret),
-                "accuracy": jnp.sum((error <= tolerance) & live) / jnp.maximum(jnp.sum(live), 1),
-                "error": jnp.sum(error * live) / jnp.maximum(jnp.sum(live), 1),
-                "arrival": jnp.where(jnp.any(arrived), arrival, jnp.nan)}
+        return {"distance": jnp.swapaxes(distance, 0, 1), "alive": jnp.swapaxes(alive, 0, 1),
+                "return": ret}
 
     hp = HParams(lr=jnp.float32(cfg.algo.lr), tau=jnp.float32(cfg.algo.tau))
     return Trainer(init, chunk, train, evaluate, hp)
@@ -274,7 +266,7 @@ class SweepFunctions(NamedTuple):
     sharding: NamedSharding | None
     init: Any  # (keys [M, 2], hp [M]) -> Carry
     chunk: Any  # (Carry, hp) -> (Carry, metrics {name: [M, iterations_per_chunk]})
-    evaluate: Any  # (Carry, keys, policy [M]) -> {"distance", "return", "accuracy", ...: [M]}
+    evaluate: Any  # (Carry, keys, policy [M]) -> {"distance", "alive": [M, E, T, N], "return"}
 
 
 def jit_sweep(trainer: Trainer, sharding: NamedSharding | None = None) -> SweepFunctions:
@@ -305,8 +297,10 @@ class Results:
         members: the sweep members.
         metrics: ``{name: float32 [M, num_iterations]}``.
         evaluation: ``{"distance", "return", "accuracy", "error", "arrival": [M]}`` of the
-            greedy policy (see :attr:`Trainer.evaluate`), the same with prefixes ``random_``
-            and ``scripted_`` for the references on the same keys.
+            greedy policy (:attr:`Trainer.evaluate` episodes scored by
+            :func:`jaxauv.evaluate.steady_state`: final distance m, return per AUV, steady-state
+            accuracy and mean ``|d - 80 m|`` over the second half, mean arrival step), the same
+            with prefixes ``random_`` and ``scripted_`` for the references on the same keys.
         carry: the final :class:`Carry` (leaves ``[M, ...]``).
         seconds: wall time of the training chunks (excluding the first chunk's compile).
         compile_seconds: wall time of the first chunk (compile + run).
@@ -416,10 +410,15 @@ def run(cfg: TrainConfig, out: str | Path | None = None, resume: bool = False,
     evaluation: dict[str, np.ndarray] = {}
     if end == cfg.chunks:
         eval_keys = jax.vmap(lambda k: jax.random.fold_in(k, 2**20))(keys)
+        preset = float(env_for(cfg)[1].best_track_distance)
         for index, prefix in enumerate(("", "random_", "scripted_")):
             which = jax.device_put(np.full(m, index, np.int32), place)
-            scores = jax.device_get(fns.evaluate(carry, eval_keys, which))
-            evaluation.update({prefix + name: value for name, value in scores.items()})
+            episodes = jax.device_get(fns.evaluate(carry, eval_keys, which))
+            scores = [steady_state(episodes["distance"][k], episodes["alive"][k], preset)
+                      for k in range(m)]
+            for name, key in EVALUATION_SCORES.items():
+                evaluation[prefix + name] = np.asarray([s[key] for s in scores], np.float32)
+            evaluation[prefix + "return"] = episodes["return"].mean((1, 2))
     results = Results(cfg, members, metrics, evaluation, carry, seconds, compile_seconds)
     if out is not None and evaluation:
         write_results(results, out)
