@@ -38,7 +38,7 @@ def test_is_a_jaxmarl_env_with_jaxmarl_spaces(marl):
     assert isinstance(marl, MultiAgentEnv) and isinstance(marl, auv_marl.JaxAUVEnv)
     assert marl.num_agents == 4 and marl.agents == ["auv_0", "auv_1", "auv_2", "auv_3"]
     obs_space, act_space = marl.observation_space("auv_2"), marl.action_space("auv_2")
-    assert isinstance(obs_space, spaces.Box) and obs_space.shape == (56,)
+    assert isinstance(obs_space, spaces.Box) and obs_space.shape == (73,)  # 13 + 4 + 56
     assert isinstance(act_space, spaces.Discrete) and act_space.n == 7
     avail = marl.get_avail_actions(None)
     assert set(avail) == set(marl.agents) and bool(jnp.all(avail["auv_0"]))
@@ -140,7 +140,7 @@ def test_ippo_trains_through_jaxmarl_log_wrapper():
     assert ended[:, -1].all() and not ended[:, :-1].any()
     np.testing.assert_allclose(metrics["returned_episode_returns"][:, -1],
                                np.asarray(metrics["reward"]).sum(axis=1), rtol=1e-4, atol=1e-3)
-    start = ippo.ActorCritic(7).init(jax.random.split(KEY, 3)[1], jnp.zeros((56,)))
+    start = ippo.ActorCritic(7).init(jax.random.split(KEY, 3)[1], jnp.zeros((73,)))
     moved = jax.tree.map(lambda a, b: float(jnp.max(jnp.abs(a - b))),
                          out["runner_state"][0].params, start)
     assert max(jax.tree.leaves(moved)) > 1e-4  # the updates changed the policy

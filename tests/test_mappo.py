@@ -199,5 +199,6 @@ def test_smoke_training_run():
     assert res.metrics["critic_loss"][:, -1].min() > 0, "updates ran"
     assert res.metrics["entropy"][:, -1].min() > 0
     assert res.metrics["episodes"][:, -1].min() > 0
-    assert all(np.isfinite(v).all() for v in res.evaluation.values())
+    # arrival is NaN where no AUV comes within 100 m (25-step smoke episodes from 1 km)
+    assert all(np.isfinite(v).all() for k, v in res.evaluation.items() if "arrival" not in k)
     assert int(res.carry.algo.updates[0]) == cfg.num_iterations

@@ -18,7 +18,7 @@ def test_no_nan_over_a_full_episode_with_rans_current(name):
     assert env.env_config.current == "rans"
 
     own = env.layout.blocks["own"][0]
-    water = slice(own + 6, own + 9)  # water velocity / 2.5 m/s
+    water_block = slice(own + 6, own + 9)  # water velocity / 2.5 m/s
 
     def episode(key):
         obs, state = env.reset(key, params)
@@ -27,7 +27,7 @@ def test_no_nan_over_a_full_episode_with_rans_current(name):
             a = jax.random.randint(k, (env.num_agents,), 0, 7)
             obs, state, r, _, info = env.step(k, state, a, params)
             ok = jnp.all(jnp.isfinite(obs)) & jnp.all(jnp.isfinite(r))
-            return state, (ok, jnp.max(jnp.abs(obs[:, water])))
+            return state, (ok, jnp.max(jnp.abs(obs[:, water_block])))
 
         state, (ok, water) = jax.lax.scan(body, state, jax.random.split(key, 600))
         return ok, water, state.current.time
@@ -77,7 +77,8 @@ def test_shared_realisations():
     # Environments 0-2 share realisation 0: the water velocity they observe is that field.
     sample = jax.jit(lambda c, p: current_model.sample(env.env_config, params, c, p, 0.0)[0])
     u = sample(jax.tree.map(lambda x: x[0], v1.currents), v1.envs.auv_pos[1])
-    np.testing.assert_allclose(obs1[1, :, 6:9] * 2.5, u, rtol=1e-5, atol=1e-6)
+    own = env.layout.blocks["own"][0]  # the own block: position (3), velocity (3), water (3)
+    np.testing.assert_allclose(obs1[1, :, own + 6:own + 9] * 2.5, u, rtol=1e-5, atol=1e-6)
     for i in range(2):
         obs1, v1, rewards, dones, _ = step(jax.random.PRNGKey(i), v1, actions, params)
     assert bool(jnp.all(dones)) and bool(jnp.all(jnp.isfinite(rewards)))
