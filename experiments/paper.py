@@ -6,8 +6,8 @@
 
 The protocol: every algorithm (DSBM and the six baselines) on every scenario, with and without
 current, ``--seeds`` seeds per sweep; plus the DSBM ablations (:data:`ABLATIONS`: without
-Dynamic-Switching Attention, without Dynamic-Switching Resampling, without reward reshaping on
-4v2; literal Eq. 50 weights on 6v3), with and without current. Each run is ``jaxauv train ... --evaluate`` in its own process (a run
+Dynamic-Switching Attention, without Dynamic-Switching Resampling, without reward reshaping, with
+the best AUV ranked by the sample's own outcome on 4v2; literal Eq. 50 weights on 6v3), with and without current. Each run is ``jaxauv train ... --evaluate`` in its own process (a run
 directory under ``<out>/runs``), ``--workers`` at a time: XLA compiles on one core, so two
 processes use a 2-core machine fully. A killed ``make paper`` resumes: finished runs are skipped
 and an interrupted one continues from its last checkpoint. The report (figures, markdown tables
@@ -35,6 +35,7 @@ ABLATIONS = {
     "no-attention": ("4v2", ["--attention", "False"]),
     "no-resampling": ("4v2", ["--resample", "False"]),
     "no-reshaping": ("4v2", ["--reshape", "off"]),
+    "outcome-selection": ("4v2", ["--best-auv", "outcome"]),  # Eq. 15 literally (leaky)
     "literal-weights": ("6v3", ["--weights", "literal"]),
 }
 

@@ -55,7 +55,7 @@ class TrainArgs:
     reshape: Literal["on", "off"] = "on"
     """reward reshaping (Eq. 29-30)"""
     precision: float | None = None
-    """weight of the precision term (not in the paper; 0 = the paper's reward; budgets: 1)"""
+    """weight of the precision term (not in the paper; 0 = the paper's reward; budgets: 5)"""
     observation: Literal["egocentric", "paper"] | None = None
     """observation layout: egocentric blocks in front of the paper's, or Sec. III-C as written"""
     best_auv: Literal["previous", "outcome"] | None = None

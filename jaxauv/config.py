@@ -189,6 +189,8 @@ class AlgoConfig:
 
 #: MAAC's entropy temperature relative to unscaled rewards (its code: 1 / reward_scale = 1/100)
 MAAC_ALPHA_UNSCALED = 0.01
+#: the factor rewards are multiplied by before learning (TrainConfig.reward_scale's default)
+DEFAULT_REWARD_SCALE = 0.1
 
 #: each algorithm's departures from the shared (Table 2) defaults of :class:`AlgoConfig`; the
 #: hyperparameters the paper's Table 2 sets (lr, tau, gamma, hidden, batch, buffer) stay shared
@@ -203,7 +205,7 @@ ALGO_DEFAULTS: dict[str, dict[str, Any]] = {
     # alpha = 0.01 on unscaled rewards. The trainer multiplies rewards by
     # TrainConfig.reward_scale (0.1) first, so the same weight of entropy against reward is
     # 0.01 * 0.1 = 1e-3 here (0.01 would make entropy 10x heavier than in MAAC).
-    "maac": {"entropy_coef": MAAC_ALPHA_UNSCALED * 0.1},
+    "maac": {"entropy_coef": MAAC_ALPHA_UNSCALED * DEFAULT_REWARD_SCALE},
     # Yu et al. 2022 (MPE): Adam 7e-4, gradient-norm clip 10
     "mappo": {"lr": 7e-4, "max_grad_norm": 10.0},
 }
@@ -294,7 +296,7 @@ class TrainConfig:
     precision_weight: float = 0.0
     observation: str = "egocentric"
     start_distance: tuple[float, float] | None = None
-    reward_scale: float = 0.1
+    reward_scale: float = DEFAULT_REWARD_SCALE
     eval_envs: int = 16
     num_currents: int | None = None
 
