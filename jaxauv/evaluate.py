@@ -353,16 +353,18 @@ def steady_state(distance: np.ndarray, alive: np.ndarray, preset: float = 80.0,
     """The steady-state scores of ``distance`` / ``alive`` ``[E, T, N]`` (live AUVs only):
     ``accuracy`` (:func:`tracking_accuracy` over steps ``[start, T)``, default ``T // 2``),
     ``error`` (mean ``|d - preset|`` there, m), ``arrival`` (mean :func:`arrival_steps` of the
-    AUVs that arrive; NaN if none does) and ``final_distance`` (mean at the last step, m)."""
+    AUVs that arrive; NaN if none does), ``arrived_fraction`` (of AUV-episodes) and
+    ``final_distance`` (mean at the last step, m)."""
     distance, alive = np.asarray(distance, np.float64), np.asarray(alive, bool)
     start = distance.shape[1] // 2 if start is None else start
     window = distance[:, start:][alive[:, start:]]
     arrival = arrival_steps(distance, alive)
-    arrival = arrival[np.isfinite(arrival)]
+    arrived = arrival[np.isfinite(arrival)]
     final = distance[:, -1][alive[:, -1]]
     return {"accuracy": tracking_accuracy(window, preset, tolerance),
             "error": float(np.mean(np.abs(window - preset))) if window.size else math.nan,
-            "arrival": float(arrival.mean()) if arrival.size else math.nan,
+            "arrival": float(arrived.mean()) if arrived.size else math.nan,
+            "arrived_fraction": float(np.isfinite(arrival).mean()) if arrival.size else math.nan,
             "final_distance": float(final.mean()) if final.size else math.nan}
 
 
@@ -534,7 +536,6 @@ def summarise(record: Mapping[str, Any], params: EnvParams, settle_steps: int | 
     consistency = formation_consistency(_window(rec["actions"], start),
                                         _window(rec["assignment"], start), alive,
                                         rec["target_pos"].shape[2])
-    arrival = arrival_steps(rec["distance"], rec["alive"])
     scores = steady_state(rec["distance"], rec["alive"], preset, start, tolerance)
     energy = system_energy(rec["energy"][:, -1]) / system_energy(rec["initial_energy"])
 
@@ -559,7 +560,7 @@ def summarise(record: Mapping[str, Any], params: EnvParams, settle_steps: int | 
             mask=_window(rec["alive"], *LEGACY_WINDOW)) if num_steps >= LEGACY_WINDOW[1]
             else math.nan),
         "arrival_step_mean": scores["arrival"],
-        "arrived_fraction": mean(np.isfinite(arrival).astype(np.float64)),
+        "arrived_fraction": scores["arrived_fraction"],
         "distance_error_median_m": median(np.abs(distance - preset)),
         "distance_error_p90_m": (float(np.quantile(np.abs(distance - preset), 0.9))
                                  if distance.size else math.nan),

@@ -55,6 +55,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxauv.env import sonar
+from jaxauv.env.types import OBSERVATION_LAYOUTS as LAYOUTS
 from jaxauv.env.types import EnvParams, EnvState
 
 POSITION_SCALE = 1000.0  # m: the paper's normalised distance unit (tracking accuracy 0.005 = 5 m)
@@ -65,7 +66,6 @@ EGO_VELOCITY_SCALE = 1.0  # m/s
 EGO_ERROR_SCALE = 10.0  # m: the signed distance error (d - d_be)
 EGO_CLIP = 10.0  # egocentric features are clipped to +-10 (1 km away, 10 m/s)
 ACCELERATION_SCALE = 1.0  # m/s^2
-LAYOUTS = ("egocentric", "paper")
 OWN_FIELDS = 11
 TARGET_FIELDS = 8
 AUV_FIELDS = 8

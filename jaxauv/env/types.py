@@ -25,7 +25,9 @@ from jaxauv.env import ocean as ocean_solver
 CURRENT_MODES = ("none", "analytic", "rans")
 COLLISION_MODES = ("formation", "all_pairs", "repulsive")
 ASSIGNMENT_RULES = ("balanced_nearest", "asma", "asma_balanced")
-OBSERVATION_LAYOUTS = ("egocentric", "paper")  # jaxauv.env.observation.LAYOUTS
+#: observation layouts (jaxauv.env.observation.ObservationLayout): egocentric blocks + the paper's,
+#: or the paper's Sec. III-C blocks only
+OBSERVATION_LAYOUTS = ("egocentric", "paper")
 
 
 def _fail(field: str, value: Any, allowed: str) -> None:
