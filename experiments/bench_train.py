@@ -3,7 +3,8 @@ with 8 seeds vmapped (``--seeds 1 8`` for both), compile time measured separatel
 timed chunks, block_until_ready).
 
     .venv/bin/python experiments/bench_train.py [--algos dsbm mappo ...] [--budget small]
-        [--scenarios 4v2 12v4] [--seeds 8] [--out results/bench/train.json]
+        [--scenarios 4v2 12v4] [--seeds 8] [--iterations 20] [--cpu-devices 1]
+        [--out results/bench/train.json]
 
 Transitions/s counts every member's transitions (seeds x num_envs x steps) per wall second of
 the jitted chunk (environment steps, buffer writes and gradient updates together).
@@ -24,10 +25,11 @@ from jaxauv import train
 from jaxauv.config import ALGORITHMS, SweepConfig, budget
 
 
-def bench(algo: str, scenario: str, seeds: int, budget_name: str, repeats: int = 3) -> dict:
+def bench(algo: str, scenario: str, seeds: int, budget_name: str, repeats: int = 3,
+          iterations: int = 20) -> dict:
     cfg = budget(budget_name, algo=algo, scenario=scenario, sweep=SweepConfig(seeds=seeds))
     # a short chunk of the budget's shape, with the buffer already past min_buffer
-    cfg = dataclasses.replace(cfg, total_steps=cfg.update_every * 20 * 4, chunks=4)
+    cfg = dataclasses.replace(cfg, total_steps=cfg.update_every * iterations * 4, chunks=4)
     cfg = dataclasses.replace(cfg, algo=dataclasses.replace(cfg.algo, min_buffer=cfg.num_envs))
     fns = train.compiled_sweep(cfg)
     _, keys, hp = train.sweep_members(cfg)
@@ -47,7 +49,7 @@ def bench(algo: str, scenario: str, seeds: int, budget_name: str, repeats: int =
             "compile_plus_first_chunk_s": compile_s, "chunk_s": chunk_s,
             "transitions_per_s": transitions / chunk_s,
             "updates_per_s_per_member": cfg.iterations_per_chunk * cfg.updates_per_iter / chunk_s,
-            "device": str(jax.devices()[0])}
+            "devices": len(jax.devices()), "device": str(jax.devices()[0])}
 
 
 def main() -> None:
@@ -56,10 +58,15 @@ def main() -> None:
     parser.add_argument("--scenarios", nargs="+", default=["4v2", "12v4"])
     parser.add_argument("--seeds", nargs="+", type=int, default=[8])
     parser.add_argument("--algos", nargs="+", default=list(ALGORITHMS), choices=ALGORITHMS)
+    parser.add_argument("--iterations", type=int, default=20,
+                        help="training iterations per timed chunk (MAPPO: rollouts)")
+    parser.add_argument("--cpu-devices", type=int, default=1,
+                        help="CPU devices to shard the members over")
     parser.add_argument("--out", default="results/bench/train.json")
     args = parser.parse_args()
-    rows = [bench(a, s, n, args.budget) for a in args.algos for s in args.scenarios
-            for n in args.seeds]
+    jax.config.update("jax_num_cpu_devices", args.cpu_devices)
+    rows = [bench(a, s, n, args.budget, iterations=args.iterations) for a in args.algos
+            for s in args.scenarios for n in args.seeds]
     print(f"{'algo':>10} {'scenario':>8} {'seeds':>5} {'compile+1st s':>13} {'chunk s':>8} "
           f"{'transitions/s':>13} {'updates/s/member':>16}")
     for r in rows:

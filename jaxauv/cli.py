@@ -60,6 +60,8 @@ class TrainArgs:
     """observation layout: egocentric blocks in front of the paper's, or Sec. III-C as written"""
     best_auv: Literal["previous", "outcome"] | None = None
     """DSBM: rank AUVs by the rewards before the action, or by its outcome (Eq. 15 literally)"""
+    feature_map: Literal["shared", "per_critic"] | None = None
+    """DSBM: one feature map f of Eq. 19 for every critic, or one per critic"""
     start_distance: tuple[float, float] | None = None
     """horizontal start distance range from the targets in m (default: the paper's ~1 km)"""
     weights: Literal["softmax", "literal"] | None = None
@@ -111,6 +113,7 @@ class TrainArgs:
                                   ("resample", self.resample), ("attention", self.attention),
                                   ("critic_scope", self.critic_scope),
                                   ("best_auv", self.best_auv),
+                                  ("feature_map", self.feature_map),
                                   ("batch_size", self.batch_size)) if v is not None}
         return dataclasses.replace(cfg, algo=dataclasses.replace(cfg.algo, **algo)).validate()
 

@@ -23,6 +23,7 @@ ON_POLICY = ("mappo",)
 WEIGHT_MODES = ("softmax", "literal")
 TEAM_REWARDS = ("mean", "sum")
 BEST_AUV_RULES = ("previous", "outcome")  # DSBM: rewards before the action, or its outcome
+FEATURE_MAPS = ("shared", "per_critic")  # DSBM: one f(o_k, a_k) of Eq. 19 for all critics, or one each
 BUDGETS = ("smoke", "small", "paper")
 CRITIC_SCOPES = ("all", "local")  # HSARL: every AUV, or those of the same local controller
 
@@ -52,6 +53,10 @@ class AlgoConfig:
         gamma: discount (Table 2: 0.95).
         hidden: hidden units per layer (Table 2: 64).
         feature_dim: width of the DSA feature map f(o_k, a_k) of Eq. 19.
+        feature_map: DSBM: ``"shared"`` (default; one ``f`` for every critic, as Eq. 19 writes
+            it without a critic index, like MAAC's shared embeddings: each AUV's features are
+            computed once per sample) or ``"per_critic"`` (one ``f`` per critic ``Q_i``; N times
+            the feature cost, the layout before 2026-12-16).
         batch_size: size n of the resampled set D1 (Table 2: 512); D2 holds the top half.
         buffer_size: replay capacity in transitions (Table 2: 100,000).
         min_buffer: transitions stored before updates start (Table 2: 4,000).
@@ -104,6 +109,7 @@ class AlgoConfig:
     gamma: float = 0.95
     hidden: int = 64
     feature_dim: int = 64
+    feature_map: str = "shared"
     batch_size: int = 512
     buffer_size: int = 100_000
     min_buffer: int = 4_000
@@ -176,6 +182,8 @@ class AlgoConfig:
                   f"must be one of {CRITIC_SCOPES}")
         if self.best_auv not in BEST_AUV_RULES:
             _fail("AlgoConfig", "best_auv", self.best_auv, f"must be one of {BEST_AUV_RULES}")
+        if self.feature_map not in FEATURE_MAPS:
+            _fail("AlgoConfig", "feature_map", self.feature_map, f"must be one of {FEATURE_MAPS}")
         if self.team_reward not in TEAM_REWARDS:
             _fail("AlgoConfig", "team_reward", self.team_reward, f"must be one of {TEAM_REWARDS}")
         for name in ("eps_start", "eps_end"):
@@ -369,7 +377,10 @@ class TrainConfig:
         sweep = SweepConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in sweep.items()})
         if data.get("start_distance") is not None:
             data["start_distance"] = tuple(data["start_distance"])
-        return TrainConfig(algo=AlgoConfig(**data.pop("algo")), sweep=sweep, **data)
+        algo = dict(data.pop("algo"))
+        # configs written before AlgoConfig.feature_map existed trained one map per critic
+        algo.setdefault("feature_map", "per_critic")
+        return TrainConfig(algo=AlgoConfig(**algo), sweep=sweep, **data)
 
 
 def budget(name: str, algo: str = "dsbm", **overrides: Any) -> TrainConfig:

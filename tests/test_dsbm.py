@@ -17,8 +17,9 @@ N = 6
 
 def _select(key, rewards, i, scope=None, mode="softmax"):
     scope = jnp.ones(len(rewards), bool) if scope is None else jnp.asarray(scope)
-    return jax.jit(dsbm.select_auvs, static_argnames="mode")(key, jnp.asarray(rewards, jnp.float32),
-                                                             i, scope, mode=mode)
+    noise = jax.random.uniform(key, (len(rewards),))
+    return jax.jit(dsbm.select_auvs, static_argnames="mode")(
+        noise, jnp.asarray(rewards, jnp.float32), i, scope, mode=mode)
 
 
 @pytest.mark.parametrize("i", range(N))
@@ -36,7 +37,7 @@ def test_selected_set_shapes_own_and_best(i):
     assert remaining.sum() == N - 3 and not remaining[slots].any()
 
 
-def test_random_picks_come_from_the_key():
+def test_random_picks_come_from_the_noise():
     rewards = jnp.asarray([-3.0, -1.0, -5.0, -0.5, -2.0, -4.0])
     picks = {int(_select(jax.random.PRNGKey(s), rewards, 0).slots[2]) for s in range(40)}
     assert picks == {1, 2, 4, 5}, "every other non-best AUV gets drawn"
@@ -172,6 +173,34 @@ def test_update_waits_for_min_buffer_then_learns(tiny_dsbm):
     assert actions.shape == (3, 4) and actions.dtype == jnp.int32
 
 
+@pytest.mark.parametrize("feature_map", ["shared", "per_critic"])
+def test_own_action_enters_only_its_own_critic(feature_map):
+    """critic_values' own_actions shortcut equals the brute force of Eq. 23: for critic i, the
+    buffer actions with row i replaced by the policy's action; no other critic sees that row."""
+    n, d, a, b = 5, 4, 7, 8
+    cfg = AlgoConfig(hidden=16, feature_dim=8, feature_map=feature_map, batch_size=8,
+                     buffer_size=8, min_buffer=8)
+    state = dsbm.make_dsbm(cfg, EnvSpec(n, d, a), 10).init(jax.random.PRNGKey(0), None)
+    assert ("f" in state.critic) == (feature_map == "shared")
+    k = jax.random.split(jax.random.PRNGKey(1), 5)
+    obs = jax.random.normal(k[0], (b, n, d))
+    buffer_actions = jax.nn.one_hot(jax.random.randint(k[1], (b, n), 0, a), a)
+    policy_actions = jax.nn.one_hot(jax.random.randint(k[2], (b, n), 0, a), a)
+    rewards = -jax.random.uniform(k[3], (b, n))
+    noise = jax.random.uniform(k[4], (b, n, n))
+    per_critic = jax.vmap(dsbm.select_auvs, in_axes=(0, None, 0, None))
+    sel = jax.vmap(per_critic, in_axes=(0, 0, None, None))(noise, rewards, jnp.arange(n),
+                                                            jnp.ones(n, bool))
+    q = jax.jit(dsbm.critic_values, static_argnums=0)
+    shortcut = np.asarray(q(cfg, state.critic, obs, buffer_actions, sel, policy_actions))
+    for i in range(n):
+        mixed = buffer_actions.at[:, i].set(policy_actions[:, i])
+        brute = np.asarray(q(cfg, state.critic, obs, mixed, sel))
+        np.testing.assert_allclose(shortcut[:, i], brute[:, i], rtol=1e-5, atol=1e-6)
+    plain = np.asarray(q(cfg, state.critic, obs, buffer_actions, sel))
+    assert np.abs(plain - shortcut).max() > 1e-4, "the own action must change Q_i"
+
+
 def test_critic_mask_must_keep_own_auv():
     cfg = AlgoConfig()
     spec = EnvSpec(4, 5, 7)
@@ -191,7 +220,7 @@ def test_formation_mask_from_observations_and_local_scope():
     np.testing.assert_array_equal(formation_mask(obs[None], env.layout)[0], same)  # batched
     scope = np.asarray(formation_mask(obs, env.layout)[0])
     for k in range(5):  # a local-scope critic selects only its formation-mates
-        sel = select_auvs(jax.random.PRNGKey(k), jnp.arange(6.0), 0, jnp.asarray(scope))
+        sel = select_auvs(jax.random.uniform(jax.random.PRNGKey(k), (6,)), jnp.arange(6.0), 0, jnp.asarray(scope))
         slots = np.asarray(sel.slots)[np.asarray(sel.valid)]
         assert slots[0] == 0 and scope[slots].all()
         assert not np.asarray(sel.remaining)[~scope].any()
@@ -212,8 +241,8 @@ def test_best_auv_comes_from_rewards_before_the_action():
 
     def picks(batch, rule):
         scores, _ = dsbm.selection_rewards(batch, rule)
-        return jax.vmap(lambda key, r: dsbm.select_auvs(key, r, 0, scope))(
-            jax.random.split(k[2], b), scores)
+        return jax.vmap(lambda u, r: dsbm.select_auvs(u, r, 0, scope))(
+            jax.random.uniform(k[2], (b, n)), scores)
 
     def batch(rewards):
         return Transition(jnp.zeros((b, n, 3)), jnp.zeros((b, n), jnp.int32), rewards,

@@ -105,6 +105,28 @@ def test_critic_state_is_agent_specific_global_state():
     np.testing.assert_array_equal(mappo.actor_inputs(obs)[1, 2], [10.0, 11.0, 0.0, 0.0, 1.0])
 
 
+
+def test_factored_centralised_value_equals_the_direct_critic():
+    """centralised_value skips the N copies of the global block; it must equal the critic
+    applied to the explicit s_i (obs of mixed scales, as the egocentric blocks have)."""
+    n, d = 4, 6
+    net = mappo.PPONet(16, 1, 1.0)
+    k = jax.random.split(jax.random.PRNGKey(0), 4)
+    params = net.init(k[0], mappo.critic_inputs(jnp.zeros((1, n, d))))
+    # non-trivial LayerNorm parameters, so their folding into the first layer is exercised
+    params = jax.tree.map(lambda x: x + 0.3 * jax.random.normal(k[1], x.shape), params)
+    obs = jax.random.normal(k[2], (5, 3, n, d)) * jnp.asarray([0.1, 1.0, 5.0, 1.0, 0.0, 2.0])
+    direct = net.apply(params, mappo.critic_inputs(obs))
+    factored = mappo.centralised_value(net, params, obs)
+    assert factored.shape == direct.shape == (5, 3, n, 1)
+    np.testing.assert_allclose(factored, direct, rtol=2e-4, atol=2e-5)
+    grads = [jax.grad(lambda p, f=f: f(p).sum())(params) for f in (
+        lambda p: net.apply(p, mappo.critic_inputs(obs)),
+        lambda p: mappo.centralised_value(net, p, obs))]
+    for a, b in zip(jax.tree.leaves(grads[0]), jax.tree.leaves(grads[1]), strict=True):
+        np.testing.assert_allclose(a, b, rtol=2e-3, atol=2e-4)
+
+
 T, E, N, D = 3, 2, 3, 5
 
 

@@ -149,6 +149,16 @@ def test_checkpoint_of_another_structure_raises_a_clear_error(tmp_path):
         checkpoint.restore(tmp_path, newer, metrics)
 
 
+def test_config_round_trip_and_configs_older_than_the_feature_map():
+    from jaxauv.config import TrainConfig
+    cfg = budget("smoke", algo="dsbm")
+    assert TrainConfig.from_dict(json.loads(json.dumps(cfg.to_dict()))) == cfg
+    old = cfg.to_dict()
+    del old["algo"]["feature_map"]  # written before the field existed: one map per critic
+    assert TrainConfig.from_dict(old).algo.feature_map == "per_critic"
+    assert cfg.algo.feature_map == "shared"
+
+
 def test_unknown_budget_raises():
     with pytest.raises(ValueError, match="budget"):
         budget("huge")

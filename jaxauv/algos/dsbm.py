@@ -23,7 +23,10 @@ A MADDPG-style actor-critic over the 7 discrete actions, read top to bottom:
    * ``m1`` (Eq. 18) concatenates the selected ``(o_k, one_hot(a_k))`` plus an ``i is best`` flag
      and the slot-valid flags; ``m2`` (Eq. 19) is ``sum_k omega_k f(o_k, a_k)`` over the remaining
      AUVs ``AUV_ord`` (Eq. 17), with ``f`` one learned ReLU layer and ``omega`` from Eq. 50
-     (:func:`attention_weights`);
+     (:func:`attention_weights`). Eq. 19 writes ``f`` without a critic index, so by default one
+     ``f`` serves every critic and each AUV's features are computed once per sample
+     (``AlgoConfig.feature_map="shared"``); ``"per_critic"`` gives each ``Q_i`` its own ``f``,
+     which costs N times more (``N^2`` feature maps per sample);
    * ``Q_i = MLP(m1, m2)`` with three layers (Eq. 20).
    ``AlgoConfig.attention=False`` is the ablation without it (:func:`static_selection`).
    The AUVs a critic may draw from form its *scope*: ``critic_mask[i]`` (default: all N, as
@@ -123,23 +126,36 @@ def attention_weights(rewards: jax.Array, remaining: jax.Array, mode: str,
     return weights * mask
 
 
-def select_auvs(key: jax.Array, rewards: jax.Array, i: jax.Array | int, scope: jax.Array,
+def _largest(values: jax.Array, count: int) -> jax.Array:
+    """Indices of the ``count`` largest of ``values [N]``, largest first, ties to the lower index
+    (as ``argmax``). Ranked by pairwise comparison: batched over samples and critics this is a
+    few vectorised ops, several times faster on XLA:CPU than ``argmax`` / ``top_k`` on rows of
+    N <= 12 (measured in ``experiments/profile_train.py``'s selection row)."""
+    ids = jnp.arange(values.shape[0])
+    ahead = (values[None, :] > values[:, None]) | (
+        (values[None, :] == values[:, None]) & (ids[None, :] < ids[:, None]))
+    rank = jnp.sum(ahead, axis=1)  # how many come before each entry
+    return jnp.sum(ids[None, :] * (rank[None, :] == jnp.arange(count)[:, None]), axis=1)
+
+
+def select_auvs(noise: jax.Array, rewards: jax.Array, i: jax.Array | int, scope: jax.Array,
                 mode: str = "softmax", temperature: float | jax.Array = 1.0) -> Selection:
     """Eq. 15-17 and 50 for critic ``i`` on one sample.
 
     Args:
-        key: PRNG key for the random picks ``ran(R*, .)``.
+        noise: ``[N]`` i.i.d. uniform draws; the random picks ``ran(R*, .)`` are the candidates
+            with the largest draws (a uniformly random pair). Drawn for a whole batch at once
+            (one ``jax.random.uniform`` call, not a key split per sample and critic).
         rewards: ``[N]`` rewards of the sample (the "round" of Eq. 15).
         i: the critic's AUV.
         scope: bool ``[N]`` AUVs this critic may look at (must contain ``i``).
     """
     n = rewards.shape[0]
     ids = jnp.arange(n)
-    best = jnp.argmax(jnp.where(scope, rewards, -jnp.inf))
+    best = _largest(jnp.where(scope, rewards, -jnp.inf), 1)[0]
     is_best = best == i
     candidates = scope & (ids != i) & (ids != best)
-    scores = jnp.where(candidates, jax.random.uniform(key, (n,)), -1.0)
-    picks = jnp.argsort(-scores)[:2]
+    picks = _largest(jnp.where(candidates, noise, -1.0), 2)
     pick_valid = candidates[picks]
     slots = jnp.where(is_best, jnp.stack([i, picks[0], picks[1]]),
                       jnp.stack([i, best, picks[0]])).astype(jnp.int32)
@@ -189,34 +205,85 @@ def resample_top_half(batch: Transition, team: str = "mean") -> tuple[Transition
 
 
 # ------------------------------------------------------------------------------ networks
-class AttentionCritic(nn.Module):
+class FeatureMap(nn.Module):
+    """``f(o_k, a_k)`` of Eq. 19: one ReLU layer, ``[..., D + A] -> [..., feature_dim]``."""
+
+    feature_dim: int
+
+    @nn.compact
+    def __call__(self, x: jax.Array) -> jax.Array:
+        return nn.relu(nn.Dense(self.feature_dim)(x))
+
+
+class CriticHead(nn.Module):
     """``Q_i(m1, m2)`` of Eq. 18-20 for one AUV ``i``.
 
-    ``__call__(m1 [B, 3 (D + A) + 4], others [B, N, D + A], weights [B, N]) -> Q [B]``.
+    ``__call__(m1 [B, 3 (D + A) + 4], others [B, N, .], weights [B, N]) -> Q [B]``: ``others``
+    are the AUVs' features ``f(o_k, a_k)`` ``[B, N, F]`` (a shared feature map), or, with
+    ``own_features``, their raw ``(o_k, a_k)`` ``[B, N, D + A]`` mapped by this critic's own ``f``.
     """
 
     hidden: int
     feature_dim: int
+    own_features: bool
 
     @nn.compact
     def __call__(self, m1: jax.Array, others: jax.Array, weights: jax.Array) -> jax.Array:
-        features = nn.relu(nn.Dense(self.feature_dim, name="f")(others))  # f(o_k, a_k), Eq. 19
-        m2 = jnp.einsum("bn,bnf->bf", weights, features)
+        if self.own_features:
+            others = FeatureMap(self.feature_dim, name="f")(others)
+        m2 = jnp.einsum("bn,bnf->bf", weights, others)  # Eq. 19
         q = MLP((self.hidden, self.hidden), 1, name="q")(jnp.concatenate([m1, m2], -1))
         return q[..., 0]
 
 
-def critic_inputs(obs: jax.Array, actions: jax.Array, sel: Selection) -> tuple[jax.Array, ...]:
-    """``(m1, others, weights)`` for one critic over a batch.
+def selected_inputs(x: jax.Array, own: jax.Array, sel: Selection) -> jax.Array:
+    """``m1`` of Eq. 18 for one critic over a batch: the selected ``(o_k, a_k)`` (slot 0 from
+    ``own``, the critic's own AUV's row, which the actor step fills with its relaxed action),
+    zeroed where a slot is empty, then the ``i is best`` and slot-valid flags.
 
     Args:
-        obs: ``[B, N, D]``; actions: ``[B, N, A]`` (one-hot or relaxed); ``sel`` batched ``[B]``.
+        x: ``[B, N, D + A]`` every AUV's ``(o_k, a_k)``; own: ``[B, D + A]``; ``sel`` batched ``[B]``.
+    Returns:
+        float32 ``[B, 3 (D + A) + 4]``.
     """
+    picked = jnp.take_along_axis(x, sel.slots[..., None], axis=1)  # [B, 3, D + A]
+    picked = picked.at[:, 0].set(own) * sel.valid[..., None]
+    return jnp.concatenate([picked.reshape(x.shape[0], -1), sel.is_best[:, None],
+                            sel.valid], -1).astype(jnp.float32)
+
+
+def critic_head(cfg: AlgoConfig) -> tuple[CriticHead, bool]:
+    """The per-critic head of ``cfg`` and whether the feature map is shared by the critics."""
+    shared = cfg.feature_map == "shared"
+    return CriticHead(cfg.hidden, cfg.feature_dim, own_features=not shared), shared
+
+
+def critic_values(cfg: AlgoConfig, params: dict, obs: jax.Array, actions: jax.Array,
+                  sel: Selection, own_actions: jax.Array | None = None) -> jax.Array:
+    """``Q_i`` of every critic on a batch, ``[B, N]``.
+
+    Args:
+        cfg: DSBM's config (``hidden``, ``feature_dim``, ``feature_map``).
+        params: ``{"heads": stacked [N] CriticHead, "f": FeatureMap}`` (``"f"`` only with a
+            shared feature map).
+        obs: ``[B, N, D]``; actions: ``[B, N, A]`` every AUV's action (one-hot).
+        sel: selections with leaves ``[B, N, ...]``.
+        own_actions: ``[B, N, A]`` or ``None``: critic ``i``'s own action ``a_i`` (slot 0 of
+            ``m1``) is ``own_actions[:, i]`` (the actor step's relaxed sample), else
+            ``actions[:, i]``. No other input of ``Q_i`` holds ``a_i``: slots 1-2 and
+            ``AUV_ord`` never contain ``i``.
+    """
+    head_net, shared_features = critic_head(cfg)
     x = jnp.concatenate([obs, actions], -1)  # [B, N, D + A]
-    picked = jnp.take_along_axis(x, sel.slots[..., None], axis=1) * sel.valid[..., None]
-    m1 = jnp.concatenate([picked.reshape(x.shape[0], -1), sel.is_best[:, None],
-                          sel.valid], -1).astype(jnp.float32)
-    return m1, x, sel.weights
+    x_own = x if own_actions is None else jnp.concatenate([obs, own_actions], -1)
+    # each AUV's f(o_k, a_k) once per sample when the map is shared (N times less work)
+    others = FeatureMap(cfg.feature_dim).apply(params["f"], x) if shared_features else x
+
+    def one(head, i, s):
+        return head_net.apply(head, selected_inputs(x, x_own[:, i], s), others, s.weights)
+
+    per_sel = jax.tree.map(lambda leaf: jnp.moveaxis(leaf, 1, 0), sel)  # [N, B, ...]
+    return jax.vmap(one)(params["heads"], jnp.arange(obs.shape[1]), per_sel).T
 
 
 # ------------------------------------------------------------------------------ state
@@ -252,7 +319,8 @@ def make_dsbm(cfg: AlgoConfig, spec: EnvSpec, total_steps: int,
         raise ValueError("critic_scope='local' reads the same-formation flags from the "
                          "observations: EnvSpec.layout must be the env's ObservationLayout")
     actor_net = MLP((cfg.hidden, cfg.hidden), a)
-    critic_net = AttentionCritic(cfg.hidden, cfg.feature_dim)
+    head_net, shared_features = critic_head(cfg)
+    feature_net = FeatureMap(cfg.feature_dim)
     optimizer = make_optimizer(cfg.max_grad_norm)
 
     def actor_logits(params, obs):
@@ -262,7 +330,7 @@ def make_dsbm(cfg: AlgoConfig, spec: EnvSpec, total_steps: int,
     def selections(key, rewards, obs):
         """Selections for every sample and critic: leaves ``[B, N, ...]``."""
         b = rewards.shape[0]
-        keys = jax.random.split(key, (b, n))
+        noise = jax.random.uniform(key, (b, n, n))
         scopes = jnp.broadcast_to(mask, (b, n, n))
         if cfg.critic_scope == "local":  # HSARL: only the AUVs of the same local controller
             scopes = scopes & formation_mask(obs, spec.layout)
@@ -272,29 +340,22 @@ def make_dsbm(cfg: AlgoConfig, spec: EnvSpec, total_steps: int,
         per_critic = jax.vmap(partial(select_auvs, mode=cfg.weights,
                                       temperature=cfg.weight_temperature),
                               in_axes=(0, None, 0, 0))
-        return jax.vmap(per_critic, in_axes=(0, 0, None, 0))(keys, rewards, jnp.arange(n), scopes)
+        return jax.vmap(per_critic, in_axes=(0, 0, None, 0))(noise, rewards, jnp.arange(n), scopes)
 
-    def q_values(params, obs, actions, sel):
-        """``Q_i`` for all critics: obs ``[B, N, D]``, actions ``[N, B, N, A]`` (critic-specific)
-        or ``[B, N, A]`` (shared); returns ``[B, N]``."""
-        shared = actions.ndim == 3
-
-        def one(p, act, s):
-            return critic_net.apply(p, *critic_inputs(obs, act, s))
-
-        per_sel = jax.tree.map(lambda x: jnp.moveaxis(x, 1, 0), sel)  # [N, B, ...]
-        q = jax.vmap(one, in_axes=(0, None if shared else 0, 0))(params, actions, per_sel)
-        return q.T
+    q_values = partial(critic_values, cfg)
 
     # ---------------------------------------------------------------------------- interface
     def init(key: jax.Array, hp: HParams) -> DSBMState:
         del hp
         k_actor, k_critic = jax.random.split(key)
         actor = init_stacked(actor_net, k_actor, n, jnp.zeros((1, d)))
+        k_heads, k_features = jax.random.split(k_critic)
         m1 = jnp.zeros((1, SELECTED * (d + a) + 1 + SELECTED))
-        critic = jax.vmap(lambda k: critic_net.init(k, m1, jnp.zeros((1, n, d + a)),
-                                                    jnp.zeros((1, n))))(
-            jax.random.split(k_critic, n))
+        others = jnp.zeros((1, n, cfg.feature_dim if shared_features else d + a))
+        critic = {"heads": jax.vmap(lambda k: head_net.init(k, m1, others, jnp.zeros((1, n))))(
+            jax.random.split(k_heads, n))}
+        if shared_features:
+            critic["f"] = feature_net.init(k_features, jnp.zeros((1, d + a)))
         return DSBMState(actor, critic, actor, critic, optimizer.init(actor),
                          optimizer.init(critic),
                          buffer_init(cfg.buffer_size, example_transition(n, d)),
@@ -325,9 +386,8 @@ def make_dsbm(cfg: AlgoConfig, spec: EnvSpec, total_steps: int,
         def loss_fn(params):
             logits = actor_logits(params, batch.obs)  # [B, N, A]
             relaxed = gumbel_softmax(key, logits, cfg.gumbel_temperature)
-            own = jnp.eye(n, dtype=bool)[:, None, :, None]  # [N(critic), 1, N, 1]
-            actions = jnp.where(own, relaxed[None], one_hot[None])  # a_i from pi_i (Eq. 23)
-            q = q_values(state.critic, batch.obs, actions, sel)
+            # Q_i with a_i from pi_i, the others' actions from the buffer (Eq. 23)
+            q = q_values(state.critic, batch.obs, one_hot, sel, own_actions=relaxed)
             return -jnp.sum(jnp.mean(q, 0)) + cfg.logit_reg * jnp.mean(jnp.square(logits))
 
         loss, grads = jax.value_and_grad(loss_fn)(state.actor)

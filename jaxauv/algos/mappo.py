@@ -18,7 +18,9 @@ other algorithm here), read top to bottom:
    The environment offers no separate global state, so its global part is their "CL" state,
    the concatenation of all agents' observations (the same for everyone):
    ``s_i = [o_i, o_1, ..., o_N, one_hot(i)]`` ``[D + N D + N]``, agent ``i``'s own observation
-   first and its index last.
+   first and its index last. The critic is evaluated in factored form
+   (:func:`centralised_value`): the shared block passes the first layer once per sample, not
+   once per agent.
 4. **Networks** as Yu et al.'s reference code (``MLPBase``): LayerNorm of the inputs (feature
    normalisation), two ``hidden``-unit ReLU layers each followed by LayerNorm, zero biases and
    layer gains ``sqrt 2`` (hidden), 0.01 (actor output: the initial policy is near uniform)
@@ -197,6 +199,40 @@ def critic_inputs(obs: jax.Array) -> jax.Array:
                            -1)
 
 
+def centralised_value(net: PPONet, params: dict, obs: jax.Array) -> jax.Array:
+    """``net.apply(params, critic_inputs(obs))`` without building the ``N`` copies of the global
+    part: the input LayerNorm and first Dense layer are linear in the input pieces, so the
+    all-agents block ``o_1 ... o_N`` is multiplied by its kernel rows once per sample instead of
+    once per agent (``N`` times less of the critic's largest matmul; 12v4: 2,004 of the 2,183
+    inputs). The same function up to float32 round-off (tested against the direct form).
+
+    Args:
+        net: the critic :class:`PPONet`; params: its parameters; obs: ``[..., N, D]``.
+    Returns:
+        ``[..., N, net.out]``.
+    """
+    p = params["params"]
+    n, d = obs.shape[-2:]
+    width = d + n * d + n  # the size of s_i
+    norm, first = p["LayerNorm_0"], p["Dense_0"]
+    kernel = norm["scale"][:, None] * first["kernel"]  # LayerNorm's scale folded in
+    everyone = obs.reshape(*obs.shape[:-2], n * d)
+    # s_i @ kernel, piece by piece: own o_i, the shared block, one_hot(i)
+    mixed = (obs @ kernel[:d] + (everyone @ kernel[d:d + n * d])[..., None, :]
+             + kernel[d + n * d:])
+    # LayerNorm statistics of s_i (flax: var = E[x^2] - E[x]^2, eps 1e-6); one_hot adds 1 to both
+    total = obs.sum(-1) + everyone.sum(-1)[..., None] + 1.0
+    total_sq = jnp.square(obs).sum(-1) + jnp.square(everyone).sum(-1)[..., None] + 1.0
+    mean = total / width
+    var = jnp.maximum(total_sq / width - jnp.square(mean), 0.0)
+    x = ((mixed - mean[..., None] * kernel.sum(0)) * jax.lax.rsqrt(var + 1e-6)[..., None]
+         + norm["bias"] @ first["kernel"] + first["bias"])
+    x = nn.LayerNorm().apply({"params": p["LayerNorm_1"]}, nn.relu(x))
+    x = nn.Dense(net.hidden).apply({"params": p["Dense_1"]}, x)
+    x = nn.LayerNorm().apply({"params": p["LayerNorm_2"]}, nn.relu(x))
+    return nn.Dense(net.out).apply({"params": p["Dense_2"]}, x)
+
+
 # ------------------------------------------------------------------------------ state
 @struct.dataclass
 class MAPPOState:
@@ -256,7 +292,7 @@ def make_mappo(cfg: AlgoConfig, spec: EnvSpec, total_steps: int, *, num_envs: in
 
     def value(params, obs):
         """``obs [..., N, D]`` -> normalised ``V(s_i)`` ``[..., N]``."""
-        return critic_net.apply(params, critic_inputs(obs))[..., 0]
+        return centralised_value(critic_net, params, obs)[..., 0]
 
     # ---------------------------------------------------------------------------- interface
     def init(key: jax.Array, hp: HParams) -> MAPPOState:

@@ -1,0 +1,190 @@
+"""Where a training iteration's time goes: each part of the trainer compiled in isolation, one
+seed, the budget's shapes (``small`` by default), median of several timed calls.
+
+    .venv/bin/python experiments/profile_train.py [--algos dsbm maddpg ...] [--scenarios 4v2 12v4]
+        [--budget small] [--out results/bench/profile_train.json]
+
+Parts, per call: ``env`` (one vectorised step of ``num_envs`` environments), ``act`` (the
+exploring policy on them), ``observe`` (the buffer or rollout write, state donated so it is in
+place as inside the scan), ``sample`` (one batch from the replay buffer), ``update`` (one whole
+gradient update, state donated). DSBM's update is split further: ``selection`` (Eq. 15-17 and
+50 for a batch, run twice per update), ``q_forward`` (every critic on a batch), ``critic_grad``
+and ``actor_grad`` (value and gradient of Eq. 22 and Eq. 23). ``dsbm[per_critic]`` is DSBM with
+one feature map per critic (``AlgoConfig.feature_map``), the layout before the shared map.
+An iteration costs ``update_every * (env + act + observe) + updates_per_iter * update``; the
+environment-steps rate printed is ``update_every * num_envs`` over that.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import statistics
+import time
+from collections.abc import Callable
+from functools import partial
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+
+from jaxauv import train
+from jaxauv.algos import dsbm
+from jaxauv.algos.common import EnvSpec, HParams, Transition, buffer_sample, gumbel_softmax
+from jaxauv.config import ALGORITHMS, SweepConfig, TrainConfig, budget
+
+
+def median_ms(fn: Callable, *args, repeats: int) -> float:
+    """Median wall time of ``fn(*args)`` in ms, the first (compiling) call excluded."""
+    jax.block_until_ready(fn(*args))
+    times = []
+    for _ in range(repeats):
+        tick = time.perf_counter()
+        jax.block_until_ready(fn(*args))
+        times.append(time.perf_counter() - tick)
+    return 1e3 * statistics.median(times)
+
+
+def chained_ms(fn: Callable, state, *args, repeats: int):
+    """Like :func:`median_ms` for ``state = fn(state, *args)`` with ``state`` donated."""
+    state = jax.block_until_ready(fn(state, *args))
+    times = []
+    for _ in range(repeats):
+        tick = time.perf_counter()
+        state = jax.block_until_ready(fn(state, *args))
+        times.append(time.perf_counter() - tick)
+    return 1e3 * statistics.median(times), state
+
+
+def dsbm_parts(cfg: TrainConfig, spec: EnvSpec, state, key: jax.Array, repeats: int) -> dict:
+    """The pieces of one DSBM update on one batch of the filled buffer."""
+    algo_cfg, n, a = cfg.algo, spec.num_agents, spec.num_actions
+    b = algo_cfg.batch_size
+    batch = jax.jit(partial(buffer_sample, batch_size=b))(state.buffer, key)
+    scope = jnp.ones((n,), bool)
+
+    def selection(k, rewards):
+        per_critic = jax.vmap(partial(dsbm.select_auvs, mode=algo_cfg.weights),
+                              in_axes=(0, None, 0, None))
+        return jax.vmap(per_critic, in_axes=(0, 0, None, None))(
+            jax.random.uniform(k, (b, n, n)), rewards, jnp.arange(n), scope)
+
+    sel = jax.jit(selection)(key, batch.rewards)
+    one_hot = jax.nn.one_hot(batch.actions, a)
+    q = partial(dsbm.critic_values, algo_cfg)
+    actor = dsbm.MLP((algo_cfg.hidden, algo_cfg.hidden), a)
+
+    def logits(params):
+        return jax.vmap(actor.apply, in_axes=(0, -2), out_axes=-2)(params, batch.obs)
+
+    def actor_loss(params):
+        relaxed = gumbel_softmax(key, logits(params), algo_cfg.gumbel_temperature)
+        return -q(state.critic, batch.obs, one_hot, sel, own_actions=relaxed).sum()
+
+    def critic_loss(params):
+        return jnp.square(q(params, batch.obs, one_hot, sel)).sum()
+
+    return {
+        "selection": median_ms(jax.jit(selection), key, batch.rewards, repeats=repeats),
+        "q_forward": median_ms(jax.jit(q), state.critic, batch.obs, one_hot, sel,
+                               repeats=repeats),
+        "critic_grad": median_ms(jax.jit(jax.value_and_grad(critic_loss)), state.critic,
+                                 repeats=repeats),
+        "actor_grad": median_ms(jax.jit(jax.value_and_grad(actor_loss)), state.actor,
+                                repeats=repeats),
+    }
+
+
+def profile(algo: str, scenario: str, budget_name: str, repeats: int,
+            feature_map: str | None = None) -> dict:
+    cfg = budget(budget_name, algo=algo, scenario=scenario, sweep=SweepConfig(seeds=1))
+    if feature_map is not None:
+        cfg = dataclasses.replace(cfg, algo=dataclasses.replace(cfg.algo, feature_map=feature_map))
+    env, params = train.env_for(cfg)
+    spec = EnvSpec(env.num_agents, env.obs_dim, env.num_actions, env.layout)
+    rollout = {"num_envs": cfg.num_envs, "rollout_length": cfg.update_every} \
+        if cfg.algo.on_policy else {}
+    algo_fns = train.REGISTRY[algo](cfg.algo, spec, cfg.total_steps, **rollout)
+    hp = HParams(jnp.float32(cfg.algo.lr), jnp.float32(cfg.algo.tau))
+    key = jax.random.PRNGKey(0)
+    state = jax.jit(algo_fns.init)(key, hp)
+    if hasattr(state, "buffer"):  # as if past min_buffer: updates run, samples span the buffer
+        state = state.replace(buffer=state.buffer.replace(
+            size=jnp.int32(min(cfg.algo.buffer_size, cfg.total_steps * cfg.num_envs))))
+    e = cfg.num_envs
+    obs, env_state = jax.jit(jax.vmap(env.reset, in_axes=(0, None)))(jax.random.split(key, e),
+                                                                      params)
+    actions = jnp.zeros((e, env.num_agents), jnp.int32)
+    items = Transition(obs, actions, jnp.zeros((e, env.num_agents)), obs, jnp.zeros(e),
+                       jnp.zeros(e), jnp.zeros((e, env.num_agents)))
+    parts = {
+        "env": median_ms(jax.jit(jax.vmap(env.step, in_axes=(0, 0, 0, None))),
+                         jax.random.split(key, e), env_state, actions, params, repeats=repeats),
+        "act": median_ms(jax.jit(lambda s, o, k: algo_fns.act(s, o, k, True, jnp.int32(0))),
+                         state, obs, key, repeats=repeats),
+    }
+    parts["observe"], state = chained_ms(jax.jit(algo_fns.observe, donate_argnums=0), state,
+                                         items, repeats=repeats)
+    if hasattr(state, "buffer"):
+        parts["sample"] = median_ms(jax.jit(partial(buffer_sample,
+                                                    batch_size=cfg.algo.batch_size)),
+                                    state.buffer, key, repeats=repeats)
+    parts["update"], state = chained_ms(
+        jax.jit(lambda s, k: algo_fns.update(s, k, hp)[0], donate_argnums=0), state, key,
+        repeats=repeats)
+    if algo == "dsbm":
+        parts.update(dsbm_parts(cfg, spec, state, key, repeats))
+    iteration_ms = cfg.update_every * (parts["env"] + parts["act"] + parts["observe"]) \
+        + cfg.updates_per_iter * parts["update"]
+    name = algo if feature_map is None else f"{algo}[{feature_map}]"
+    return {"algo": name, "scenario": scenario, "num_envs": e, "update_every": cfg.update_every,
+            "batch_size": cfg.algo.batch_size, "parts_ms": parts, "iteration_ms": iteration_ms,
+            "env_steps_per_s": cfg.update_every * e / iteration_ms * 1e3,
+            "update_share": cfg.updates_per_iter * parts["update"] / iteration_ms,
+            "device": str(jax.devices()[0])}
+
+
+def table(rows: list[dict]) -> str:
+    parts = ["env", "act", "observe", "sample", "update", "selection", "q_forward",
+             "critic_grad", "actor_grad"]
+    lines = ["| algorithm | scenario | " + " | ".join(f"{p} ms" for p in parts)
+             + " | env-steps/s | update share |",
+             "|---|---|" + "---|" * (len(parts) + 2)]
+    for r in rows:
+        cells = [f"{r['parts_ms'][p]:.2f}" if p in r["parts_ms"] else "-" for p in parts]
+        lines.append(f"| {r['algo']} | {r['scenario']} | " + " | ".join(cells)
+                     + f" | {r['env_steps_per_s']:,.0f} | {100 * r['update_share']:.0f}% |")
+    return "\n".join(lines)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--algos", nargs="+", default=list(ALGORITHMS), choices=ALGORITHMS)
+    parser.add_argument("--scenarios", nargs="+", default=["4v2", "12v4"])
+    parser.add_argument("--budget", default="small")
+    parser.add_argument("--repeats", type=int, default=7)
+    parser.add_argument("--no-per-critic", action="store_true",
+                        help="skip DSBM with one feature map per critic")
+    parser.add_argument("--out", default="results/bench/profile_train.json")
+    args = parser.parse_args()
+    rows = []
+    for scenario in args.scenarios:
+        for algo in args.algos:
+            maps = [None] + ([] if algo != "dsbm" or args.no_per_critic else ["per_critic"])
+            for feature_map in maps:
+                row = profile(algo, scenario, args.budget, args.repeats, feature_map)
+                rows.append(row)
+                print(f"{row['algo']:18s} {scenario:5s} " + " ".join(
+                    f"{k}={v:.2f}" for k, v in row["parts_ms"].items())
+                      + f"  -> {row['env_steps_per_s']:,.0f} env-steps/s", flush=True)
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(rows, indent=2))
+    out.with_suffix(".md").write_text(table(rows) + "\n")
+    print("\n" + table(rows))
+    print(f"\nwrote {out} and {out.with_suffix('.md')}")
+
+
+if __name__ == "__main__":
+    main()
