@@ -265,16 +265,21 @@ class SweepFunctions(NamedTuple):
     trainer: Trainer
     sharding: NamedSharding | None
     init: Any  # (keys [M, 2], hp [M]) -> Carry
-    chunk: Any  # (Carry, hp) -> (Carry, metrics {name: [M, iterations_per_chunk]})
+    chunk: Any  # (Carry, hp) -> (Carry, metrics {name: [M, iterations_per_chunk]}); donates Carry
     evaluate: Any  # (Carry, keys, policy [M]) -> {"distance", "alive": [M, E, T, N], "return"}
 
 
 def jit_sweep(trainer: Trainer, sharding: NamedSharding | None = None) -> SweepFunctions:
-    """Jit the member-vmapped functions of ``trainer``; sharded over ``sharding`` if given."""
+    """Jit the member-vmapped functions of ``trainer``; sharded over ``sharding`` if given.
+
+    ``chunk`` donates its carry: XLA writes the new carry into the old one's buffers (the
+    replay buffers are most of it: 1.6 GB per 12v4 member), so a chunk needs one copy of the
+    training state, not two. A carry passed to ``chunk`` is consumed; use the one it returns.
+    """
     kwargs = {} if sharding is None else {"in_shardings": sharding, "out_shardings": sharding}
     return SweepFunctions(trainer, sharding,
                           jax.jit(jax.vmap(trainer.init), **kwargs),
-                          jax.jit(jax.vmap(trainer.chunk), **kwargs),
+                          jax.jit(jax.vmap(trainer.chunk), donate_argnums=0, **kwargs),
                           jax.jit(jax.vmap(trainer.evaluate), **kwargs))
 
 

@@ -75,6 +75,20 @@ def test_resume_is_bit_identical(smoke_run, tmp_path):
         np.testing.assert_array_equal(full.metrics[name], resumed.metrics[name])
 
 
+def test_chunk_consumes_its_carry(smoke_run):
+    """The chunk donates its carry (one copy of the replay buffers, not two): the arrays given
+    are deleted and the returned carry is live."""
+    from jax.sharding import SingleDeviceSharding
+
+    fns = train.compiled_sweep(CFG)
+    _, keys, hp = train.sweep_members(CFG)
+    keys, hp = jax.device_put((keys, hp), fns.sharding or SingleDeviceSharding(jax.devices()[0]))
+    given = fns.init(keys, hp)
+    returned, _ = fns.chunk(given, hp)
+    assert all(leaf.is_deleted() for leaf in jax.tree.leaves(given))
+    assert not any(leaf.is_deleted() for leaf in jax.tree.leaves(returned))
+
+
 @pytest.mark.slow
 def test_whole_run_is_one_jitted_function():
     cfg = dataclasses.replace(CFG, sweep=SweepConfig(seeds=1))
@@ -93,8 +107,9 @@ SHARDED = textwrap.dedent("""
     members, keys, hp = train.sweep_members(cfg)
     plain, sharded = train.compiled_sweep(cfg, shard=False), train.compiled_sweep(cfg, shard=True)
     start = plain.init(keys, hp)
+    copy = jax.tree.map(np.asarray, start)  # chunk donates (consumes) the carry it is given
     outs = [plain.chunk(start, hp),
-            sharded.chunk(*jax.device_put((start, hp), sharded.sharding))]
+            sharded.chunk(*jax.device_put((copy, hp), sharded.sharding))]
     assert len(outs[1][0].obs.sharding.device_set) == 2
     # Same program per member; only XLA's fusion differs, so float32 round-off (~1e-6) may
     # appear and grow a little through the updates: compare with a tight tolerance.
@@ -165,17 +180,32 @@ def test_unknown_budget_raises():
 
 
 def test_shared_currents_step_one_solver_per_group():
-    """With num_currents=K the member's environments live in K shared oceans (VecEnv), and the
-    first training steps keep every environment in its group's realisation."""
+    """With num_currents=K the member's environments live in K shared oceans (VecEnv): after
+    reset and after training steps, each environment's water at its AUVs is its own group's
+    field sampled there (environment b is in group b // (B / K)), not the other group's."""
+    from jaxauv.env import current as current_model
+
     cfg = dataclasses.replace(CFG, current=True, num_envs=4, num_currents=2)
     trainer = train.make_train(cfg)
+    env, params = train.env_for(cfg)
+
+    def check_groups(carry):
+        vstate = carry.env_state.env_state
+        assert all(leaf.shape[0] == 2 for leaf in jax.tree.leaves(vstate.currents))
+        for b in range(4):
+            fields = [current_model.sample(env.env_config, params,
+                                           jax.tree.map(lambda x, g=g: x[g], vstate.currents),
+                                           vstate.envs.auv_pos[b], 0.0)[0] for g in range(2)]
+            own, other = fields[b // 2], fields[1 - b // 2]
+            np.testing.assert_allclose(vstate.envs.water[b], own, rtol=1e-5, atol=1e-6)
+            assert np.abs(np.asarray(vstate.envs.water[b] - other)).max() > 1e-3
+
     carry = jax.jit(trainer.init)(jax.random.PRNGKey(0), trainer.hparams)
-    currents = carry.env_state.env_state.currents
-    assert all(leaf.shape[0] == 2 for leaf in jax.tree.leaves(currents))
     assert carry.env_state.returned_episode_return.shape == (4, 4)
+    check_groups(carry)
     carry, metrics = jax.jit(trainer.chunk)(carry, trainer.hparams)
     assert all(np.isfinite(np.asarray(v)).all() for v in metrics.values())
-    assert all(leaf.shape[0] == 2 for leaf in jax.tree.leaves(carry.env_state.env_state.currents))
+    check_groups(carry)
 
 
 def test_cli_rejects_a_bad_cpu_device_count_before_training(monkeypatch):
