@@ -2,15 +2,17 @@
 
     .venv/bin/python experiments/paper.py [--budget smoke|small|paper] [--seeds 8]
         [--out results/paper/<budget>] [--scenarios 4v2 6v3 12v4] [--algos dsbm maddpg ...]
-        [--currents off on] [--workers 2] [--report-only]
+        [--currents off on] [--workers 2] [--report-only] [--dry-run]
 
 The protocol: every algorithm (DSBM and the six baselines) on every scenario, with and without
 current, ``--seeds`` seeds per sweep; plus the DSBM ablations (:data:`ABLATIONS`: without
 Dynamic-Switching Attention, without Dynamic-Switching Resampling, without reward reshaping, with
-the best AUV ranked by the sample's own outcome on 4v2; literal Eq. 50 weights on 6v3), with and without current. Each run is ``jaxauv train ... --evaluate`` in its own process (a run
+the best AUV ranked by the sample's own outcome on 4v2; literal Eq. 50 weights on 6v3), with
+and without current. Each run is ``jaxauv train ... --evaluate`` in its own process (a run
 directory under ``<out>/runs``), ``--workers`` at a time: XLA compiles on one core, so two
 processes use a 2-core machine fully. A killed ``make paper`` resumes: finished runs are skipped
-and an interrupted one continues from its last checkpoint. The report (figures, markdown tables
+and an interrupted one continues from its last checkpoint (``--dry-run`` lists what would run).
+The report (figures, markdown tables
 beside the paper's numbers) is then written by :mod:`jaxauv.report` into ``<out>``.
 """
 
@@ -122,6 +124,8 @@ def main() -> None:
                         help="run the sweeps only (experiments/check_learning.py tabulates them)")
     parser.add_argument("--report-only", action="store_true",
                         help="write the report from the finished runs, run nothing")
+    parser.add_argument("--dry-run", action="store_true",
+                        help="print the command of every unfinished sweep, run nothing")
     args = parser.parse_args()
     from tqdm.auto import tqdm
 
@@ -129,9 +133,14 @@ def main() -> None:
 
     out = args.out or Path("results") / "paper" / args.budget
     jobs = plan(args.scenarios, args.algos, args.currents, not args.no_ablations)
-    todo = [] if args.report_only else [j for j in jobs if not is_done(out, j)]
+    unfinished = [j for j in jobs if not is_done(out, j)]
     print(f"paper protocol, budget {args.budget}, {args.seeds} seeds: {len(jobs)} sweeps, "
-          f"{len(jobs) - len(todo)} already done; results in {out}")
+          f"{len(jobs) - len(unfinished)} already done; results in {out}")
+    if args.dry_run:
+        for job in unfinished:
+            print(" ".join(job.command(out, args.budget, args.seeds)))
+        return
+    todo = [] if args.report_only else unfinished
     failed = []
     with ThreadPoolExecutor(max_workers=args.workers) as pool, \
             tqdm(total=len(todo), unit="sweep") as bar:

@@ -196,13 +196,16 @@ def check_feasible(a: np.ndarray, m: int, balanced: bool) -> None:
         assert set(sizes.tolist()) <= {q, q + 1}, f"unbalanced formations {sizes}"
 
 
-def check_optimal(S: np.ndarray, balanced: bool) -> None:
+def check_optimal(S: np.ndarray, balanced: bool) -> bool:
+    """Assert ``assign`` reaches the brute-force optimum on ``S``; return whether the coverage
+    constraints bind there (each AUV's own best target would score more than the optimum)."""
     a = np.asarray(assign(jnp.asarray(S), balanced=balanced))
     check_feasible(a, S.shape[1], balanced)
     best = objective(S, brute_force_assign(S, balanced))
     # Exact for the integer-valued instances; float32 rounding of the cost sums otherwise.
     tol = 1e-5 * S.shape[0] * float(np.abs(S).max())
     assert objective(S, a) >= best - tol, (S, a, best)
+    return float(S.max(axis=1).astype(np.float64).sum()) > best + tol
 
 
 def random_instance(rng: np.random.Generator, kind: int, n: int, m: int) -> np.ndarray:
@@ -227,12 +230,11 @@ INSTANCES_PER_SHAPE = 40
 @pytest.mark.parametrize("balanced", [False, True])
 def test_assign_matches_brute_force_all_small_shapes(balanced):
     rng = np.random.default_rng(1234 + balanced)
-    count = 0
-    for n, m in SMALL_SHAPES:
-        for k in range(INSTANCES_PER_SHAPE):
-            check_optimal(random_instance(rng, k, n, m), balanced)
-            count += 1
-    assert count == len(SMALL_SHAPES) * INSTANCES_PER_SHAPE  # 15 shapes x 40 = 600 per mode
+    binding = [check_optimal(random_instance(rng, k, n, m), balanced)
+               for n, m in SMALL_SHAPES for k in range(INSTANCES_PER_SHAPE)]
+    # the instances must exercise the constraints: where every AUV may take its own best
+    # target, a per-AUV argmax would pass this test without any assignment logic
+    assert sum(binding) >= 0.1 * len(binding), sum(binding)  # 101 of 600 without balance
 
 
 @settings(max_examples=150, deadline=None, database=None)

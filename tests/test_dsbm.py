@@ -166,9 +166,11 @@ def test_update_waits_for_min_buffer_then_learns(tiny_dsbm):
     leaves = jax.tree.leaves
     assert any(not np.array_equal(a, b) for a, b in zip(leaves(new.actor), leaves(full.actor), strict=True))
     # targets moved by exactly tau towards the updated online critics (Eq. 21)
-    expected = common.soft_update(full.target_critic, new.critic, 0.5)
-    for a, b in zip(leaves(new.target_critic), leaves(expected), strict=True):
-        np.testing.assert_allclose(a, b, rtol=1e-6, atol=1e-7)
+    # (written out with tau = 0.5, not through soft_update, which the update calls)
+    for target, before, online in zip(leaves(new.target_critic), leaves(full.target_critic),
+                                      leaves(new.critic), strict=True):
+        np.testing.assert_allclose(target, 0.5 * np.asarray(before) + 0.5 * np.asarray(online),
+                                   rtol=1e-6, atol=1e-7)
     actions = algo.act(new, items.obs[:3], jax.random.PRNGKey(6), False, jnp.int32(0))
     assert actions.shape == (3, 4) and actions.dtype == jnp.int32
 

@@ -253,14 +253,11 @@ def test_vmap_step_matches_single_steps(sim):
     vstep = jax.jit(jax.vmap(sim.wrapper.step, in_axes=(0, 0, 0, None)))
     obs, _, reward, _, info = vstep(keys, states, actions, params)
     assert obs.shape == (2, 4, sim.wrapper.obs_dim)
-    ages = slice(sim.env.obs_dim + 3, None, 4)
     for b in range(2):
         single = sim.step(keys[b], resets[b][1], actions[b], params)
-        # The env's sonar noise comes from an RBG key, whose bits change under vmap: compare the
-        # noise-free parts (own state, reward, ages of the view, message counts).
-        own = sim.env.layout.slice("own")
-        np.testing.assert_allclose(obs[b][:, own], single[0][:, own], rtol=1e-5, atol=1e-6)
-        np.testing.assert_allclose(obs[b][:, ages], single[0][:, ages], atol=1e-6)
+        # the whole observation, sonar noise and stale views included (threefry keys draw the
+        # same bits under vmap)
+        np.testing.assert_allclose(obs[b], single[0], rtol=1e-5, atol=1e-5)
         np.testing.assert_allclose(reward[b], single[2], rtol=1e-4, atol=1e-5)
         for name in ("messages_sent", "messages_delivered", "messages_lost", "num_alive"):
             assert int(info[name][b]) == int(single[4][name])

@@ -162,9 +162,11 @@ def test_update_changes_parameters_with_finite_metrics(updated):
     for part in ("actor", "critic"):
         assert any(not np.array_equal(a, b) for a, b in
                    zip(leaves(getattr(new, part)), leaves(getattr(full, part)), strict=True))
-    expected = common.soft_update(full.target_critic, new.critic, 0.5)
-    for a, b in zip(leaves(new.target_critic), leaves(expected), strict=True):
-        np.testing.assert_allclose(a, b, rtol=1e-6, atol=1e-7)
+    # (written out with tau = 0.5, not through soft_update, which the update calls)
+    for target, before, online in zip(leaves(new.target_critic), leaves(full.target_critic),
+                                      leaves(new.critic), strict=True):
+        np.testing.assert_allclose(target, 0.5 * np.asarray(before) + 0.5 * np.asarray(online),
+                                   rtol=1e-6, atol=1e-7)
     if name == "masac":  # near-uniform initial policies: entropy above 0.5 log 7 -> alpha falls
         assert float(metrics["entropy"]) > 0.5 * math.log(7)
         assert bool(jnp.all(new.log_alpha < full.log_alpha))

@@ -4,6 +4,7 @@ then both notebooks execute (``02_results`` on that report). The smoke trainer p
 ones ``test_train`` compiled, loaded from the session's XLA cache (see ``conftest``)."""
 
 import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -77,11 +78,22 @@ def test_plot_command_draws_a_runs_figures(paper_out, capsys):
         assert (run / "figures" / name).stat().st_size > 1000 and name in printed
 
 
-def test_finished_sweeps_are_not_run_again(paper_out):
+def test_finished_sweeps_are_not_run_again(paper_out, tmp_path):
+    """A rerun skips a finished sweep and resumes an interrupted one (trained, then killed
+    before its evaluation was written) from its checkpoints."""
     out, _ = paper_out
-    done = subprocess.run(PAPER + ["--out", str(out), "--report-only"], capture_output=True,
+    copy = tmp_path / "paper"
+    shutil.copytree(out, copy)
+    (copy / "runs" / "maddpg_4v2_current-off" / "evaluation.json").unlink()
+    done = subprocess.run(PAPER + ["--out", str(copy), "--dry-run"], capture_output=True,
                           text=True, cwd=ROOT)
-    assert done.returncode == 0 and "2 sweeps, 2 already done" in done.stdout
+    assert done.returncode == 0, done.stderr[-3000:]
+    assert "2 sweeps, 1 already done" in done.stdout
+    commands = [line.split() for line in done.stdout.splitlines() if "jaxauv.cli" in line]
+    assert len(commands) == 1, done.stdout
+    command = commands[0]
+    assert command[command.index("--algo") + 1] == "maddpg" and "--resume" in command
+    assert command[command.index("--out") + 1] == str(copy / "runs" / "maddpg_4v2_current-off")
 
 
 def _execute(name: str, cwd: Path, env: dict[str, str] | None = None) -> nbformat.NotebookNode:
