@@ -20,6 +20,7 @@ from typing import Literal
 
 import tyro
 
+from jaxauv import distributed
 from jaxauv.config import TrainConfig, budget
 
 
@@ -92,6 +93,15 @@ class TrainArgs:
     """with --evaluate: also the scripted controller and the random policy on the same keys"""
     cpu_devices: int = 1
     """CPU devices to shard the members over (one per core: training runs on all of them)"""
+    distributed: bool = False
+    """join a multi-process sweep (jax.distributed): the members spread over every process's
+    devices; without the three options below the cluster is detected (SLURM, Open MPI)"""
+    coordinator: str | None = None
+    """with --distributed: host:port of process 0"""
+    num_processes: int | None = None
+    """with --distributed: how many processes the sweep runs in"""
+    process_id: int | None = None
+    """with --distributed: this process's index, 0 .. num-processes - 1"""
 
     def config(self) -> TrainConfig:
         """The resolved, validated :class:`TrainConfig`."""
@@ -129,6 +139,8 @@ def train_command(args: TrainArgs) -> None:
     cfg = args.config()
     out = args.run_dir()
     results = train.run(cfg, out=out, resume=args.resume, progress=args.progress)
+    if not distributed.is_writer():
+        return
     print(f"\n{cfg.algo.name} {cfg.scenario} current={args.current} budget={args.budget}: "
           f"{len(results.members)} member(s), {cfg.total_steps * cfg.num_envs:,} transitions each; "
           f"final greedy evaluation ({cfg.eval_envs} episodes per member; mean ± 95% t-interval)")
@@ -231,6 +243,18 @@ def main(argv: list[str] | None = None) -> None:
     enable_compilation_cache()
     if isinstance(args, TrainArgs):
         use_cpu_devices(args.cpu_devices)
+        if args.distributed:
+            if args.evaluate:
+                raise SystemExit("jaxauv: error: --evaluate runs in one process: after a "
+                                 "--distributed sweep, run `jaxauv evaluate --run DIR`")
+            try:
+                distributed.initialize(args.coordinator, args.num_processes, args.process_id)
+            except ValueError as error:
+                raise SystemExit(f"jaxauv: error: {error}") from None
+        elif any(v is not None for v in (args.coordinator, args.num_processes,
+                                         args.process_id)):
+            raise SystemExit("jaxauv: error: --coordinator, --num-processes and --process-id "
+                             "need --distributed")
     commands = {TrainArgs: train_command, EvaluateArgs: evaluate_command, PlotArgs: plot_command}
     try:
         commands[type(args)](args)

@@ -8,7 +8,8 @@ cut into ``chunks`` equal chunks; a chunk is a ``lax.scan`` over iterations, so 
 compiled chunk function (:func:`run`, with progress, checkpoints and resume).
 
 A *sweep* runs ``seeds x lr x tau`` members in one program: ``jax.vmap`` over members, and, with
-several devices, the member axis sharded over a 1-D ``jax.sharding.Mesh`` named ``"sweep"``.
+several devices, the member axis sharded over a 1-D ``jax.sharding.Mesh`` named ``"sweep"``;
+the devices may belong to several processes (:mod:`jaxauv.distributed`).
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ import numpy as np
 from flax import struct
 from jax.sharding import Mesh, NamedSharding, PartitionSpec, SingleDeviceSharding
 
+from jaxauv import distributed
 from jaxauv.algos import REGISTRY, EnvSpec, HParams, Transition
 from jaxauv.config import TrainConfig
 from jaxauv.env import LogWrapper, VecEnv
@@ -252,8 +254,14 @@ def sweep_members(cfg: TrainConfig) -> tuple[Members, jax.Array, HParams]:
 
 
 def member_sharding(num_members: int, devices: list | None = None) -> NamedSharding:
-    """Sharding of the member axis over as many devices as divide ``num_members``."""
+    """Sharding of the member axis over as many devices as divide ``num_members``. In a
+    multi-process sweep (:mod:`jaxauv.distributed`) every device must hold members."""
     devices = jax.devices() if devices is None else devices
+    if jax.process_count() > 1 and num_members % len(devices):
+        raise ValueError(f"a sweep over {jax.process_count()} processes spreads its members "
+                         f"evenly over all {len(devices)} devices: {num_members} members do not "
+                         f"divide (choose seeds x hyperparameters as a multiple of "
+                         f"{len(devices)})")
     count = max(k for k in range(1, len(devices) + 1) if num_members % k == 0)
     mesh = Mesh(np.asarray(devices[:count]), ("sweep",))
     return NamedSharding(mesh, PartitionSpec("sweep"))
@@ -367,15 +375,17 @@ def run(cfg: TrainConfig, out: str | Path | None = None, resume: bool = False,
     # Commit every input to one placement: jit's cache key includes committed-ness, and a
     # restored checkpoint is committed, so mixing them would compile the chunk twice.
     place = fns.sharding or SingleDeviceSharding(jax.devices()[0])
-    keys, hp = jax.device_put((keys, hp), place)
+    keys, hp = jax.device_put(jax.device_get((keys, hp)), place)  # host values: any process
     m, per_chunk = len(members), cfg.iterations_per_chunk
     carry, start = fns.init(keys, hp), 0
     algo_names = set(jax.eval_shape(fns.chunk, carry, hp)[1]) - set(METRICS)
     names = METRICS + tuple(sorted(algo_names))  # the trainer's, then the algorithm's
     metrics = {name: np.zeros((m, cfg.num_iterations), np.float32) for name in names}
+    writer = distributed.is_writer()  # process 0 writes the files; every process checkpoints
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
-        (out / "config.json").write_text(json.dumps(cfg.to_dict(), indent=2))
+        if writer:
+            (out / "config.json").write_text(json.dumps(cfg.to_dict(), indent=2))
     if resume:
         restored = checkpoint.restore(out / "checkpoints", carry, metrics)
         if restored is not None:
@@ -383,14 +393,15 @@ def run(cfg: TrainConfig, out: str | Path | None = None, resume: bool = False,
             carry = jax.device_put(carry, place)
     seconds = compile_seconds = 0.0
     steps_per_chunk = per_chunk * cfg.update_every * cfg.num_envs * m
-    bar = tqdm(total=cfg.chunks, initial=start, disable=not progress, unit="chunk",
+    bar = tqdm(total=cfg.chunks, initial=start, disable=not (progress and writer), unit="chunk",
                desc=f"{cfg.algo.name} {cfg.scenario}")
     end = cfg.chunks if stop_after is None else min(cfg.chunks, start + stop_after)
     warned = False
     for index in range(start, end):
         tick = time.perf_counter()
         carry, chunk_metrics = fns.chunk(carry, hp)
-        chunk_metrics = jax.device_get(chunk_metrics)  # blocks; host work between chunks only
+        # every member's metrics on the host (blocks); host work between chunks only
+        chunk_metrics = distributed.host_values(chunk_metrics)
         elapsed = time.perf_counter() - tick
         if index == start:
             compile_seconds = elapsed
@@ -418,14 +429,14 @@ def run(cfg: TrainConfig, out: str | Path | None = None, resume: bool = False,
         preset = float(env_for(cfg)[1].best_track_distance)
         for index, prefix in enumerate(("", "random_", "scripted_")):
             which = jax.device_put(np.full(m, index, np.int32), place)
-            episodes = jax.device_get(fns.evaluate(carry, eval_keys, which))
+            episodes = distributed.host_values(fns.evaluate(carry, eval_keys, which))
             scores = [steady_state(episodes["distance"][k], episodes["alive"][k], preset)
                       for k in range(m)]
             for name, key in EVALUATION_SCORES.items():
                 evaluation[prefix + name] = np.asarray([s[key] for s in scores], np.float32)
             evaluation[prefix + "return"] = episodes["return"].mean((1, 2))
     results = Results(cfg, members, metrics, evaluation, carry, seconds, compile_seconds)
-    if out is not None and evaluation:
+    if out is not None and evaluation and writer:
         write_results(results, out)
     return results
 
