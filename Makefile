@@ -51,7 +51,7 @@ bench: $(STAMP)  ## environment, ocean-solver and JaxMARL-adapter throughput ben
 
 bench-train: $(STAMP)  ## training throughput, 4v2/12v4, and where an iteration's time goes (JSON + Markdown in results/bench)
 	$(PY) experiments/bench_train.py --scenarios 4v2 --seeds 8 --out results/bench/train_4v2.json
-	$(PY) experiments/bench_train.py --scenarios 12v4 --seeds 4 --out results/bench/train_12v4.json  # 8 seeds of 12v4 exceed 24 GB
+	$(PY) experiments/bench_train.py --scenarios 12v4 --seeds 8 --out results/bench/train_12v4.json
 	$(PY) experiments/profile_train.py --out results/bench/profile_train.json
 
 check-learning: $(STAMP)  ## every algorithm, SEEDS seeds, 4v2 and 12v4 with and without current, small budget; steady-state table vs scripted and random
