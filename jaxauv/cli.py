@@ -63,6 +63,10 @@ class TrainArgs:
     """DSBM: rank AUVs by the rewards before the action, or by its outcome (Eq. 15 literally)"""
     feature_map: Literal["shared", "per_critic"] | None = None
     """DSBM: one feature map f of Eq. 19 for every critic, or one per critic"""
+    share_actor: bool | None = None
+    """DSBM: one actor network shared by every AUV (parameter sharing) instead of one each"""
+    share_critic: bool | None = None
+    """DSBM: one critic head shared by every AUV's Q_i (parameter sharing) instead of one each"""
     start_distance: tuple[float, float] | None = None
     """horizontal start distance range from the targets in m (default: the paper's ~1 km)"""
     weights: Literal["softmax", "literal"] | None = None
@@ -124,6 +128,8 @@ class TrainArgs:
                                   ("critic_scope", self.critic_scope),
                                   ("best_auv", self.best_auv),
                                   ("feature_map", self.feature_map),
+                                  ("share_actor", self.share_actor),
+                                  ("share_critic", self.share_critic),
                                   ("batch_size", self.batch_size)) if v is not None}
         return dataclasses.replace(cfg, algo=dataclasses.replace(cfg.algo, **algo)).validate()
 

@@ -72,6 +72,14 @@ class AlgoConfig:
             rest (Eq. 50): ``"previous"`` (default; the rewards of the step before, known before
             the action) or ``"outcome"`` (the sample's own post-step rewards, Eq. 15 read
             literally: the outcome leaks into the critic's inputs; an ablation).
+        share_actor: DSBM: one actor network for every AUV (parameter sharing; each update
+            trains it on all N AUVs' samples) instead of one per AUV (default, as the paper's
+            Algorithm 3 writes ``pi_i``). The egocentric observation is relative to the own
+            vehicle and carries its limits, so one policy can serve every AUV; an option, not
+            the paper's.
+        share_critic: DSBM: one critic head ``Q(m1, m2)`` for every AUV (parameter sharing;
+            critic ``i`` still sees its own selection, own AUV first in ``m1``) instead of one
+            ``Q_i`` each (default, Eq. 20); an option, not the paper's.
         team_reward: ``"mean"`` or ``"sum"`` over AUVs: the score ranking D1 samples for D2.
         gumbel_temperature: temperature of the Gumbel-softmax relaxation and of exploration
             sampling.
@@ -118,6 +126,8 @@ class AlgoConfig:
     attention: bool = True
     resample: bool = True
     best_auv: str = "previous"
+    share_actor: bool = False
+    share_critic: bool = False
     team_reward: str = "mean"
     gumbel_temperature: float = 1.0
     eps_start: float = 1.0

@@ -175,15 +175,41 @@ def test_update_waits_for_min_buffer_then_learns(tiny_dsbm):
     assert actions.shape == (3, 4) and actions.dtype == jnp.int32
 
 
-@pytest.mark.parametrize("feature_map", ["shared", "per_critic"])
-def test_own_action_enters_only_its_own_critic(feature_map):
+def test_shared_actor_is_one_network_for_every_auv(tiny_dsbm):
+    _, hp, stacked_state, items = tiny_dsbm
+    cfg = AlgoConfig(batch_size=16, buffer_size=64, min_buffer=16, hidden=16, feature_dim=8,
+                     share_actor=True, share_critic=True)
+    algo = dsbm.make_dsbm(cfg, EnvSpec(num_agents=4, obs_dim=5, num_actions=7), total_steps=100)
+    state = jax.jit(algo.init)(jax.random.PRNGKey(0), hp)
+    shapes = {leaf.shape for leaf in jax.tree.leaves(state.actor)}
+    assert (5, 16) in shapes and not any(len(s) and s[0] == 4 for s in shapes)
+    assert any(leaf.shape[0] == 4 for leaf in jax.tree.leaves(stacked_state.actor))
+    obs = jax.random.normal(jax.random.PRNGKey(8), (64, 4, 5))
+    obs = obs.at[:, 2].set(obs[:, 0])  # AUVs 0 and 2 see the same thing: they must act alike
+    greedy = np.asarray(algo.act(state, obs, jax.random.PRNGKey(9), False, jnp.int32(0)))
+    np.testing.assert_array_equal(greedy[:, 0], greedy[:, 2])
+    assert (greedy[:, 0] != greedy[:, 1]).any(), "different observations, different actions"
+    full = jax.jit(algo.observe)(state, items)
+    new, metrics = jax.jit(algo.update)(full, jax.random.PRNGKey(5), hp)
+    assert int(new.updates) == 1 and all(bool(jnp.isfinite(v)) for v in metrics.values())
+    for part in ("actor", "critic"):
+        assert all(not np.array_equal(a, b) for a, b in zip(
+            jax.tree.leaves(getattr(new, part)), jax.tree.leaves(getattr(full, part)),
+            strict=True)), part
+
+
+@pytest.mark.parametrize("feature_map, share_critic", [("shared", False), ("per_critic", False),
+                                                       ("shared", True)])
+def test_own_action_enters_only_its_own_critic(feature_map, share_critic):
     """critic_values' own_actions shortcut equals the brute force of Eq. 23: for critic i, the
     buffer actions with row i replaced by the policy's action; no other critic sees that row."""
     n, d, a, b = 5, 4, 7, 8
     cfg = AlgoConfig(hidden=16, feature_dim=8, feature_map=feature_map, batch_size=8,
-                     buffer_size=8, min_buffer=8)
+                     buffer_size=8, min_buffer=8, share_critic=share_critic)
     state = dsbm.make_dsbm(cfg, EnvSpec(n, d, a), 10).init(jax.random.PRNGKey(0), None)
     assert ("f" in state.critic) == (feature_map == "shared")
+    stacked = {leaf.shape[0] == n for leaf in jax.tree.leaves(state.critic["heads"])}
+    assert stacked == {not share_critic}, "one head per critic, or one for all"
     k = jax.random.split(jax.random.PRNGKey(1), 5)
     obs = jax.random.normal(k[0], (b, n, d))
     buffer_actions = jax.nn.one_hot(jax.random.randint(k[1], (b, n), 0, a), a)

@@ -3,7 +3,9 @@
 A MADDPG-style actor-critic over the 7 discrete actions, read top to bottom:
 
 1. **Actors** ``pi_i(o_i)``: one MLP per AUV (Table 2: 64 hidden units), parameters stacked on a
-   leading ``[N]`` axis and vmapped. They output logits over the actions; the deterministic
+   leading ``[N]`` axis and vmapped (``AlgoConfig.share_actor``: one MLP for all, an option;
+   ``share_critic`` likewise gives every ``Q_i`` one head, still fed its own ``m1``, ``m2``).
+   They output logits over the actions; the deterministic
    policy gradient of Eq. 23 flows through a straight-through Gumbel-softmax sample.
    Exploration (Algorithm 3 line 9, the noise N_t): actions are sampled from the policy by
    Gumbel-max at ``gumbel_temperature``, and replaced by a uniformly random action with
@@ -264,8 +266,8 @@ def critic_values(cfg: AlgoConfig, params: dict, obs: jax.Array, actions: jax.Ar
 
     Args:
         cfg: DSBM's config (``hidden``, ``feature_dim``, ``feature_map``).
-        params: ``{"heads": stacked [N] CriticHead, "f": FeatureMap}`` (``"f"`` only with a
-            shared feature map).
+        params: ``{"heads": stacked [N] CriticHead (one, unstacked, with
+            ``cfg.share_critic``), "f": FeatureMap}`` (``"f"`` only with a shared feature map).
         obs: ``[B, N, D]``; actions: ``[B, N, A]`` every AUV's action (one-hot).
         sel: selections with leaves ``[B, N, ...]``.
         own_actions: ``[B, N, A]`` or ``None``: critic ``i``'s own action ``a_i`` (slot 0 of
@@ -283,7 +285,9 @@ def critic_values(cfg: AlgoConfig, params: dict, obs: jax.Array, actions: jax.Ar
         return head_net.apply(head, selected_inputs(x, x_own[:, i], s), others, s.weights)
 
     per_sel = jax.tree.map(lambda leaf: jnp.moveaxis(leaf, 1, 0), sel)  # [N, B, ...]
-    return jax.vmap(one)(params["heads"], jnp.arange(obs.shape[1]), per_sel).T
+    heads_axis = None if cfg.share_critic else 0  # one head for every i, or stacked [N]
+    return jax.vmap(one, in_axes=(heads_axis, 0, 0))(params["heads"], jnp.arange(obs.shape[1]),
+                                                     per_sel).T
 
 
 # ------------------------------------------------------------------------------ state
@@ -291,7 +295,7 @@ def critic_values(cfg: AlgoConfig, params: dict, obs: jax.Array, actions: jax.Ar
 class DSBMState:
     """Everything DSBM carries between steps (a pytree; vmappable; orbax-saveable)."""
 
-    actor: dict  # stacked [N] actor parameters
+    actor: dict  # stacked [N] actor parameters (unstacked with share_actor)
     critic: dict  # stacked [N] critic parameters
     target_actor: dict
     target_critic: dict
@@ -324,7 +328,10 @@ def make_dsbm(cfg: AlgoConfig, spec: EnvSpec, total_steps: int,
     optimizer = make_optimizer(cfg.max_grad_norm)
 
     def actor_logits(params, obs):
-        """``obs [..., N, D]`` -> logits ``[..., N, A]`` (agent i's MLP on o_i)."""
+        """``obs [..., N, D]`` -> logits ``[..., N, A]`` (agent i's MLP on o_i, or the one
+        shared MLP on every o_i)."""
+        if cfg.share_actor:
+            return actor_net.apply(params, obs)
         return jax.vmap(actor_net.apply, in_axes=(0, -2), out_axes=-2)(params, obs)
 
     def selections(key, rewards, obs):
@@ -348,12 +355,16 @@ def make_dsbm(cfg: AlgoConfig, spec: EnvSpec, total_steps: int,
     def init(key: jax.Array, hp: HParams) -> DSBMState:
         del hp
         k_actor, k_critic = jax.random.split(key)
-        actor = init_stacked(actor_net, k_actor, n, jnp.zeros((1, d)))
+        actor = (actor_net.init(k_actor, jnp.zeros((1, d))) if cfg.share_actor
+                 else init_stacked(actor_net, k_actor, n, jnp.zeros((1, d))))
         k_heads, k_features = jax.random.split(k_critic)
         m1 = jnp.zeros((1, SELECTED * (d + a) + 1 + SELECTED))
         others = jnp.zeros((1, n, cfg.feature_dim if shared_features else d + a))
-        critic = {"heads": jax.vmap(lambda k: head_net.init(k, m1, others, jnp.zeros((1, n))))(
-            jax.random.split(k_heads, n))}
+        def init_head(k):
+            return head_net.init(k, m1, others, jnp.zeros((1, n)))
+
+        critic = {"heads": init_head(k_heads) if cfg.share_critic
+                  else jax.vmap(init_head)(jax.random.split(k_heads, n))}
         if shared_features:
             critic["f"] = feature_net.init(k_features, jnp.zeros((1, d + a)))
         return DSBMState(actor, critic, actor, critic, optimizer.init(actor),
