@@ -64,7 +64,7 @@ class TrainArgs:
     feature_map: Literal["shared", "per_critic"] | None = None
     """DSBM: one feature map f of Eq. 19 for every critic, or one per critic"""
     share_actor: bool | None = None
-    """DSBM: one actor network shared by every AUV (parameter sharing) instead of one each"""
+    """off-policy algorithms: one actor network shared by every AUV (parameter sharing)"""
     share_critic: bool | None = None
     """DSBM: one critic head shared by every AUV's Q_i (parameter sharing) instead of one each"""
     start_distance: tuple[float, float] | None = None

@@ -72,11 +72,11 @@ class AlgoConfig:
             rest (Eq. 50): ``"previous"`` (default; the rewards of the step before, known before
             the action) or ``"outcome"`` (the sample's own post-step rewards, Eq. 15 read
             literally: the outcome leaks into the critic's inputs; an ablation).
-        share_actor: DSBM: one actor network for every AUV (parameter sharing; each update
-            trains it on all N AUVs' samples) instead of one per AUV (default, as the paper's
-            Algorithm 3 writes ``pi_i``). The egocentric observation is relative to the own
-            vehicle and carries its limits, so one policy can serve every AUV; an option, not
-            the paper's.
+        share_actor: the off-policy algorithms (DSBM and its baselines; MAPPO always shares):
+            one actor network for every AUV (parameter sharing; each update trains it on all N
+            AUVs' samples) instead of one per AUV (default, as the papers write ``pi_i``). The
+            egocentric observation is relative to the own vehicle and carries its limits, so
+            one policy can serve every AUV; an option, not the papers'.
         share_critic: DSBM: one critic head ``Q(m1, m2)`` for every AUV (parameter sharing;
             critic ``i`` still sees its own selection, own AUV first in ``m1``) instead of one
             ``Q_i`` each (default, Eq. 20); an option, not the paper's.

@@ -207,3 +207,22 @@ def test_smoke_training_run(name):
     assert res.metrics["critic_loss"][:, -1].min() > 0, "updates ran"
     assert np.isfinite(res.evaluation["distance"]).all()
     assert np.isfinite(res.evaluation["return"]).all()
+
+
+@pytest.mark.parametrize("name", ["maddpg", "matd3", "maddpg_sac", "masac", "maac"])
+def test_shared_actor_serves_every_agent(name):
+    """share_actor: one unstacked actor; agents that see the same observation act alike, and
+    the others need not."""
+    from jaxauv.algos import REGISTRY
+
+    cfg = algo_config(name, share_actor=True, **TINY)
+    algo = REGISTRY[name](cfg, SPEC, 100)
+    state = algo.init(jax.random.PRNGKey(0), HP)
+    assert all(leaf.shape[0] != SPEC.num_agents for leaf in jax.tree.leaves(state.actor)), \
+        "no per-agent stack"
+    obs = jax.random.normal(jax.random.PRNGKey(1), (64, SPEC.num_agents, SPEC.obs_dim))
+    obs = obs.at[:, 2].set(obs[:, 0])
+    greedy = np.asarray(jax.jit(algo.act, static_argnums=3)(state, obs, jax.random.PRNGKey(2),
+                                                            False, jnp.int32(0)))
+    np.testing.assert_array_equal(greedy[:, 0], greedy[:, 2])
+    assert (greedy[:, 0] != greedy[:, 1]).any()

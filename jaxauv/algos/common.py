@@ -116,6 +116,21 @@ def init_stacked(module: nn.Module, key: jax.Array, num: int, example: jax.Array
     return jax.vmap(lambda k: module.init(k, example))(jax.random.split(key, num))
 
 
+def init_actors(module: nn.Module, key: jax.Array, num: int, example: jax.Array,
+                shared: bool) -> PyTree:
+    """Actor parameters for ``num`` agents: stacked ``[num]`` (one network each), or one set
+    for all with ``shared`` (parameter sharing, ``AlgoConfig.share_actor``)."""
+    return module.init(key, example) if shared else init_stacked(module, key, num, example)
+
+
+def apply_actors(module: nn.Module, params: PyTree, obs: jax.Array, shared: bool) -> jax.Array:
+    """``module`` on every agent's row of ``obs [..., N, D]`` -> ``[..., N, out]``: agent ``i``'s
+    parameters on ``o_i``, or the shared parameters on every ``o_i``."""
+    if shared:
+        return module.apply(params, obs)
+    return jax.vmap(module.apply, in_axes=(0, -2), out_axes=-2)(params, obs)
+
+
 # ------------------------------------------------------------------------------ replay buffer
 @struct.dataclass
 class ReplayBuffer:

@@ -64,6 +64,7 @@ from jaxauv.algos.common import (
     HParams,
     ReplayBuffer,
     Transition,
+    apply_actors,
     apply_updates,
     buffer_add,
     buffer_init,
@@ -72,7 +73,7 @@ from jaxauv.algos.common import (
     explore_actions,
     gate_on_buffer,
     gumbel_softmax,
-    init_stacked,
+    init_actors,
     make_optimizer,
     soft_update,
 )
@@ -330,9 +331,7 @@ def make_dsbm(cfg: AlgoConfig, spec: EnvSpec, total_steps: int,
     def actor_logits(params, obs):
         """``obs [..., N, D]`` -> logits ``[..., N, A]`` (agent i's MLP on o_i, or the one
         shared MLP on every o_i)."""
-        if cfg.share_actor:
-            return actor_net.apply(params, obs)
-        return jax.vmap(actor_net.apply, in_axes=(0, -2), out_axes=-2)(params, obs)
+        return apply_actors(actor_net, params, obs, cfg.share_actor)
 
     def selections(key, rewards, obs):
         """Selections for every sample and critic: leaves ``[B, N, ...]``."""
@@ -355,8 +354,7 @@ def make_dsbm(cfg: AlgoConfig, spec: EnvSpec, total_steps: int,
     def init(key: jax.Array, hp: HParams) -> DSBMState:
         del hp
         k_actor, k_critic = jax.random.split(key)
-        actor = (actor_net.init(k_actor, jnp.zeros((1, d))) if cfg.share_actor
-                 else init_stacked(actor_net, k_actor, n, jnp.zeros((1, d))))
+        actor = init_actors(actor_net, k_actor, n, jnp.zeros((1, d)), cfg.share_actor)
         k_heads, k_features = jax.random.split(k_critic)
         m1 = jnp.zeros((1, SELECTED * (d + a) + 1 + SELECTED))
         others = jnp.zeros((1, n, cfg.feature_dim if shared_features else d + a))

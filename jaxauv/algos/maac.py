@@ -150,7 +150,7 @@ class SharedAttention(nn.Module):
 class MAACState:
     """Everything MAAC carries between steps (a pytree; vmappable; orbax-saveable)."""
 
-    actor: dict  # stacked [N] actor parameters
+    actor: dict  # stacked [N] actor parameters (one set with share_actor)
     critic: dict  # the attention critic (per-agent parts stacked [N], attention shared)
     target_actor: dict
     target_critic: dict
@@ -180,7 +180,7 @@ def make_maac(cfg: AlgoConfig, spec: EnvSpec, total_steps: int) -> Algorithm:
     n, d, a = spec.num_agents, spec.obs_dim, spec.num_actions
     if n < 2:
         raise ValueError(f"MAAC needs at least 2 agents to attend over, got num_agents={n}")
-    policy = CategoricalPolicy(cfg.hidden, a)
+    policy = CategoricalPolicy(cfg.hidden, a, cfg.share_actor)
     critic_net = AttentionCritic(cfg.hidden, cfg.attention_heads, a)
     optimizer = make_optimizer(cfg.max_grad_norm)
     alpha = cfg.entropy_coef

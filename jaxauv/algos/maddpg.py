@@ -49,6 +49,7 @@ from jaxauv.algos.common import (
     PyTree,
     ReplayBuffer,
     Transition,
+    apply_actors,
     apply_updates,
     buffer_add,
     buffer_init,
@@ -58,6 +59,7 @@ from jaxauv.algos.common import (
     explore_actions,
     gate_on_buffer,
     gumbel_softmax,
+    init_actors,
     init_stacked,
     make_optimizer,
     soft_update,
@@ -95,7 +97,7 @@ def td_target(batch: Transition, q_next: jax.Array, gamma: float) -> jax.Array:
 class MADDPGState:
     """Everything MADDPG carries between steps (a pytree; vmappable; orbax-saveable)."""
 
-    actor: PyTree  # stacked [N] actor parameters
+    actor: PyTree  # stacked [N] actor parameters (one set with share_actor)
     critic: PyTree  # stacked [N] critic parameters (MATD3: [2, N], the twins)
     target_actor: PyTree
     target_critic: PyTree
@@ -130,8 +132,8 @@ class ActorCritic:
 
     # ---------------------------------------------------------------------------- networks
     def init_actor(self, key: jax.Array) -> PyTree:
-        return init_stacked(self.actor_net, key, self.spec.num_agents,
-                            jnp.zeros((1, self.spec.obs_dim)))
+        return init_actors(self.actor_net, key, self.spec.num_agents,
+                           jnp.zeros((1, self.spec.obs_dim)), self.cfg.share_actor)
 
     def init_critic(self, key: jax.Array) -> PyTree:
         n, d, a = self.spec.num_agents, self.spec.obs_dim, self.spec.num_actions
@@ -152,8 +154,9 @@ class ActorCritic:
                    self.optimizer.init(critic), buffer, jnp.zeros((), jnp.int32), **extra)
 
     def logits(self, params: PyTree, obs: jax.Array) -> jax.Array:
-        """``obs [..., N, D]`` -> logits ``[..., N, A]`` (agent i's actor on o_i)."""
-        return jax.vmap(self.actor_net.apply, in_axes=(0, -2), out_axes=-2)(params, obs)
+        """``obs [..., N, D]`` -> logits ``[..., N, A]`` (agent i's actor on o_i, or the shared
+        actor on every o_i)."""
+        return apply_actors(self.actor_net, params, obs, self.cfg.share_actor)
 
     def q(self, params: PyTree, obs: jax.Array, actions: jax.Array) -> jax.Array:
         """``Q_i(x, a)`` of all critics (params stacked ``[N]``): ``obs [B, N, D]`` with

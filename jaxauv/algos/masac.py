@@ -50,12 +50,14 @@ from jaxauv.algos.common import (
     PyTree,
     ReplayBuffer,
     Transition,
+    apply_actors,
     apply_updates,
     buffer_add,
     buffer_init,
     buffer_sample,
     example_transition,
     gate_on_buffer,
+    init_actors,
     init_stacked,
     make_optimizer,
     soft_update,
@@ -69,23 +71,25 @@ class CategoricalPolicy:
     """Per-agent categorical policies ``pi_i(a | o_i)`` of the soft actor-critics (MASAC, MAAC).
 
     Agent ``i``'s MLP (two ``hidden`` ReLU layers) maps ``o_i`` to logits over the actions; the
-    parameters of all agents are stacked on a leading ``[N]`` axis and vmapped.
+    parameters of all agents are stacked on a leading ``[N]`` axis and vmapped, or, with
+    ``shared``, one MLP serves every agent (``AlgoConfig.share_actor``).
     """
 
     hidden: int
     num_actions: int
+    shared: bool = False
 
     @property
     def net(self) -> MLP:
         return MLP((self.hidden, self.hidden), self.num_actions)
 
     def init(self, key: jax.Array, num_agents: int, obs_dim: int) -> PyTree:
-        """Independent parameters of ``num_agents`` actors, stacked ``[N]``."""
-        return init_stacked(self.net, key, num_agents, jnp.zeros((1, obs_dim)))
+        """Independent parameters of ``num_agents`` actors, stacked ``[N]`` (one set if shared)."""
+        return init_actors(self.net, key, num_agents, jnp.zeros((1, obs_dim)), self.shared)
 
     def logits(self, params: PyTree, obs: jax.Array) -> jax.Array:
         """Raw logits: ``obs [..., N, D]`` -> ``[..., N, A]`` (agent i's MLP on o_i)."""
-        return jax.vmap(self.net.apply, in_axes=(0, -2), out_axes=-2)(params, obs)
+        return apply_actors(self.net, params, obs, self.shared)
 
     def distribution(self, params: PyTree, obs: jax.Array) -> distrax.Categorical:
         """``pi(. | o)`` with batch shape ``[..., N]``: ``.logits`` are the normalised log-probs
@@ -151,7 +155,7 @@ def temperature_loss(log_alpha: jax.Array, entropy: jax.Array, target_entropy: f
 class MASACState:
     """Everything MASAC carries between steps (a pytree; vmappable; orbax-saveable)."""
 
-    actor: dict  # stacked [N] actor parameters
+    actor: dict  # stacked [N] actor parameters (one set with share_actor)
     critic: dict  # stacked [N, 2] twin critic parameters
     target_critic: dict
     log_alpha: jax.Array  # float32 [N]
@@ -174,7 +178,7 @@ def make_masac(cfg: AlgoConfig, spec: EnvSpec, total_steps: int) -> Algorithm:
     """
     del total_steps
     n, d, a = spec.num_agents, spec.obs_dim, spec.num_actions
-    policy = CategoricalPolicy(cfg.hidden, a)
+    policy = CategoricalPolicy(cfg.hidden, a, cfg.share_actor)
     critic_net = MLP((cfg.hidden, cfg.hidden), a)
     optimizer = make_optimizer(cfg.max_grad_norm)
     alpha_optimizer = make_optimizer(0.0)  # one scalar per agent: nothing to clip
