@@ -73,13 +73,14 @@ class AlgoConfig:
             the action) or ``"outcome"`` (the sample's own post-step rewards, Eq. 15 read
             literally: the outcome leaks into the critic's inputs; an ablation).
         share_actor: the off-policy algorithms (DSBM and its baselines; MAPPO always shares):
-            one actor network for every AUV (parameter sharing; each update trains it on all N
-            AUVs' samples) instead of one per AUV (default, as the papers write ``pi_i``). The
-            egocentric observation is relative to the own vehicle and carries its limits, so
-            one policy can serve every AUV; an option, not the papers'.
-        share_critic: DSBM: one critic head ``Q(m1, m2)`` for every AUV (parameter sharing;
-            critic ``i`` still sees its own selection, own AUV first in ``m1``) instead of one
-            ``Q_i`` each (default, Eq. 20); an option, not the paper's.
+            ``True`` (default) one actor network for every AUV (parameter sharing, Gupta et al.
+            2017; each update trains it on all N AUVs' samples); ``False`` one per AUV, as the
+            papers write ``pi_i``. The egocentric observation is relative to the own vehicle
+            and carries its limits, so one policy can serve every (exchangeable) AUV. Not the
+            papers' layout: chosen for what it measured (README, "Does it learn?").
+        share_critic: DSBM: ``True`` (default) one critic head ``Q(m1, m2)`` for every AUV
+            (critic ``i`` still sees its own selection, own AUV first in ``m1``, and its own
+            ``m2``); ``False`` one ``Q_i`` each, Eq. 20 as written.
         team_reward: ``"mean"`` or ``"sum"`` over AUVs: the score ranking D1 samples for D2.
         gumbel_temperature: temperature of the Gumbel-softmax relaxation and of exploration
             sampling.
@@ -126,8 +127,8 @@ class AlgoConfig:
     attention: bool = True
     resample: bool = True
     best_auv: str = "previous"
-    share_actor: bool = False
-    share_critic: bool = False
+    share_actor: bool = True
+    share_critic: bool = True
     team_reward: str = "mean"
     gumbel_temperature: float = 1.0
     eps_start: float = 1.0
@@ -388,8 +389,11 @@ class TrainConfig:
         if data.get("start_distance") is not None:
             data["start_distance"] = tuple(data["start_distance"])
         algo = dict(data.pop("algo"))
-        # configs written before AlgoConfig.feature_map existed trained one map per critic
-        algo.setdefault("feature_map", "per_critic")
+        # configs written before these fields existed trained one map per critic and one
+        # actor and critic per AUV
+        for name, before in (("feature_map", "per_critic"), ("share_actor", False),
+                             ("share_critic", False)):
+            algo.setdefault(name, before)
         return TrainConfig(algo=AlgoConfig(**algo), sweep=sweep, **data)
 
 

@@ -139,7 +139,9 @@ def test_gumbel_softmax_is_one_hot_with_gradient():
 
 @pytest.fixture(scope="module")
 def tiny_dsbm():
-    cfg = AlgoConfig(batch_size=16, buffer_size=64, min_buffer=16, hidden=16, feature_dim=8)
+    """DSBM with one actor and one critic head per AUV (the paper's layout)."""
+    cfg = AlgoConfig(batch_size=16, buffer_size=64, min_buffer=16, hidden=16, feature_dim=8,
+                     share_actor=False, share_critic=False)
     spec = EnvSpec(num_agents=4, obs_dim=5, num_actions=7)
     algo = dsbm.make_dsbm(cfg, spec, total_steps=100)
     hp = HParams(jnp.float32(1e-2), jnp.float32(0.5))

@@ -13,7 +13,8 @@ from jaxauv.algos.common import EnvSpec, HParams, Transition
 from jaxauv.config import AlgoConfig, SweepConfig, algo_config, budget
 
 SPEC = EnvSpec(num_agents=3, obs_dim=4, num_actions=7)
-TINY = {"batch_size": 16, "buffer_size": 64, "min_buffer": 16, "hidden": 16}
+# per-agent actors (stacked [N]): several tests give each agent its own constant output
+TINY = {"batch_size": 16, "buffer_size": 64, "min_buffer": 16, "hidden": 16, "share_actor": False}
 HP = HParams(jnp.float32(1e-2), jnp.float32(0.5))
 BUILDERS = {"maddpg": maddpg.make_maddpg, "matd3": matd3.make_matd3,
             "maddpg_sac": maddpg_sac.make_maddpg_sac}
@@ -215,7 +216,7 @@ def test_shared_actor_serves_every_agent(name):
     the others need not."""
     from jaxauv.algos import REGISTRY
 
-    cfg = algo_config(name, share_actor=True, **TINY)
+    cfg = algo_config(name, **{**TINY, "share_actor": True})
     algo = REGISTRY[name](cfg, SPEC, 100)
     state = algo.init(jax.random.PRNGKey(0), HP)
     assert all(leaf.shape[0] != SPEC.num_agents for leaf in jax.tree.leaves(state.actor)), \

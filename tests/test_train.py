@@ -169,9 +169,13 @@ def test_config_round_trip_and_configs_older_than_the_feature_map():
     cfg = budget("smoke", algo="dsbm")
     assert TrainConfig.from_dict(json.loads(json.dumps(cfg.to_dict()))) == cfg
     old = cfg.to_dict()
-    del old["algo"]["feature_map"]  # written before the field existed: one map per critic
-    assert TrainConfig.from_dict(old).algo.feature_map == "per_critic"
-    assert cfg.algo.feature_map == "shared"
+    for name in ("feature_map", "share_actor", "share_critic"):
+        del old["algo"][name]  # written before the fields existed: per critic, per AUV
+    restored = TrainConfig.from_dict(old).algo
+    assert (restored.feature_map, restored.share_actor, restored.share_critic) == (
+        "per_critic", False, False)
+    assert (cfg.algo.feature_map, cfg.algo.share_actor, cfg.algo.share_critic) == (
+        "shared", True, True)
 
 
 def test_unknown_budget_raises():
