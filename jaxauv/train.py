@@ -284,11 +284,24 @@ def jit_sweep(trainer: Trainer, sharding: NamedSharding | None = None) -> SweepF
     replay buffers are most of it: 1.6 GB per 12v4 member), so a chunk needs one copy of the
     training state, not two. A carry passed to ``chunk`` is consumed; use the one it returns.
     """
+    def members(fn):
+        """``fn`` vmapped over members; with a sharding, each device runs its own members'
+        vmap (``shard_map``): the members are independent, and the partitioner would otherwise
+        add collectives across devices (a vmapped while-loop's predicate is reduced over the
+        whole batch; XLA partitions ``top_k`` with an all-gather), which cost a gloo round
+        trip each between processes."""
+        batched = jax.vmap(fn)
+        if sharding is None:
+            return batched
+        # every input and output is split along the members (nothing replicated to check)
+        return jax.shard_map(batched, mesh=sharding.mesh, in_specs=sharding.spec,
+                             out_specs=sharding.spec, check_vma=False)
+
     kwargs = {} if sharding is None else {"in_shardings": sharding, "out_shardings": sharding}
     return SweepFunctions(trainer, sharding,
-                          jax.jit(jax.vmap(trainer.init), **kwargs),
-                          jax.jit(jax.vmap(trainer.chunk), donate_argnums=0, **kwargs),
-                          jax.jit(jax.vmap(trainer.evaluate), **kwargs))
+                          jax.jit(members(trainer.init), **kwargs),
+                          jax.jit(members(trainer.chunk), donate_argnums=0, **kwargs),
+                          jax.jit(members(trainer.evaluate), **kwargs))
 
 
 @functools.lru_cache(maxsize=8)
