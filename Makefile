@@ -4,7 +4,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: install test test-all demo train sweep paper bench bench-train check-learning lint clean
+.PHONY: install test test-all demo train sweep paper bench bench-train bench-gpu check-learning lint clean
 
 ALGO ?= dsbm
 SCENARIO ?= 4v2
@@ -35,7 +35,7 @@ demo: $(STAMP)  ## random, pursuit and scripted 12v4 episodes with current; 3D P
 train: $(STAMP)  ## one seed of ALGO on SCENARIO (default: DSBM 4v2, small budget, a few minutes)
 	$(VENV)/bin/jaxauv train --algo $(ALGO) --scenario $(SCENARIO) --current $(CURRENT) --budget $(BUDGET) --seeds 1 --out $(RUN_DIR)_1seed
 
-sweep: $(STAMP)  ## SEEDS seeds in one vmapped program (small: 8 seeds of 4v2 in ~10 min on 2 CPU cores)
+sweep: $(STAMP)  ## SEEDS seeds in one vmapped program (small: 8 seeds of 4v2 in ~5 min on 2 CPU cores)
 	$(VENV)/bin/jaxauv train --algo $(ALGO) --scenario $(SCENARIO) --current $(CURRENT) --budget $(BUDGET) --seeds $(SEEDS) --cpu-devices $(CORES) --out $(RUN_DIR)
 
 paper: $(STAMP)  ## the paper's Sec. VI: all algorithms x scenarios x current + ablations, report in results/paper/BUDGET (resumable)
@@ -53,6 +53,9 @@ bench-train: $(STAMP)  ## training throughput, 4v2/12v4, and where an iteration'
 	$(PY) experiments/bench_train.py --scenarios 4v2 --seeds 8 --out results/bench/train_4v2.json
 	$(PY) experiments/bench_train.py --scenarios 12v4 --seeds 8 --out results/bench/train_12v4.json
 	$(PY) experiments/profile_train.py --out results/bench/profile_train.json
+
+bench-gpu:  ## on a GPU machine whose PYTHON has jaxauv and a CUDA jaxlib: env + training throughput (results/bench/gpu)
+	experiments/bench_gpu.sh
 
 check-learning: $(STAMP)  ## every algorithm, SEEDS seeds, 4v2 and 12v4 with and without current, small budget; steady-state table vs scripted and random
 	$(PY) experiments/check_learning.py --seeds $(SEEDS)

@@ -2,9 +2,10 @@
 
 A MADDPG-style actor-critic over the 7 discrete actions, read top to bottom:
 
-1. **Actors** ``pi_i(o_i)``: one MLP per AUV (Table 2: 64 hidden units), parameters stacked on a
-   leading ``[N]`` axis and vmapped (``AlgoConfig.share_actor``: one MLP for all, an option;
-   ``share_critic`` likewise gives every ``Q_i`` one head, still fed its own ``m1``, ``m2``).
+1. **Actors** ``pi_i(o_i)``: one MLP (Table 2: 64 hidden units) shared by every AUV
+   (``AlgoConfig.share_actor``, default), or one per AUV, parameters stacked on a leading
+   ``[N]`` axis and vmapped (``share_actor=False``, the paper's ``pi_i``); ``share_critic``
+   likewise gives every ``Q_i`` one head, still fed its own ``m1``, ``m2``.
    They output logits over the actions; the deterministic
    policy gradient of Eq. 23 flows through a straight-through Gumbel-softmax sample.
    Exploration (Algorithm 3 line 9, the noise N_t): actions are sampled from the policy by

@@ -2,9 +2,10 @@
 Mordatch 2017, "Multi-Agent Actor-Critic for Mixed Cooperative-Competitive Environments",
 NeurIPS; paper ref. [37]), over the 7 discrete actions. Read top to bottom:
 
-1. **Decentralised actors** ``pi_i(o_i)``: one MLP per AUV (two hidden layers of ``cfg.hidden``
-   units, as MADDPG's two 64-unit layers and Table 2), parameters stacked on a leading ``[N]``
-   axis and vmapped. They output logits over the actions. MADDPG's own code handles MPE's
+1. **Decentralised actors** ``pi_i(o_i)``: one MLP (two hidden layers of ``cfg.hidden``
+   units, as MADDPG's two 64-unit layers and Table 2) shared by every AUV
+   (``AlgoConfig.share_actor``, default), or one per AUV as in MADDPG, parameters stacked on a
+   leading ``[N]`` axis and vmapped (``share_actor=False``). They output logits over the actions. MADDPG's own code handles MPE's
    discrete actions with a Gumbel-softmax relaxation of these logits; we use its straight-through
    form (:func:`jaxauv.algos.common.gumbel_softmax`, as DSBM does), so the critics always see
    one-hot actions, as stored in the buffer, while the gradient is the relaxed sample's.
