@@ -111,6 +111,11 @@ SHARDED = textwrap.dedent("""
     outs = [plain.chunk(start, hp),
             sharded.chunk(*jax.device_put((copy, hp), sharded.sharding))]
     assert len(outs[1][0].obs.sharding.device_set) == 2
+    # each device runs its own members: no collective between the devices (a gloo round trip
+    # each between processes)
+    hlo = sharded.chunk.lower(*jax.device_put((copy, hp), sharded.sharding)).compile().as_text()
+    for op in ("all-reduce", "all-gather", "all-to-all", "collective-permute", "reduce-scatter"):
+        assert op + "(" not in hlo and op + "-start(" not in hlo, op
     # Same program per member; only XLA's fusion differs, so float32 round-off (~1e-6) may
     # appear and grow a little through the updates: compare with a tight tolerance.
     for a, b in zip(*(jax.tree.leaves(o) for o in outs)):
