@@ -390,8 +390,11 @@ def run(cfg: TrainConfig, out: str | Path | None = None, resume: bool = False,
     place = fns.sharding or SingleDeviceSharding(jax.devices()[0])
     keys, hp = jax.device_put(jax.device_get((keys, hp)), place)  # host values: any process
     m, per_chunk = len(members), cfg.iterations_per_chunk
-    carry, start = fns.init(keys, hp), 0
-    algo_names = set(jax.eval_shape(fns.chunk, carry, hp)[1]) - set(METRICS)
+    # the carry's shapes without building it: a resumed run holds only the restored copy
+    # (8 seeds of 12v4 are 13 GB of replay buffers; two copies did not fit in 24 GB)
+    template = jax.tree.map(lambda x: jax.ShapeDtypeStruct(x.shape, x.dtype, sharding=place),
+                            jax.eval_shape(fns.init, keys, hp))
+    algo_names = set(jax.eval_shape(fns.chunk, template, hp)[1]) - set(METRICS)
     names = METRICS + tuple(sorted(algo_names))  # the trainer's, then the algorithm's
     metrics = {name: np.zeros((m, cfg.num_iterations), np.float32) for name in names}
     writer = distributed.is_writer()  # process 0 writes the files; every process checkpoints
@@ -399,11 +402,12 @@ def run(cfg: TrainConfig, out: str | Path | None = None, resume: bool = False,
         out.mkdir(parents=True, exist_ok=True)
         if writer:
             (out / "config.json").write_text(json.dumps(cfg.to_dict(), indent=2))
-    if resume:
-        restored = checkpoint.restore(out / "checkpoints", carry, metrics)
-        if restored is not None:
-            start, carry, metrics = restored
-            carry = jax.device_put(carry, place)
+    restored = checkpoint.restore(out / "checkpoints", template, metrics) if resume else None
+    if restored is None:
+        carry, start = fns.init(keys, hp), 0
+    else:
+        start, carry, metrics = restored
+        carry = jax.device_put(carry, place)
     seconds = compile_seconds = 0.0
     steps_per_chunk = per_chunk * cfg.update_every * cfg.num_envs * m
     bar = tqdm(total=cfg.chunks, initial=start, disable=not (progress and writer), unit="chunk",

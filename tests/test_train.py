@@ -64,10 +64,18 @@ def test_same_key_same_result(smoke_run):
     assert not np.array_equal(res.metrics["episode_return"][0], res.metrics["episode_return"][1])
 
 
-def test_resume_is_bit_identical(smoke_run, tmp_path):
+def test_resume_is_bit_identical(smoke_run, tmp_path, monkeypatch):
     _, full = smoke_run
     partial = train.run(CFG, out=tmp_path, progress=False, stop_after=1)
     assert not partial.evaluation, "a stopped run has not finished"
+    fns = train.compiled_sweep(CFG)
+
+    def no_init(keys, hp):  # shapes (traced, eval_shape) only; running it would build a carry
+        if not isinstance(keys, jax.core.Tracer):
+            raise AssertionError("a resumed run builds no fresh carry beside the restored one")
+        return fns.init(keys, hp)
+
+    monkeypatch.setattr(train, "compiled_sweep", lambda cfg: fns._replace(init=no_init))
     resumed = train.run(CFG, out=tmp_path, resume=True, progress=False)
     for a, b in zip(_leaves(full.carry), _leaves(resumed.carry), strict=True):
         np.testing.assert_array_equal(a, b)
