@@ -151,6 +151,9 @@ def train_command(args: TrainArgs) -> None:
           f"{len(results.members)} member(s), {cfg.total_steps * cfg.num_envs:,} transitions each; "
           f"final greedy evaluation ({cfg.eval_envs} episodes per member; mean ± 95% t-interval)")
     print(train.summary_table(results))
+    # the evaluation restores the trained carry from its checkpoint: let this one go first
+    # (8 seeds of 12v4 hold 13 GB of replay buffers; two copies do not fit in 24 GB)
+    del results
     if args.evaluate:
         evaluate_command(EvaluateArgs(run=out, references=args.references))
     print(f"results in {out}")
