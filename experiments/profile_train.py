@@ -117,7 +117,8 @@ def profile(algo: str, scenario: str, budget_name: str, repeats: int,
                                                                       params)
     actions = jnp.zeros((e, env.num_agents), jnp.int32)
     items = Transition(obs, actions, jnp.zeros((e, env.num_agents)), obs, jnp.zeros(e),
-                       jnp.zeros(e), jnp.zeros((e, env.num_agents)))
+                       jnp.zeros(e), jnp.zeros((e, env.num_agents)),
+                       jnp.zeros((e, env.num_agents), jnp.int32))
     parts = {
         "env": median_ms(jax.jit(jax.vmap(env.step, in_axes=(0, 0, 0, None))),
                          jax.random.split(key, e), env_state, actions, params, repeats=repeats),

@@ -77,6 +77,19 @@ class TrainArgs:
     """Dynamic-Switching Resampling (second critic update on the top half of D1)"""
     critic_scope: Literal["all", "local"] | None = None
     """AUVs a critic selects from: all N, or the local controller's formation (HSARL)"""
+    hsarl: bool = False
+    """train under the HSARL hierarchy (paper Sec. IV): formations planned by the USV global
+    controller, beacons over a lossy acoustic link, AUV failures"""
+    beacon_interval: int = 5
+    """with --hsarl: decision steps between beacon rounds"""
+    link_loss: float = 0.1
+    """with --hsarl: probability that an acoustic message is lost"""
+    bit_rate: float = 2400.0
+    """with --hsarl: acoustic modem bit rate, bit/s"""
+    failures: int = 0
+    """with --hsarl: AUVs that fail in every episode, at random times"""
+    failure_window: tuple[int, int] | None = None
+    """with --hsarl: decision steps the failure times are drawn from (default: [T/6, 5T/6))"""
     num_envs: int | None = None
     """parallel environments per member"""
     num_currents: int | None = None
@@ -109,7 +122,7 @@ class TrainArgs:
 
     def config(self) -> TrainConfig:
         """The resolved, validated :class:`TrainConfig`."""
-        from jaxauv.config import SweepConfig
+        from jaxauv.config import HierarchyConfig, SweepConfig
 
         top = {k: v for k, v in (("num_envs", self.num_envs), ("total_steps", self.total_steps),
                                  ("episode_length", self.episode_length),
@@ -119,6 +132,15 @@ class TrainArgs:
                                  ("start_distance", self.start_distance)) if v is not None}
         if self.num_currents is not None:
             top["num_currents"] = self.num_currents or None
+        if not self.hsarl and (self.failures or self.failure_window is not None
+                               or self.beacon_interval != 5 or self.link_loss != 0.1
+                               or self.bit_rate != 2400.0):
+            raise ValueError("--beacon-interval, --link-loss, --bit-rate, --failures and "
+                             "--failure-window need --hsarl")
+        top["hsarl"] = HierarchyConfig(
+            enabled=self.hsarl, beacon_interval=self.beacon_interval, link_loss=self.link_loss,
+            bit_rate=self.bit_rate, failures=self.failures,
+            failure_window=None if self.failure_window is None else tuple(self.failure_window))
         cfg = budget(self.budget, algo=self.algo, scenario=self.scenario, current=self.current == "on",
                      reshape_weight=1.0 if self.reshape == "on" else 0.0,
                      sweep=SweepConfig(seeds=self.seeds, seed=self.seed, lr=tuple(self.lr),

@@ -266,6 +266,56 @@ class SweepConfig:
 
 
 @dataclasses.dataclass(frozen=True)
+class HierarchyConfig:
+    """Train (and evaluate) under the HSARL hierarchy (paper Sec. IV, :mod:`jaxauv.hsarl`).
+
+    With ``enabled`` the trained environment is :class:`jaxauv.hsarl.HSARLWrapper` around the
+    tracking task: the USV global controller plans the formations, LC-AUVs relay beacons over a
+    lossy acoustic link, AUVs act on the assignment they last received and observe the target
+    estimates their LC sent (4 values per target appended to the observation), and AUVs may
+    fail. The critic scope (``AlgoConfig.critic_scope``) follows the formation each step held.
+
+    Attributes:
+        enabled: run under HSARL (off: the plain tracking task, every AUV knows its target).
+        beacon_interval: decision steps between beacon rounds (default 5 = 10 s).
+        link_loss: probability that one acoustic message is lost, in [0, 1].
+        bit_rate: acoustic modem bit rate in bit/s (> 0; default 2400, mid-frequency modems).
+        failures: AUVs that fail in every episode, drawn at random (0 .. N-1).
+        failure_window: ``(low, high)`` decision steps the failure times are drawn from;
+            ``None``: the middle two thirds of the episode, ``[T/6, 5T/6)``.
+    """
+
+    enabled: bool = False
+    beacon_interval: int = 5
+    link_loss: float = 0.1
+    bit_rate: float = 2400.0
+    failures: int = 0
+    failure_window: tuple[int, int] | None = None
+
+    def validate(self, num_agents: int, episode_length: int) -> HierarchyConfig:
+        """Raise ``ValueError`` naming a bad field; return ``self``."""
+        _positive("HierarchyConfig", self, ("beacon_interval",), integer=True)
+        _positive("HierarchyConfig", self, ("bit_rate",), integer=False)
+        if not (isinstance(self.link_loss, int | float) and 0 <= self.link_loss <= 1):
+            _fail("HierarchyConfig", "link_loss", self.link_loss, "must be in [0, 1]")
+        if not (isinstance(self.failures, int) and not isinstance(self.failures, bool)
+                and 0 <= self.failures < num_agents):
+            _fail("HierarchyConfig", "failures", self.failures,
+                  f"must be an integer in [0, {num_agents}) (N = {num_agents} AUVs; one survives)")
+        window = self.failure_window
+        if window is not None and not (
+                len(window) == 2 and all(isinstance(v, int) for v in window)
+                and 0 <= window[0] < window[1] <= episode_length):
+            _fail("HierarchyConfig", "failure_window", window,
+                  f"must be None or decision steps (low, high), 0 <= low < high <= "
+                  f"episode_length={episode_length}")
+        if not self.enabled and (self.failures or window is not None):
+            _fail("HierarchyConfig", "failures", self.failures,
+                  "failures happen under HSARL only: set enabled=True (--hsarl)")
+        return self
+
+
+@dataclasses.dataclass(frozen=True)
 class TrainConfig:
     """A training run (one program; a sweep vmaps it over its members).
 
@@ -293,6 +343,7 @@ class TrainConfig:
             (``EnvParams.start_distance_range``, 900-1100 m).
         reward_scale: rewards are multiplied by this before learning (keeps Q targets O(10)).
         eval_envs: environments of the greedy evaluation episode at the end of the run.
+        hsarl: :class:`HierarchyConfig`: train under the HSARL hierarchy (off by default).
         num_currents: with ``current``, the number of distinct ocean realisations the
             ``num_envs`` training environments of a member share (``None``: one per environment;
             otherwise a divisor of ``num_envs``, see :class:`jaxauv.env.VecEnv`). The RANS solver
@@ -318,6 +369,7 @@ class TrainConfig:
     reward_scale: float = DEFAULT_REWARD_SCALE
     eval_envs: int = 16
     num_currents: int | None = None
+    hsarl: HierarchyConfig = dataclasses.field(default_factory=HierarchyConfig)
 
     @property
     def num_iterations(self) -> int:
@@ -376,6 +428,9 @@ class TrainConfig:
         if self.observation not in OBSERVATION_LAYOUTS:
             _fail("TrainConfig", "observation", self.observation,
                   f"must be one of {OBSERVATION_LAYOUTS}")
+        if not isinstance(self.hsarl, HierarchyConfig):
+            _fail("TrainConfig", "hsarl", self.hsarl, "must be a HierarchyConfig")
+        self.hsarl.validate(SCENARIOS[self.scenario][0], self.episode_length)
         return self
 
     def to_dict(self) -> dict:
@@ -388,6 +443,10 @@ class TrainConfig:
         sweep = SweepConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in sweep.items()})
         if data.get("start_distance") is not None:
             data["start_distance"] = tuple(data["start_distance"])
+        hsarl = dict(data.pop("hsarl", {}))  # configs before HSARL training: the plain task
+        if hsarl.get("failure_window") is not None:
+            hsarl["failure_window"] = tuple(hsarl["failure_window"])
+        data["hsarl"] = HierarchyConfig(**hsarl)
         algo = dict(data.pop("algo"))
         # configs written before these fields existed trained one map per critic and one
         # actor and critic per AUV

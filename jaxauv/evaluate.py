@@ -43,6 +43,7 @@ from jaxauv.env.dynamics import NUM_ACTIONS
 from jaxauv.env.observation import POSITION_SCALE
 from jaxauv.env.tracking import TrackingEnv
 from jaxauv.env.types import EnvParams, EnvState
+from jaxauv.hsarl import tracking_state
 from jaxauv.rollout import Policy
 
 if TYPE_CHECKING:
@@ -114,10 +115,11 @@ def _episode(env: TrackingEnv, params: EnvParams, policy: Policy, key: jax.Array
     def body(carry, k):
         obs, state = carry
         k_act, k_env = jax.random.split(k)
-        actions = jnp.asarray(policy(k_act, obs, state), jnp.int32)
+        actions = jnp.asarray(policy(k_act, obs, tracking_state(state)), jnp.int32)
         obs, state, reward, _, info = env.step(k_env, state, actions, params)
-        out = {"auv_pos": state.auv_pos, "auv_vel": state.auv_vel,
-               "target_pos": state.target_pos, "target_vel": state.target_vel,
+        es = tracking_state(state)
+        out = {"auv_pos": es.auv_pos, "auv_vel": es.auv_vel,
+               "target_pos": es.target_pos, "target_vel": es.target_vel,
                "reward": reward}
         for name in ("actions", "distance", "velocity_difference", "energy", "energy_used",
                      "assignment", "alive"):
@@ -125,6 +127,7 @@ def _episode(env: TrackingEnv, params: EnvParams, policy: Policy, key: jax.Array
         return (obs, state), out
 
     _, record = jax.lax.scan(body, (obs, state), jax.random.split(k_run, num_steps))
+    state = tracking_state(state)
     record["initial_energy"] = state.energy
     record["initial_distance"] = jnp.linalg.norm(
         state.auv_pos - state.target_pos[state.assignment], axis=-1)
@@ -634,6 +637,7 @@ def evaluate_run(path: Any, num_envs: int | None = None, references: bool = Fals
     run = results.load_run(path)
     carry = results.restore_carry(run)
     algo, env, params = results.algorithm(run)
+    task_params = env.env_params(params)  # EnvParams (params: HSARLParams under HSARL)
     cfg = run.config
     num_envs = cfg.eval_envs if num_envs is None else num_envs
     base = jax.random.PRNGKey(seed)
@@ -642,14 +646,14 @@ def evaluate_run(path: Any, num_envs: int | None = None, references: bool = Fals
         algo, results.member_state(carry.algo, m)), keys[m], num_envs)) for m in range(len(keys))]
     out: dict[str, Any] = {"run": str(run.path), "algo": cfg.algo.name, "scenario": cfg.scenario,
                            "current": cfg.current, "num_envs": num_envs,
-                           "learned": _policy_summary(records, params, settle_steps)}
+                           "learned": _policy_summary(records, task_params, settle_steps)}
     saved = {f"learned/{k}": v for k, v in records[0].items()}
     if references:
-        for name, policy in (("scripted", scripted_policy(env, params)),
+        for name, policy in (("scripted", scripted_policy(env, task_params)),
                              ("random", random_policy(env))):
             refs = [jax.device_get(record_episodes(env, params, policy, k, num_envs))
                     for k in keys]
-            out[name] = _policy_summary(refs, params, settle_steps)
+            out[name] = _policy_summary(refs, task_params, settle_steps)
             if name == "scripted":
                 saved.update({f"scripted/{k}": v for k, v in refs[0].items()})
     episode_keys = jax.random.split(keys[0], num_envs)

@@ -57,7 +57,9 @@ stale and, under losses, incomplete. At reset all views are synchronised (the la
 which also gives the GC the targets' initial positions and every vehicle's specification).
 
 Faults (parameters, so failure scenarios share one compiled program): a schedule of
-``(auv, step)`` pairs (the AUV fails at the start of that decision step; ``HSARLParams.fault_step``)
+``(auv, step)`` pairs (the AUV fails at the start of that decision step; ``HSARLParams.fault_step``),
+``HSARLParams.num_failures`` AUVs drawn at every reset to fail at steps drawn uniformly from
+``HSARLParams.failure_window`` (the resilience evaluation's "k failures at random times"),
 and/or a per-step hazard (``HSARLParams.fault_hazard``, each alive AUV independently, the
 lowest indices first when more would fail) with at most ``HSARLConfig.max_failures`` random
 failures per episode. Failed AUVs get ``alive=False`` in the env
@@ -201,6 +203,11 @@ class HSARLParams:
     fault_step: jax.Array  # [N] int32 decision step at which each AUV fails (see fault_steps)
     link: LinkParams = dataclasses.field(default_factory=LinkParams)
     fault_hazard: jax.Array = 0.0  # per alive AUV and decision step, in [0, 1]
+    #: AUVs that fail in each episode, drawn at reset: which ones uniformly without replacement,
+    #: when uniformly in the decision steps ``[failure_window[0], failure_window[1])``
+    num_failures: jax.Array = 0  # int32 []
+    failure_window: jax.Array = dataclasses.field(
+        default_factory=lambda: jnp.asarray([0, 1], jnp.int32))  # int32 [2]
 
     def validate(self) -> HSARLParams:
         """Host-side check of all three parts; returns ``self``."""
@@ -209,6 +216,13 @@ class HSARLParams:
         hazard = np.asarray(self.fault_hazard, np.float64)
         if np.any(~np.isfinite(hazard) | (hazard < 0) | (hazard > 1)):
             _fail("HSARLParams", "fault_hazard", hazard, "must be in [0, 1]")
+        if np.any(np.asarray(self.num_failures) < 0):
+            _fail("HSARLParams", "num_failures", self.num_failures, "must be >= 0")
+        window = np.asarray(self.failure_window)
+        if window.shape[-1:] != (2,) or np.any(window[..., 0] < 0) or np.any(
+                window[..., 1] <= window[..., 0]):
+            _fail("HSARLParams", "failure_window", window,
+                  "must be decision steps (low, high) with 0 <= low < high")
         return self
 
 
@@ -277,6 +291,7 @@ class HSARLState:
     link_c: Link  # member -> role [M, N]
     link_d: Link  # role -> GC [M]
     failures: jax.Array  # [] int32 random failures so far
+    fail_at: jax.Array  # [N] int32 this episode's drawn failure step per AUV (NEVER_STEP: none)
 
 
 def _where(cond: jax.Array, new: Any, old: Any) -> Any:
@@ -321,6 +336,9 @@ def _empty_records(shape: tuple[int, ...]) -> Records:
 
 
 def _empty_link(slots: tuple[int, ...], k: int, p: int, m: int) -> Link:
+    # a link that carries no records (k = 0) or no plan (p = 0) keeps one unused entry:
+    # checkpoints (orbax) cannot store zero-size arrays
+    k, p = max(k, 1), max(p, 1)
     zeros = jnp.zeros(slots, jnp.int32)
     return Link(arrival=jnp.full(slots, jnp.inf, jnp.float32), kind=zeros, auv=zeros,
                 version=zeros, plan=jnp.zeros(slots + (p,), jnp.int32),
@@ -484,19 +502,22 @@ def gc_belief(state: HSARLState, timeout: int) -> jax.Array:
     return records.alive & (records.stamp > state.gc_dead_at) & ~silent_hosts(state, timeout)
 
 
-def critic_mask(assignment: jax.Array, scope: str) -> jax.Array:
-    """bool ``[N, N]``: row i marks the AUVs whose (o, a) critic i may use.
+def critic_mask(formation: jax.Array, scope: str) -> jax.Array:
+    """bool ``[..., N, N]``: row i marks the AUVs whose (o, a) critic i may use.
 
-    ``"all"``: every AUV (Eq. 15-20 as written). ``"local"``: the AUVs of i's formation, i.e.
-    under the same local controller (by the assignment each AUV holds); the diagonal is always
-    set. Shapes are static either way: the mask selects, it does not resize.
+    ``formation [..., N]`` int32 is the target each AUV holds, -1 for a failed AUV (as in
+    :attr:`jaxauv.algos.Transition.formation`). ``"all"``: every alive AUV (Eq. 15-20 as
+    written). ``"local"``: the alive AUVs of i's formation, i.e. under the same local
+    controller. The diagonal is always set. Shapes are static either way: the mask selects, it
+    does not resize.
     """
-    n = assignment.shape[0]
-    if scope == "all":
-        return jnp.ones((n, n), bool)
+    if scope not in CRITIC_SCOPES:
+        raise ValueError(f"critic_scope={scope!r} is invalid: must be one of {CRITIC_SCOPES}")
+    n = formation.shape[-1]
+    mask = jnp.broadcast_to((formation >= 0)[..., None, :], formation.shape + (n,))
     if scope == "local":
-        return assignment[:, None] == assignment[None, :]
-    raise ValueError(f"critic_scope={scope!r} is invalid: must be one of {CRITIC_SCOPES}")
+        mask = mask & (formation[..., :, None] == formation[..., None, :])
+    return mask | jnp.eye(n, dtype=bool)
 
 
 def sonar_estimates(obs: jax.Array, state: EnvState,
@@ -526,6 +547,12 @@ def augment_observations(obs: jax.Array, auv_pos: jax.Array, knowledge: TargetVi
     age = jnp.clip((now - knowledge.stamp) / age_scale, 0.0, 1.0)
     extra = jnp.concatenate([rel, age[..., None]], axis=-1).reshape(obs.shape[0], -1)
     return jnp.concatenate([obs, extra.astype(jnp.float32)], axis=-1)
+
+
+def tracking_state(state: Any) -> EnvState:
+    """The tracking task's :class:`EnvState` in the state of a :class:`TrackingEnv` or of an
+    :class:`HSARLWrapper` (``(env_state, hsarl_state)``); batched states work alike."""
+    return state[0] if isinstance(state, tuple) else state
 
 
 # --- The wrapper ------------------------------------------------------------------------------------
@@ -566,6 +593,7 @@ class HSARLWrapper(Wrapper):
         self.hsarl_config = config
         self.link = (link if link is not None else LinkParams()).validate()
         self.obs_dim = env.obs_dim + 4 * env.num_targets
+        self.layout = env.layout  # its blocks keep their offsets; the augmentation follows them
 
     def __repr__(self) -> str:
         return f"HSARLWrapper({self.env!r}, {self.hsarl_config})"
@@ -574,18 +602,30 @@ class HSARLWrapper(Wrapper):
         return self._split(params)[0]
 
     def default_params(self, env_params: EnvParams, link: LinkParams | None = None,
-                       fault_schedule: Any = (), fault_hazard: float = 0.0) -> HSARLParams:
+                       fault_schedule: Any = (), fault_hazard: float = 0.0,
+                       num_failures: int = 0,
+                       failure_window: tuple[int, int] | None = None) -> HSARLParams:
         """Validated ``HSARLParams``: the env's, ``link`` (default: the wrapper's), scheduled
-        failures ``((auv, step), ...)`` and a random-failure hazard."""
+        failures ``((auv, step), ...)``, a random-failure hazard, and ``num_failures`` AUVs
+        drawn per episode to fail at a step drawn from ``failure_window`` (default: the middle
+        two thirds of the episode, ``[T/6, 5T/6)``)."""
         steps = fault_steps(self.num_agents, fault_schedule)
         scheduled = int(np.sum(steps != NEVER_STEP))
         if scheduled + self.hsarl_config.max_failures > self.num_agents:
             _fail("HSARLConfig", "max_failures", self.hsarl_config.max_failures,
                   f"with {scheduled} scheduled failure(s) at most "
                   f"{self.num_agents - scheduled} (num_agents={self.num_agents})")
+        if not _is_int(num_failures) or not 0 <= num_failures < self.num_agents:
+            _fail("HSARLParams", "num_failures", num_failures,
+                  f"must be an integer in [0, num_agents={self.num_agents}) (one AUV survives)")
+        if failure_window is None:
+            length = self.env.env_config.episode_length
+            failure_window = (length // 6, max(5 * length // 6, length // 6 + 1))
         return HSARLParams(env=env_params, fault_step=jnp.asarray(steps),
                            link=self.link if link is None else link,
-                           fault_hazard=jnp.float32(fault_hazard)).validate()
+                           fault_hazard=jnp.float32(fault_hazard),
+                           num_failures=jnp.int32(num_failures),
+                           failure_window=jnp.asarray(failure_window, jnp.int32)).validate()
 
     def _split(self, params: HSARLParams | EnvParams):
         if isinstance(params, HSARLParams):
@@ -596,12 +636,25 @@ class HSARLWrapper(Wrapper):
     # ---------------------------------------------------------------------------------- reset
     def reset(self, key: jax.Array, params: HSARLParams | EnvParams):
         """Start an episode with synchronised views (the launch handshake)."""
-        return self._start(self.env.reset(key, self.env_params(params)))
+        return self._start(self.env.reset(key, self.env_params(params)), key, params)
 
     def reset_in_current(self, key: jax.Array, params: HSARLParams | EnvParams, current):
-        return self._start(self.env.reset_in_current(key, self.env_params(params), current))
+        return self._start(self.env.reset_in_current(key, self.env_params(params), current), key,
+                           params)
 
-    def _start(self, env_start):
+    def _draw_failures(self, key: jax.Array, params: HSARLParams | EnvParams) -> jax.Array:
+        """int32 ``[N]``: this episode's failure step per AUV (``params.num_failures`` AUVs)."""
+        never = jnp.full((self.num_agents,), NEVER_STEP, jnp.int32)
+        if not isinstance(params, HSARLParams):
+            return never
+        # its own stream: the wrapped env sees the same reset key as without HSARL
+        k_who, k_when = jax.random.split(jax.random.fold_in(key, 0x4641494C))
+        rank = jnp.argsort(jnp.argsort(jax.random.uniform(k_who, (self.num_agents,))))
+        low, high = params.failure_window[0], params.failure_window[1]
+        when = jax.random.randint(k_when, (self.num_agents,), low, high, jnp.int32)
+        return jnp.where(rank < params.num_failures, when, never)
+
+    def _start(self, env_start, key, params):
         obs, es = env_start
         n, m = self.num_agents, self.num_targets
         zero_n = jnp.zeros((n,), jnp.int32)
@@ -626,7 +679,7 @@ class HSARLWrapper(Wrapper):
             auv_version=zero_n, own_detected=detected,
             link_a=_empty_link((m,), n, n, m), link_b=_empty_link((m, n), 0, 1, m),
             link_c=_empty_link((m, n), 1, 0, m), link_d=_empty_link((m,), n, 0, m),
-            failures=jnp.zeros((), jnp.int32))
+            failures=jnp.zeros((), jnp.int32), fail_at=self._draw_failures(key, params))
         obs = augment_observations(obs, es.auv_pos, knowledge, 0.0, self.hsarl_config.age_scale)
         return obs, (es, hs)
 
@@ -655,12 +708,13 @@ class HSARLWrapper(Wrapper):
         obs = augment_observations(obs, es.auv_pos, hs.auv_targets, t + dt,
                                    self.hsarl_config.age_scale)
         info = {**info, **comm, **self._view_metrics(es, hs, t + dt),
-                "critic_mask": critic_mask(es.assignment, self.hsarl_config.critic_scope)}
+                "critic_mask": critic_mask(jnp.where(es.alive, es.assignment, -1),
+                                           self.hsarl_config.critic_scope)}
         return obs, (es, hs), reward, done, info
 
     def _apply_faults(self, key, es: EnvState, hs: HSARLState, hazard, fault_step):
-        """Scheduled failures at their step, then random ones up to ``max_failures``."""
-        scheduled = es.step >= fault_step
+        """Scheduled and drawn failures at their step, then hazard ones up to ``max_failures``."""
+        scheduled = es.step >= jnp.minimum(fault_step, hs.fail_at)
         alive = es.alive & ~scheduled
         candidates = alive & (jax.random.uniform(key, alive.shape) < hazard)
         room = self.hsarl_config.max_failures - hs.failures

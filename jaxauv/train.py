@@ -36,6 +36,7 @@ from jaxauv.env import LogWrapper, VecEnv
 from jaxauv.env.observation import POSITION_SCALE
 from jaxauv.env.scenarios import make as make_env
 from jaxauv.evaluate import steady_state
+from jaxauv.hsarl import HSARLConfig, HSARLWrapper, LinkParams, tracking_state
 from jaxauv.rollout import scripted_policy
 
 #: metrics the trainer records every iteration, each ``[members, iterations]`` in the results;
@@ -101,14 +102,23 @@ class Trainer(NamedTuple):
 
 def env_for(cfg: TrainConfig):
     """The environment and parameters a config trains on (reshaping and precision weights
-    applied)."""
+    applied): the :class:`jaxauv.env.TrackingEnv` and its ``EnvParams``, or with
+    ``cfg.hsarl.enabled`` the :class:`jaxauv.hsarl.HSARLWrapper` around it and its
+    ``HSARLParams`` (``env.env_params(params)`` gives the ``EnvParams`` either way)."""
     env, params = make_env(cfg.scenario, current=cfg.current, episode_length=cfg.episode_length,
                            observation=cfg.observation)
     params = params.replace(reshape_weight=jnp.float32(cfg.reshape_weight),
                             w_precision=jnp.float32(cfg.precision_weight))
     if cfg.start_distance is not None:
         params = params.replace(start_distance_range=jnp.asarray(cfg.start_distance, jnp.float32))
-    return env, params
+    if not cfg.hsarl.enabled:
+        return env, params
+    h = cfg.hsarl
+    wrapper = HSARLWrapper(env, HSARLConfig(beacon_interval=h.beacon_interval,
+                                            critic_scope=cfg.algo.critic_scope),
+                           LinkParams(loss_prob=h.link_loss, bit_rate=h.bit_rate))
+    return wrapper, wrapper.default_params(params, num_failures=h.failures,
+                                           failure_window=h.failure_window)
 
 
 def make_train(cfg: TrainConfig) -> Trainer:
@@ -122,7 +132,7 @@ def make_train(cfg: TrainConfig) -> Trainer:
         reset_envs, step_envs = env.reset, env.step
 
         def env_states(log_state):
-            return log_state.env_state.envs
+            return tracking_state(log_state.env_state.envs)
     else:
         env = LogWrapper(base_env)
         v_reset = jax.vmap(env.reset, in_axes=(0, None))
@@ -135,7 +145,7 @@ def make_train(cfg: TrainConfig) -> Trainer:
             return v_step(jax.random.split(key, e), log_state, actions, p)
 
         def env_states(log_state):
-            return log_state.env_state
+            return tracking_state(log_state.env_state)
     spec = EnvSpec(env.num_agents, env.obs_dim, env.num_actions, base_env.layout)
     # on-policy algorithms size their rollout storage: update_every steps of num_envs envs
     rollout = {"num_envs": cfg.num_envs, "rollout_length": cfg.update_every} \
@@ -157,9 +167,11 @@ def make_train(cfg: TrainConfig) -> Trainer:
         actions = algo.act(carry.algo, carry.obs, k_act, True, carry.step)
         obs, env_state, rewards, done, info = step_envs(k_env, carry.env_state, actions, params)
         scaled = rewards * cfg.reward_scale
+        # the formation this step was taken in (under HSARL it changes at a re-plan)
+        formation = jnp.where(info["alive"], info["assignment"], -1).astype(jnp.int32)
         items = Transition(carry.obs, actions, scaled, info["final_observation"],
                            info["terminated"].astype(jnp.float32), done.astype(jnp.float32),
-                           carry.last_rewards)
+                           carry.last_rewards, formation)
         return carry.replace(
             algo=algo.observe(carry.algo, items), env_state=env_state, obs=obs, key=key,
             step=carry.step + 1, episodes=carry.episodes + jnp.sum(done, dtype=jnp.int32),
@@ -194,7 +206,7 @@ def make_train(cfg: TrainConfig) -> Trainer:
         carry, metrics = jax.lax.scan(lambda c, _: chunk(c, hp), init(key, hp), None, cfg.chunks)
         return carry, jax.tree.map(lambda x: x.reshape(-1), metrics)
 
-    scripted = jax.vmap(scripted_policy(base_env, params))
+    scripted = jax.vmap(scripted_policy(base_env, base_env.env_params(params)))
 
     def evaluate(carry: Carry, key: jax.Array, policy: jax.Array | int = 0):
         keys = jax.random.split(key, cfg.eval_envs + 1)
@@ -207,7 +219,7 @@ def make_train(cfg: TrainConfig) -> Trainer:
             greedy = algo.act(carry.algo, obs, k_act, False, carry.step)
             options = jnp.stack([
                 greedy, jax.random.randint(k_act, greedy.shape, 0, env.num_actions),
-                scripted(jax.random.split(k_act, cfg.eval_envs), obs, state)])
+                scripted(jax.random.split(k_act, cfg.eval_envs), obs, tracking_state(state))])
             actions = options[policy]
             obs, state, rewards, _, info = jax.vmap(base_env.step, in_axes=(0, 0, 0, None))(
                 jax.random.split(k_env, cfg.eval_envs), state, actions, params)
@@ -443,7 +455,8 @@ def run(cfg: TrainConfig, out: str | Path | None = None, resume: bool = False,
     evaluation: dict[str, np.ndarray] = {}
     if end == cfg.chunks:
         eval_keys = jax.vmap(lambda k: jax.random.fold_in(k, 2**20))(keys)
-        preset = float(env_for(cfg)[1].best_track_distance)
+        env, params = env_for(cfg)
+        preset = float(env.env_params(params).best_track_distance)
         for index, prefix in enumerate(("", "random_", "scripted_")):
             which = jax.device_put(np.full(m, index, np.int32), place)
             episodes = distributed.host_values(fns.evaluate(carry, eval_keys, which))

@@ -96,7 +96,7 @@ def test_resampling_keeps_exactly_the_top_half(team):
     rewards = jax.random.normal(jax.random.PRNGKey(1), (b, 4))
     batch = Transition(jnp.arange(b)[:, None, None] * jnp.ones((b, 4, 3)),
                        jnp.zeros((b, 4), jnp.int32), rewards, jnp.zeros((b, 4, 3)),
-                       jnp.zeros(b), jnp.zeros(b), jnp.zeros((b, 4)))
+                       jnp.zeros(b), jnp.zeros(b), jnp.zeros((b, 4)), jnp.zeros((b, 4), jnp.int32))
     d2, idx = dsbm.resample_top_half(batch, team)
     score = np.asarray(rewards.mean(-1) if team == "mean" else rewards.sum(-1))
     top = set(np.argsort(-score)[: b // 2])
@@ -150,7 +150,8 @@ def tiny_dsbm():
                        jax.random.randint(jax.random.PRNGKey(2), (32, 4), 0, 7),
                        -jax.random.uniform(jax.random.PRNGKey(3), (32, 4)),
                        jax.random.normal(jax.random.PRNGKey(4), (32, 4, 5)), jnp.zeros(32),
-                       jnp.zeros(32), -jax.random.uniform(jax.random.PRNGKey(5), (32, 4)))
+                       jnp.zeros(32), -jax.random.uniform(jax.random.PRNGKey(5), (32, 4)),
+                       jnp.zeros((32, 4), jnp.int32))
     return algo, hp, state, items
 
 
@@ -231,29 +232,31 @@ def test_own_action_enters_only_its_own_critic(feature_map, share_critic):
     assert np.abs(plain - shortcut).max() > 1e-4, "the own action must change Q_i"
 
 
-def test_critic_mask_must_keep_own_auv():
-    cfg = AlgoConfig()
-    spec = EnvSpec(4, 5, 7)
-    with pytest.raises(ValueError, match="critic_mask"):
-        dsbm.make_dsbm(cfg, spec, 10, critic_mask=np.zeros((4, 4), bool))
-
-
-def test_formation_mask_from_observations_and_local_scope():
-    import jaxauv
+def test_local_scope_selects_within_the_samples_formation():
+    """The local scope comes from the transition's formation (data, not observation offsets):
+    a critic draws only alive AUVs of its own formation, and DSBM needs no layout for it."""
     from jaxauv.algos.dsbm import select_auvs
-    from jaxauv.env.observation import formation_mask
+    from jaxauv.hsarl import critic_mask
 
-    env, params = jaxauv.make("6v3", current=False)
-    obs, state = env.reset(jax.random.PRNGKey(2), params)
-    same = np.asarray(state.assignment)[:, None] == np.asarray(state.assignment)[None, :]
-    np.testing.assert_array_equal(formation_mask(obs, env.layout), same)
-    np.testing.assert_array_equal(formation_mask(obs[None], env.layout)[0], same)  # batched
-    scope = np.asarray(formation_mask(obs, env.layout)[0])
-    for k in range(5):  # a local-scope critic selects only its formation-mates
-        sel = select_auvs(jax.random.uniform(jax.random.PRNGKey(k), (6,)), jnp.arange(6.0), 0, jnp.asarray(scope))
+    formation = jnp.asarray([1, 0, 1, 1, -1, 0])  # AUV 4 failed
+    scope = np.asarray(critic_mask(formation, "local")[0])
+    assert scope.tolist() == [True, False, True, True, False, False]
+    for k in range(8):  # a local-scope critic selects only its formation-mates
+        sel = select_auvs(jax.random.uniform(jax.random.PRNGKey(k), (6,)), jnp.arange(6.0), 0,
+                          jnp.asarray(scope))
         slots = np.asarray(sel.slots)[np.asarray(sel.valid)]
         assert slots[0] == 0 and scope[slots].all()
         assert not np.asarray(sel.remaining)[~scope].any()
+    cfg = AlgoConfig(critic_scope="local", batch_size=8, buffer_size=64, min_buffer=8)
+    algo = dsbm.make_dsbm(cfg, EnvSpec(6, 5, 7), 10)  # no ObservationLayout needed
+    hp = HParams(lr=jnp.float32(1e-3), tau=jnp.float32(0.01))
+    state = algo.init(jax.random.PRNGKey(0), hp)
+    items = Transition(jax.random.normal(jax.random.PRNGKey(1), (16, 6, 5)),
+                       jnp.zeros((16, 6), jnp.int32), -jnp.ones((16, 6)),
+                       jax.random.normal(jax.random.PRNGKey(2), (16, 6, 5)), jnp.zeros(16),
+                       jnp.zeros(16), -jnp.ones((16, 6)), jnp.broadcast_to(formation, (16, 6)))
+    _, metrics = algo.update(algo.observe(state, items), jax.random.PRNGKey(3), hp)
+    assert np.isfinite(float(metrics["critic_loss"])) and float(metrics["critic_loss"]) > 0
     with pytest.raises(ValueError, match="critic_scope"):
         AlgoConfig(critic_scope="global").validate()
 
@@ -276,7 +279,8 @@ def test_best_auv_comes_from_rewards_before_the_action():
 
     def batch(rewards):
         return Transition(jnp.zeros((b, n, 3)), jnp.zeros((b, n), jnp.int32), rewards,
-                          jnp.zeros((b, n, 3)), jnp.zeros(b), jnp.zeros(b), prev)
+                          jnp.zeros((b, n, 3)), jnp.zeros(b), jnp.zeros(b), prev,
+                          jnp.zeros((b, n), jnp.int32))
 
     fair = [picks(batch(r), "previous") for r in (outcome, other_outcome)]
     for leaf_a, leaf_b in zip(jax.tree.leaves(fair[0]), jax.tree.leaves(fair[1]), strict=True):

@@ -225,14 +225,20 @@ def test_alive_assign_fewer_alive_than_targets_covers_as_many_as_possible():
 
 
 def test_critic_mask_scopes():
-    assignment = jnp.asarray([0, 1, 0, 1, 1])
-    assert bool(jnp.all(critic_mask(assignment, "all")))
-    local = np.asarray(critic_mask(assignment, "local"))
-    expected = np.asarray(assignment)[:, None] == np.asarray(assignment)[None, :]
-    np.testing.assert_array_equal(local, expected)
-    assert np.all(np.diag(local))
+    formation = jnp.asarray([0, 1, 0, -1, 1])  # AUV 3 failed
+    alive = np.asarray(formation) >= 0
+    everyone = np.asarray(critic_mask(formation, "all"))
+    np.testing.assert_array_equal(everyone, alive[None, :] | np.eye(5, dtype=bool))
+    local = np.asarray(critic_mask(formation, "local"))
+    same = np.asarray(formation)[:, None] == np.asarray(formation)[None, :]
+    np.testing.assert_array_equal(local, (same & alive[None, :]) | np.eye(5, dtype=bool))
+    assert local[0].tolist() == [True, False, True, False, False]
+    assert local[3].tolist() == [False, False, False, True, False]  # a dead AUV: itself only
+    batched = np.asarray(critic_mask(jnp.stack([formation, jnp.zeros(5, jnp.int32)]), "local"))
+    np.testing.assert_array_equal(batched[0], local)
+    assert batched[1].all()
     with pytest.raises(ValueError, match="critic_scope"):
-        critic_mask(assignment, "global")
+        critic_mask(formation, "global")
 
 
 def test_info_carries_the_configured_critic_mask(sim):

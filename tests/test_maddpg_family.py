@@ -26,7 +26,7 @@ def _batch(b: int, seed: int = 0, terminated=None) -> Transition:
     term = jnp.zeros(b) if terminated is None else jnp.asarray(terminated, jnp.float32)
     return Transition(jax.random.normal(k[0], (b, n, d)), jax.random.randint(k[1], (b, n), 0, a),
                       -jax.random.uniform(k[2], (b, n)), jax.random.normal(k[3], (b, n, d)),
-                      term, term, jnp.zeros((b, n)))
+                      term, term, jnp.zeros((b, n)), jnp.zeros((b, n), jnp.int32))
 
 
 def _constant_output(params, values):

@@ -146,7 +146,7 @@ def _step(k: int) -> Transition:
                       jax.random.randint(key, (E, N), 0, 7),
                       jnp.full((E, N), -0.1 * k), jax.random.normal(key, (E, N, D)),
                       jnp.zeros(E).at[0].set(float(k == 4)), jnp.zeros(E).at[0].set(float(k == 4)),
-                      jnp.zeros((E, N)))
+                      jnp.zeros((E, N)), jnp.zeros((E, N), jnp.int32))
 
 
 def test_rollout_index_wraps_over_several_rollouts_and_update_learns(tiny):

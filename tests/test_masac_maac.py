@@ -134,7 +134,7 @@ def _items(count: int) -> Transition:
                       jax.random.randint(ks[1], (count, n), 0, SPEC.num_actions),
                       -jax.random.uniform(ks[2], (count, n)),
                       jax.random.normal(ks[3], (count, n, d)), jnp.zeros(count), jnp.zeros(count),
-                      jnp.zeros((count, n)))
+                      jnp.zeros((count, n)), jnp.zeros((count, n), jnp.int32))
 
 
 @pytest.fixture(scope="module", params=["masac", "maac"])

@@ -60,13 +60,16 @@ class Transition(NamedTuple):
     prev_rewards: jax.Array  # [..., N] float32 the rewards of the step *before* this one in the
     # same environment (zeros on an episode's first step): known before this step's action, so
     # a critic may condition on them (DSBM's best-AUV selection) without seeing the outcome
+    formation: jax.Array  # [..., N] int32 the target each AUV held during this step (its
+    # formation; HSARL re-plans change it mid-episode), -1 for a failed AUV
 
 
 def example_transition(num_agents: int, obs_dim: int) -> Transition:
     """One all-zero transition (no leading axis): the item template of buffers and rollouts."""
     return Transition(jnp.zeros((num_agents, obs_dim)), jnp.zeros((num_agents,), jnp.int32),
                       jnp.zeros((num_agents,)), jnp.zeros((num_agents, obs_dim)), jnp.zeros(()),
-                      jnp.zeros(()), jnp.zeros((num_agents,)))
+                      jnp.zeros(()), jnp.zeros((num_agents,)),
+                      jnp.zeros((num_agents,), jnp.int32))
 
 
 class Algorithm(NamedTuple):

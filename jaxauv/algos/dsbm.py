@@ -32,9 +32,11 @@ A MADDPG-style actor-critic over the 7 discrete actions, read top to bottom:
      which costs N times more (``N^2`` feature maps per sample);
    * ``Q_i = MLP(m1, m2)`` with three layers (Eq. 20).
    ``AlgoConfig.attention=False`` is the ablation without it (:func:`static_selection`).
-   The AUVs a critic may draw from form its *scope*: ``critic_mask[i]`` (default: all N, as
-   Eq. 15-20 are written), intersected, with ``AlgoConfig.critic_scope="local"``, with the
-   sample's formation (HSARL: the AUVs of one local controller), read from the observations.
+   The AUVs a critic may draw from form its *scope* (:func:`jaxauv.hsarl.critic_mask` of the
+   sample's ``Transition.formation``): every alive AUV, as Eq. 15-20 are written, or with
+   ``AlgoConfig.critic_scope="local"`` the alive AUVs of its own formation (HSARL: one local
+   controller). The formation travels with the sample, so after an HSARL re-plan the critics
+   follow the formations of the step they learn from.
 3. **Shared critic loss** (Eq. 22): ``sum_i E[(Q_i(o, a) - y_i)^2]`` with
    ``y_i = r_i + gamma (1 - terminated) Q^target_i(o', a')``, ``a'`` a Gumbel sample of the target
    actors, the selected sets for ``o'`` ranked by the sample's reward (the reward just before
@@ -55,7 +57,6 @@ from functools import partial
 import flax.linen as nn
 import jax
 import jax.numpy as jnp
-import numpy as np
 from flax import struct
 
 from jaxauv.algos.common import (
@@ -79,7 +80,7 @@ from jaxauv.algos.common import (
     soft_update,
 )
 from jaxauv.config import AlgoConfig
-from jaxauv.env.observation import formation_mask
+from jaxauv.hsarl import critic_mask
 
 SELECTED = 3  # |AUV_ad|: i itself plus two more (Eq. 16), fixed so shapes are static
 
@@ -307,23 +308,15 @@ class DSBMState:
     updates: jax.Array  # int32 [] gradient updates done
 
 
-def make_dsbm(cfg: AlgoConfig, spec: EnvSpec, total_steps: int,
-              critic_mask: np.ndarray | None = None) -> Algorithm:
+def make_dsbm(cfg: AlgoConfig, spec: EnvSpec, total_steps: int) -> Algorithm:
     """Build DSBM's pure functions (see :class:`jaxauv.algos.common.Algorithm`).
 
     Args:
         cfg: validated :class:`AlgoConfig`.
         spec: environment sizes.
         total_steps: vectorised env steps of the run (for the epsilon schedule).
-        critic_mask: bool ``[N, N]``; row ``i`` is the scope of critic ``i`` (default all True).
     """
     n, d, a = spec.num_agents, spec.obs_dim, spec.num_actions
-    mask = jnp.ones((n, n), bool) if critic_mask is None else jnp.asarray(critic_mask, bool)
-    if mask.shape != (n, n) or not bool(jnp.all(jnp.diag(mask))):
-        raise ValueError(f"critic_mask must be bool [{n}, {n}] with a True diagonal")
-    if cfg.critic_scope == "local" and spec.layout is None:
-        raise ValueError("critic_scope='local' reads the same-formation flags from the "
-                         "observations: EnvSpec.layout must be the env's ObservationLayout")
     actor_net = MLP((cfg.hidden, cfg.hidden), a)
     head_net, shared_features = critic_head(cfg)
     feature_net = FeatureMap(cfg.feature_dim)
@@ -334,13 +327,12 @@ def make_dsbm(cfg: AlgoConfig, spec: EnvSpec, total_steps: int,
         shared MLP on every o_i)."""
         return apply_actors(actor_net, params, obs, cfg.share_actor)
 
-    def selections(key, rewards, obs):
-        """Selections for every sample and critic: leaves ``[B, N, ...]``."""
+    def selections(key, rewards, formation):
+        """Selections for every sample and critic: leaves ``[B, N, ...]``; each critic's scope
+        is the sample's formation (``formation [B, N]``, see :func:`jaxauv.hsarl.critic_mask`)."""
         b = rewards.shape[0]
         noise = jax.random.uniform(key, (b, n, n))
-        scopes = jnp.broadcast_to(mask, (b, n, n))
-        if cfg.critic_scope == "local":  # HSARL: only the AUVs of the same local controller
-            scopes = scopes & formation_mask(obs, spec.layout)
+        scopes = critic_mask(formation, cfg.critic_scope)
         if not cfg.attention:
             per_critic = jax.vmap(static_selection)
             return jax.vmap(per_critic, in_axes=(None, 0))(jnp.arange(n), scopes)
@@ -408,9 +400,10 @@ def make_dsbm(cfg: AlgoConfig, spec: EnvSpec, total_steps: int,
         k_batch, k_sel, k_next_sel, k_next, k_actor = jax.random.split(key, 5)
         d1 = buffer_sample(state.buffer, k_batch, cfg.batch_size)
         before, before_next = selection_rewards(d1, cfg.best_auv)
-        sel = selections(k_sel, before, d1.obs)
+        # Q(o', a') keeps the step's formation: the next step's is not stored with it
+        sel = selections(k_sel, before, d1.formation)
         sel_next = sel if cfg.best_auv == "outcome" else selections(k_next_sel, before_next,
-                                                                    d1.next_obs)
+                                                                    d1.formation)
         next_actions = gumbel_softmax(k_next, actor_logits(state.target_actor, d1.next_obs),
                                       cfg.gumbel_temperature)
         q_next = q_values(state.target_critic, d1.next_obs, next_actions, sel_next)

@@ -145,25 +145,6 @@ def drop_diagonal(pairs: jnp.ndarray) -> jnp.ndarray:
     return flat.reshape(n - 1, n + 1, *rest)[:, :n].reshape(n, n - 1, *rest)
 
 
-def formation_mask(obs: jnp.ndarray, layout: ObservationLayout) -> jnp.ndarray:
-    """Who shares a formation, read back from observations ``[..., N, D]`` (``D >=
-    layout.size``: wrappers that append blocks, e.g. HSARL's, keep these offsets).
-
-    Returns bool ``[..., N, N]``: entry ``[i, k]`` is AUV i's same-formation flag for AUV k (True on
-    the diagonal). This is the HSARL "local" critic scope (the AUVs of one local controller),
-    recoverable from any stored observation without keeping the assignment.
-    """
-    n = layout.num_agents
-    blocks = obs[..., layout.slice("auvs")].reshape(*obs.shape[:-1], n - 1, AUV_FIELDS)
-    flags = blocks[..., 7] > 0.5  # [..., N, N-1]
-    cols = np.arange(n)[None, :]
-    rows = np.arange(n)[:, None]
-    source = np.clip(cols - (cols > rows), 0, max(n - 2, 0))  # column k of row i -> slot
-    full = jnp.take_along_axis(flags, jnp.broadcast_to(source, (*flags.shape[:-2], n, n)), -1) \
-        if n > 1 else jnp.ones((*obs.shape[:-1], 1), bool)
-    return jnp.where(np.eye(n, dtype=bool), True, full)
-
-
 def _mix32(x: jnp.ndarray) -> jnp.ndarray:
     """MurmurHash3's 32-bit finaliser (Appleby 2008): a bijective avalanche mix of uint32."""
     x = x ^ (x >> 16)

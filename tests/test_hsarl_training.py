@@ -1,0 +1,94 @@
+"""Training under HSARL (``TrainConfig.hsarl``): the hierarchy inside the trainer's vectorised,
+auto-resetting, logged environments; failures re-plan mid-episode and the formation stored with
+each transition (what the critics' scope is built from) follows the re-plan; checkpoints resume.
+One compile of the smoke trainer is shared by the module (``compiled_sweep``'s cache)."""
+
+import dataclasses
+
+import jax
+import numpy as np
+import pytest
+
+from jaxauv import train
+from jaxauv.config import HierarchyConfig, SweepConfig, budget
+from jaxauv.hsarl import HSARLWrapper, critic_mask
+
+# beacons every step, so a failure at step 5 is detected and re-planned within a 25-step episode
+HIERARCHY = HierarchyConfig(enabled=True, beacon_interval=1, link_loss=0.1, failures=1,
+                            failure_window=(5, 6))
+BASE = budget("smoke", sweep=SweepConfig(seeds=2), hsarl=HIERARCHY)
+CFG = dataclasses.replace(BASE, algo=dataclasses.replace(BASE.algo, critic_scope="local"))
+
+
+@pytest.fixture(scope="module")
+def hsarl_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("hsarl_run")
+    return out, train.run(CFG, out=out, progress=False)
+
+
+def _episodes(res, member):
+    """The member's stored transitions split into ``(formation [T, N], done [T])`` per env."""
+    data = jax.tree.map(np.asarray, res.carry.algo.buffer.data)
+    count = int(np.asarray(res.carry.algo.buffer.size)[member])
+    e = CFG.num_envs
+    formation = data.formation[member, :count].reshape(count // e, e, -1)
+    done = data.done[member, :count].reshape(count // e, e)
+    return [(formation[:, k], done[:, k]) for k in range(e)]
+
+
+def test_the_trainer_runs_the_hierarchy(hsarl_run):
+    env, params = train.env_for(CFG)
+    assert isinstance(env, HSARLWrapper) and env.hsarl_config.critic_scope == "local"
+    assert env.obs_dim == env.env.obs_dim + 4 * env.num_targets  # the LC's target estimates
+    _, res = hsarl_run
+    assert res.carry.obs.shape[-1] == env.obs_dim
+    for name, values in res.metrics.items():
+        assert np.isfinite(values).all(), name
+    assert res.metrics["critic_loss"][:, -1].min() > 0, "updates ran"
+    for prefix in ("", "scripted_"):
+        assert np.isfinite(res.evaluation[prefix + "accuracy"]).all()
+
+
+def test_a_failure_replans_and_the_stored_formation_follows_it(hsarl_run):
+    """Every episode loses one AUV at step 5 (-1 in the stored formation from then on); the
+    global controller re-plans, so the survivors' formations change mid-episode, and the local
+    critic scope built from the stored formation changes with them."""
+    _, res = hsarl_run
+    replans = episodes = 0
+    for member in range(2):
+        for formation, done in _episodes(res, member):
+            ends = np.flatnonzero(done)
+            for start, end in zip(np.r_[0, ends[:-1] + 1], ends, strict=True):
+                ep = formation[start:end + 1]
+                dead = ep < 0
+                assert not dead[:5].any() and (dead[5:].sum(1) == 1).all()
+                who = int(np.flatnonzero(dead[5])[0])
+                assert dead[5:, who].all(), "a failed AUV stays failed until the reset"
+                alive = np.arange(ep.shape[1]) != who
+                before, after = ep[4, alive], ep[-1, alive]
+                episodes += 1
+                if not np.array_equal(before, after):
+                    replans += 1
+                    old = np.asarray(critic_mask(ep[4], "local"))
+                    new = np.asarray(critic_mask(ep[-1], "local"))
+                    assert not np.array_equal(old, new)
+                    assert not new[:, who][alive].any(), "no critic draws on the failed AUV"
+    assert episodes >= 16 and replans >= episodes // 4
+
+
+def test_hsarl_resume_is_bit_identical(hsarl_run, tmp_path):
+    _, full = hsarl_run
+    train.run(CFG, out=tmp_path, progress=False, stop_after=1)
+    resumed = train.run(CFG, out=tmp_path, resume=True, progress=False)
+    for a, b in zip(jax.tree.leaves(full.carry), jax.tree.leaves(resumed.carry), strict=True):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+
+
+def test_hierarchy_options_are_checked():
+    for change, field in ((dict(failures=4), "failures"), (dict(link_loss=1.5), "link_loss"),
+                          (dict(failure_window=(20, 30)), "failure_window"),
+                          (dict(beacon_interval=0), "beacon_interval")):
+        with pytest.raises(ValueError, match=f"HierarchyConfig.{field}"):
+            dataclasses.replace(CFG, hsarl=dataclasses.replace(HIERARCHY, **change)).validate()
+    with pytest.raises(ValueError, match="enabled=True"):
+        dataclasses.replace(CFG, hsarl=HierarchyConfig(failures=1)).validate()
