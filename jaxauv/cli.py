@@ -194,11 +194,22 @@ class EvaluateArgs:
     """also evaluate the scripted controller and the random policy on the same keys"""
     settle_steps: int | None = None
     """steps left out before window metrics (default: half the episode)"""
+    hsarl: bool = False
+    """instead: the resilience sweep under HSARL, learned and scripted policies on the same keys
+    (writes resilience.json and figures/resilience.png)"""
+    link_loss: tuple[float, ...] = (0.0, 0.1, 0.3, 0.5)
+    """with --hsarl: acoustic message loss probabilities to sweep"""
+    failures: tuple[int, ...] = (0, 1, 2, 3)
+    """with --hsarl: numbers of AUVs failing per episode (at random times) to sweep"""
 
 
 def evaluate_command(args: EvaluateArgs) -> None:
     """Run ``jaxauv evaluate``."""
     from jaxauv import evaluate
+
+    if args.hsarl:
+        resilience_command(args)
+        return
 
     out = evaluate.evaluate_run(args.run, args.num_envs, args.references, args.settle_steps)
     print(f"\n{out['algo']} {out['scenario']} current={'on' if out['current'] else 'off'}: "
@@ -220,6 +231,32 @@ def evaluate_command(args: EvaluateArgs) -> None:
     for row in rows:
         print(" ".join(f"{cell:>12}" for cell in row))
     print(f"wrote {Path(args.run) / 'episodes.json'} and record.npz")
+
+
+def resilience_command(args: EvaluateArgs) -> None:
+    """Run ``jaxauv evaluate --hsarl``: print one row per (link loss, failures) setting."""
+    from jaxauv import resilience
+
+    out = resilience.resilience_run(args.run, args.link_loss, args.failures, args.num_envs)
+    print(f"\n{resilience.label_of(out)}, {out['scenario']} current="
+          f"{'on' if out['current'] else 'off'}: {out['members']} seed(s) x {out['num_envs']} "
+          f"episodes per setting; mean ± 95% t over seeds")
+    columns = (("accuracy", "accuracy", ".3f"), ("tracked", "tracked", ".3f"),
+               ("re-plan s", "replan_delay_s", ".1f"), ("msgs", "messages", ".0f"),
+               ("lost", "messages_lost_fraction", ".2f"), ("LC age s", "lc_staleness_s", ".1f"),
+               ("energy left", "energy_final_fraction", ".3f"))
+    print(" ".join(f"{c:>16}" for c in ("loss", "failed", "policy",
+                                         *(label for label, _, _ in columns))))
+    for setting in out["settings"]:
+        for policy in ("learned", "scripted"):
+            cells = []
+            for _, key, fmt in columns:
+                value = setting[policy][key]
+                cells.append("n/a" if value["mean"] is None else
+                             f"{value['mean']:{fmt}}±{value['ci95']:{fmt}}")
+            print(" ".join(f"{c:>16}" for c in (f"{setting['link_loss']:g}",
+                                                 str(setting["failures"]), policy, *cells)))
+    print(f"wrote {Path(args.run) / 'resilience.json'} and figures/resilience.png")
 
 
 @dataclasses.dataclass(frozen=True)

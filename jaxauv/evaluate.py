@@ -68,6 +68,16 @@ RECORD_FIELDS: dict[str, str] = {
     "initial_energy": "float32 [E, N] energy at reset, J",
     "initial_distance": "float32 [E, N] distance to the assigned target at reset, m",
 }
+#: what an HSARL environment (:class:`jaxauv.hsarl.HSARLWrapper`) adds to the record, per step
+HSARL_RECORD_FIELDS: dict[str, str] = {
+    "messages_sent": "int32 [E, T] acoustic messages sent",
+    "messages_lost": "int32 [E, T] messages lost (channel, range, dead receiver)",
+    "bytes_sent": "float32 [E, T] bytes sent",
+    "gc_staleness_mean": "float32 [E, T] mean age of the global controller's records, s",
+    "lc_staleness_mean": "float32 [E, T] mean age of each AUV's record at its LC, s",
+    "replanned": "bool [E, T] the global controller re-planned the formations",
+    "coverage": "bool [E, T] every target held by an alive AUV",
+}
 
 #: Default bin edges of the distance distribution: 0-1000 m in 20 m bins (0.02 normalised).
 DISTANCE_EDGES = np.linspace(0.0, 1000.0, 51)
@@ -124,6 +134,7 @@ def _episode(env: TrackingEnv, params: EnvParams, policy: Policy, key: jax.Array
         for name in ("actions", "distance", "velocity_difference", "energy", "energy_used",
                      "assignment", "alive"):
             out[name] = info[name]
+        out.update({name: info[name] for name in HSARL_RECORD_FIELDS if name in info})
         return (obs, state), out
 
     _, record = jax.lax.scan(body, (obs, state), jax.random.split(k_run, num_steps))
@@ -156,8 +167,9 @@ def record_episodes(env: TrackingEnv, params: EnvParams, policy: Policy, key: ja
         num_steps: ``T``, decisions recorded; default ``env.env_config.episode_length``.
 
     Returns:
-        The record, device arrays described in :data:`RECORD_FIELDS`; ``jax.device_get`` (or
-        ``np.asarray``) turns them into numpy.
+        The record, device arrays described in :data:`RECORD_FIELDS` (and, under HSARL,
+        :data:`HSARL_RECORD_FIELDS`); ``jax.device_get`` (or ``np.asarray``) turns them into
+        numpy.
     """
     steps = env.env_config.episode_length if num_steps is None else num_steps
     if not (isinstance(num_envs, int) and num_envs >= 1):

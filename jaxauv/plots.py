@@ -1,4 +1,5 @@
-"""Plots of training results (learning curves for now)."""
+"""Plots of training and evaluation results: learning curves, distributions, energy,
+resilience under HSARL."""
 
 from __future__ import annotations
 
@@ -150,6 +151,46 @@ def energy_curves(series: dict[str, list], path: str | Path, decision_dt: float,
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7)
     ax.set_title(title)
+    return _save(fig, path, plt)
+
+
+def resilience(series: dict[str, dict], path: str | Path, title: str = "") -> Path:
+    """Accuracy (and share of targets tracked) against failed AUVs and against link loss under
+    HSARL: one line per entry of ``series`` (label -> a ``resilience.json`` of
+    :func:`jaxauv.resilience.resilience_run`), the learned policy's mean over seeds with 95%
+    t-interval bars, and the scripted controller of the first entry (dashed). Failures are
+    drawn at the link loss closest to 0.1; the link-loss sweep has no failures (the fewest)."""
+    plt = _pyplot()
+    first = next(iter(series.values()))
+    loss_ref = min(first["link_losses"], key=lambda p: abs(p - 0.1))
+    fewest = min(first["failures"])
+    fig, axes = plt.subplots(1, 3, figsize=(14, 4))
+    panels = ((axes[0], "failures", "link_loss", loss_ref, "accuracy",
+               f"failed AUVs per episode (link loss {loss_ref:g})", "steady-state accuracy"),
+              (axes[1], "link_loss", "failures", fewest, "accuracy",
+               f"link loss probability ({fewest} failed)", "steady-state accuracy"),
+              (axes[2], "failures", "link_loss", loss_ref, "tracked",
+               f"failed AUVs per episode (link loss {loss_ref:g})",
+               "share of targets tracked (within 100 m)"))
+    lines = [(label, result, "learned", "-") for label, result in series.items()]
+    lines.append(("scripted controller", first, "scripted", "--"))
+    for ax, x_name, fixed_name, fixed, score, xlabel, ylabel in panels:
+        for label, result, policy, style in lines:
+            rows = sorted((s for s in result["settings"] if s[fixed_name] == fixed),
+                          key=lambda s: s[x_name])
+            x = [s[x_name] for s in rows]
+            y = [np.nan if s[policy][score]["mean"] is None else s[policy][score]["mean"]
+                 for s in rows]
+            err = [0.0 if s[policy][score]["ci95"] is None else s[policy][score]["ci95"]
+                   for s in rows]
+            ax.errorbar(x, y, yerr=err, ls=style, marker="o", ms=3, capsize=3, label=label)
+        ax.set_xticks(sorted({s[x_name] for s in first["settings"]}))
+        ax.set_xlabel(xlabel)
+        ax.set_ylabel(ylabel)
+        ax.set_ylim(0, 1.02)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=7)
+    fig.suptitle(title)
     return _save(fig, path, plt)
 
 

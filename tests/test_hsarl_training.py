@@ -92,3 +92,32 @@ def test_hierarchy_options_are_checked():
             dataclasses.replace(CFG, hsarl=dataclasses.replace(HIERARCHY, **change)).validate()
     with pytest.raises(ValueError, match="enabled=True"):
         dataclasses.replace(CFG, hsarl=HierarchyConfig(failures=1)).validate()
+
+
+def test_resilience_sweep_on_the_trained_run(hsarl_run, capsys):
+    """`jaxauv evaluate --hsarl` on a tiny grid: every setting fails exactly k AUVs for both
+    policies (same keys), a lossless link loses nothing without failures, a 0.5 link about
+    half, and the JSON and figure are written."""
+    import json
+
+    from jaxauv import cli
+
+    out, _ = hsarl_run
+    cli.main(["evaluate", "--run", str(out), "--hsarl", "--link-loss", "0", "0.5",
+              "--failures", "0", "2", "--num-envs", "2"])
+    assert "resilience.json" in capsys.readouterr().out
+    result = json.loads((out / "resilience.json").read_text())
+    assert result["trained_under_hsarl"] and result["members"] == 2
+    settings = {(s["link_loss"], s["failures"]): s for s in result["settings"]}
+    assert set(settings) == {(0.0, 0), (0.0, 2), (0.5, 0), (0.5, 2)}
+    for (loss, k), s in settings.items():
+        for policy in ("learned", "scripted"):
+            assert s[policy]["failed"]["members"] == [float(k)] * 2
+            assert 0.0 <= s[policy]["accuracy"]["mean"] <= 1.0
+            assert s[policy]["messages"]["mean"] > 0
+    assert settings[(0.0, 0)]["learned"]["messages_lost_fraction"]["mean"] == 0.0
+    assert 0.3 < settings[(0.5, 0)]["learned"]["messages_lost_fraction"]["mean"] < 0.7
+    assert settings[(0.0, 0)]["learned"]["replan_delay_s"]["mean"] is None  # nothing failed
+    assert (out / "figures" / "resilience.png").stat().st_size > 1000
+    with pytest.raises(SystemExit, match="failures"):
+        cli.main(["evaluate", "--run", str(out), "--hsarl", "--failures", "4"])
