@@ -8,7 +8,10 @@ The protocol: every algorithm (DSBM and the six baselines) on every scenario, wi
 current, ``--seeds`` seeds per sweep; plus the DSBM ablations (:data:`ABLATIONS`: without
 Dynamic-Switching Attention, without Dynamic-Switching Resampling, without reward reshaping, with
 the best AUV ranked by the sample's own outcome on 4v2; literal Eq. 50 weights on 6v3), with
-and without current. Each run is ``jaxauv train ... --evaluate`` in its own process (a run
+and without current; plus DSBM trained under HSARL (:data:`HSARL_VARIANTS`, global and local
+critic scope) on 12v4 without current, where every algorithm's run then gets the resilience
+sweep under HSARL (`jaxauv evaluate --hsarl`: link loss x failed AUVs, with the scripted
+controller on the same keys). Each run is ``jaxauv train ... --evaluate`` in its own process (a run
 directory under ``<out>/runs``), ``--workers`` at a time: XLA compiles on one core, so two
 processes use a 2-core machine fully. A killed ``make paper`` resumes: finished runs are skipped
 and an interrupted one continues from its last checkpoint (``--dry-run`` lists what would run).
@@ -41,6 +44,16 @@ ABLATIONS = {
     "literal-weights": ("6v3", ["--weights", "literal"]),
 }
 
+#: DSBM under the HSARL hierarchy (paper Sec. IV), on the resilience scenario without current:
+#: the critics' scope global (all alive AUVs) or local (the AUVs of one local controller)
+HSARL_VARIANTS = {
+    "hsarl-global": ["--hsarl", "--critic-scope", "all"],
+    "hsarl-local": ["--hsarl", "--critic-scope", "local"],
+}
+#: where the resilience sweep (`jaxauv evaluate --hsarl`: link loss x failed AUVs) runs: every
+#: algorithm's main run and the HSARL variants, current off
+RESILIENCE_SCENARIO = "12v4"
+
 #: XLA flags added for smoke-budget jobs. They are compile-bound (a minute of compiling for a
 #: second of training), and backend optimisation level 0 halves their CPU time (DSBM 12v4 with
 #: current, 2 seeds: 100 s -> 49 s user time) while the run itself gets 3x slower (0.9 -> 2.7 s).
@@ -72,6 +85,16 @@ class Job:
         suffix = f"_{self.ablation}" if self.ablation else ""
         return f"{self.algo}_{self.scenario}_current-{self.current}{suffix}"
 
+    @property
+    def resilience(self) -> bool:
+        """Whether the job ends with the resilience sweep under HSARL."""
+        return (self.scenario == RESILIENCE_SCENARIO and self.current == "off"
+                and self.ablation in ("", *HSARL_VARIANTS))
+
+    def resilience_command(self, out: Path) -> list[str]:
+        return [sys.executable, "-m", "jaxauv.cli", "evaluate", "--run",
+                str(out / "runs" / self.name), "--hsarl"]
+
     def command(self, out: Path, budget: str, seeds: int) -> list[str]:
         run_dir = out / "runs" / self.name
         cmd = [sys.executable, "-m", "jaxauv.cli", "train", "--algo", self.algo, "--scenario",
@@ -81,7 +104,8 @@ class Job:
             cmd.append("--references")  # scripted and random controllers, same metrics
         if (run_dir / "config.json").exists():
             cmd.append("--resume")
-        return cmd + (ABLATIONS[self.ablation][1] if self.ablation else [])
+        extra = {**{k: v for k, (_, v) in ABLATIONS.items()}, **HSARL_VARIANTS}
+        return cmd + (extra[self.ablation] if self.ablation else [])
 
 
 def plan(scenarios: list[str], algos: list[str], currents: list[str],
@@ -91,12 +115,15 @@ def plan(scenarios: list[str], algos: list[str], currents: list[str],
     if ablations and "dsbm" in algos:
         jobs += [Job("dsbm", scenario, c, ab) for c in currents
                  for ab, (scenario, _) in ABLATIONS.items() if scenario in scenarios]
+    if "dsbm" in algos and RESILIENCE_SCENARIO in scenarios and "off" in currents:
+        jobs += [Job("dsbm", RESILIENCE_SCENARIO, "off", variant) for variant in HSARL_VARIANTS]
     return jobs
 
 
 def is_done(out: Path, job: Job) -> bool:
     run_dir = out / "runs" / job.name
-    return (run_dir / "evaluation.json").exists() and (run_dir / "episodes.json").exists()
+    return ((run_dir / "evaluation.json").exists() and (run_dir / "episodes.json").exists()
+            and (not job.resilience or (run_dir / "resilience.json").exists()))
 
 
 def run_job(out: Path, job: Job, budget: str, seeds: int) -> tuple[Job, float, int]:
@@ -105,8 +132,13 @@ def run_job(out: Path, job: Job, budget: str, seeds: int) -> tuple[Job, float, i
     run_dir.mkdir(parents=True, exist_ok=True)
     tick = time.perf_counter()
     with open(run_dir / "log.txt", "a") as log:
-        code = subprocess.call(job.command(out, budget, seeds), stdout=log,
-                               stderr=subprocess.STDOUT, env=job_environment(budget))
+        trained = (run_dir / "evaluation.json").exists() and (run_dir / "episodes.json").exists()
+        code = 0 if trained else subprocess.call(job.command(out, budget, seeds), stdout=log,
+                                                 stderr=subprocess.STDOUT,
+                                                 env=job_environment(budget))
+        if code == 0 and job.resilience:
+            code = subprocess.call(job.resilience_command(out), stdout=log,
+                                   stderr=subprocess.STDOUT, env=job_environment(budget))
     return job, time.perf_counter() - tick, code
 
 
@@ -139,6 +171,8 @@ def main() -> None:
     if args.dry_run:
         for job in unfinished:
             print(" ".join(job.command(out, args.budget, args.seeds)))
+            if job.resilience:
+                print(" ".join(job.resilience_command(out)))
         return
     todo = [] if args.report_only else unfinished
     failed = []

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from jaxauv import plots, results
+from jaxauv import plots, resilience, results
 from jaxauv.env.observation import POSITION_SCALE
 from jaxauv.plots import ALGO_LABELS
 from jaxauv.train import t_interval
@@ -285,6 +285,18 @@ def write_report(out: str | Path, paper_budget: str = "") -> Path:
     ablations = [(r, ep) for r, ep in evaluated if ablation_of(r) or r.config.algo.name == "dsbm"]
     if any(ablation_of(r) for r, _ in ablations):
         sections += ["## DSBM ablations", "", ablation_table(ablations), ""]
+    resilient = [(r, json.loads((r.path / "resilience.json").read_text())) for r in _order(runs)
+                 if (r.path / "resilience.json").exists()]
+    if resilient:
+        sections += ["## Resilience under HSARL (link loss, failed AUVs)", "",
+                     RESILIENCE_NOTE, ""]
+        for scenario in sorted({r.config.scenario for r, _ in resilient}):
+            series = {resilience.label_of(res): res for r, res in resilient
+                      if r.config.scenario == scenario}
+            path = plots.resilience(series, figures / f"resilience_{scenario}.png",
+                                    f"{scenario} under HSARL, current off")
+            sections += [resilience_table(series), "", f"![resilience]({path.relative_to(out)})",
+                         ""]
     pictures = [r for r in main if r.config.algo.name == "dsbm" and load_episodes(r)]
     if pictures:
         sections += ["## 3D trajectories (Fig. 8)", ""]
@@ -313,4 +325,42 @@ def ablation_table(evaluated: list[tuple[results.Run, dict]]) -> str:
                      f"{ablation_of(run) or 'DSBM (default)'} | "
                      f"{_ci(run.evaluation['distance'])} | {_ci(acc) if acc.size else 'n/a'} | "
                      f"{_ci(run.evaluation['return'])} |")
+    return "\n".join(lines)
+
+
+RESILIENCE_NOTE = (
+    "Each trained policy and the scripted controller run under the HSARL hierarchy on the same "
+    "keys (`jaxauv evaluate --hsarl`): k AUVs fail per episode at random steps in [T/6, 5T/6), "
+    "the global controller re-plans over the AUVs it believes alive. Steady-state accuracy of the "
+    "alive AUVs over the second half of the episode, mean ± 95% t over seeds. Policies trained "
+    "without HSARL see their own observation (the LC's relayed estimates are cut off).")
+
+
+def _mean_ci(entry: dict) -> str:
+    if entry["mean"] is None:
+        return "n/a"
+    return f"{100 * entry['mean']:.1f} ± {100 * entry['ci95']:.1f}"
+
+
+def resilience_table(series: dict[str, dict]) -> str:
+    """Markdown: steady-state accuracy (%) per policy at each number of failed AUVs (link loss
+    closest to 0.1) and at each link loss (fewest failures), from ``resilience.json`` files."""
+    first = next(iter(series.values()))
+    loss_ref = min(first["link_losses"], key=lambda p: abs(p - 0.1))
+    fewest = min(first["failures"])
+    columns = ([("failures", k, "link_loss", loss_ref) for k in first["failures"]]
+               + [("link_loss", p, "failures", fewest) for p in first["link_losses"]
+                  if p != loss_ref])
+    head = [f"{k} failed" if name == "failures" else f"loss {k:g}"
+            for name, k, _, _ in columns]
+    lines = [f"Accuracy %: failures at link loss {loss_ref:g}; link losses with {fewest} failed.",
+             "", "| policy | " + " | ".join(head) + " |", "|---" * (len(head) + 1) + "|"]
+    rows = [(label, res, "learned") for label, res in series.items()]
+    rows.append(("scripted controller", first, "scripted"))
+    for label, res, policy in rows:
+        cells = []
+        for name, value, other, fixed in columns:
+            match = [s for s in res["settings"] if s[name] == value and s[other] == fixed]
+            cells.append(_mean_ci(match[0][policy]["accuracy"]) if match else "n/a")
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
     return "\n".join(lines)

@@ -34,15 +34,19 @@ from __future__ import annotations
 import json
 import math
 from collections.abc import Sequence
-from pathlib import Path
 from typing import Any
 
 import jax
 import numpy as np
 from flax import struct
 
-from jaxauv.evaluate import ARRIVAL_RADIUS, LearnedPolicy, learned_policy, record_episodes, \
-    steady_state
+from jaxauv.evaluate import (
+    ARRIVAL_RADIUS,
+    LearnedPolicy,
+    learned_policy,
+    record_episodes,
+    steady_state,
+)
 from jaxauv.hsarl import HSARLConfig, HSARLParams, HSARLWrapper
 from jaxauv.rollout import scripted_policy
 

@@ -100,7 +100,7 @@ def test_resilience_sweep_on_the_trained_run(hsarl_run, capsys):
     half, and the JSON and figure are written."""
     import json
 
-    from jaxauv import cli
+    from jaxauv import cli, report
 
     out, _ = hsarl_run
     cli.main(["evaluate", "--run", str(out), "--hsarl", "--link-loss", "0", "0.5",
@@ -110,7 +110,7 @@ def test_resilience_sweep_on_the_trained_run(hsarl_run, capsys):
     assert result["trained_under_hsarl"] and result["members"] == 2
     settings = {(s["link_loss"], s["failures"]): s for s in result["settings"]}
     assert set(settings) == {(0.0, 0), (0.0, 2), (0.5, 0), (0.5, 2)}
-    for (loss, k), s in settings.items():
+    for (_, k), s in settings.items():
         for policy in ("learned", "scripted"):
             assert s[policy]["failed"]["members"] == [float(k)] * 2
             assert 0.0 <= s[policy]["accuracy"]["mean"] <= 1.0
@@ -121,3 +121,28 @@ def test_resilience_sweep_on_the_trained_run(hsarl_run, capsys):
     assert (out / "figures" / "resilience.png").stat().st_size > 1000
     with pytest.raises(SystemExit, match="failures"):
         cli.main(["evaluate", "--run", str(out), "--hsarl", "--failures", "4"])
+    # the report's table of it (make paper)
+    table = report.resilience_table({"DSBM (HSARL, local scope)": result}).splitlines()
+    assert table[2].startswith("| policy | 0 failed | 2 failed | loss 0.5 |")
+    rows = [line for line in table if line.startswith(("| DSBM", "| scripted"))]
+    assert len(rows) == 2 and all(line.count("±") == 3 for line in rows)
+
+
+def test_paper_plans_the_resilience_comparison():
+    """`make paper` trains DSBM under HSARL with both critic scopes on 12v4 and ends every
+    12v4 no-current run with the resilience sweep."""
+    import importlib.util
+    import sys
+    from pathlib import Path
+
+    spec = importlib.util.spec_from_file_location(
+        "paper", Path(__file__).resolve().parent.parent / "experiments" / "paper.py")
+    paper = importlib.util.module_from_spec(spec)
+    sys.modules["paper"] = paper  # dataclasses look their module up
+    spec.loader.exec_module(paper)
+    jobs = paper.plan(["4v2", "12v4"], ["dsbm", "mappo"], ["off", "on"], ablations=False)
+    swept = {job.name for job in jobs if job.resilience}
+    assert swept == {"dsbm_12v4_current-off", "mappo_12v4_current-off",
+                     "dsbm_12v4_current-off_hsarl-global", "dsbm_12v4_current-off_hsarl-local"}
+    local = next(j for j in jobs if j.ablation == "hsarl-local").command(Path("x"), "smoke", 2)
+    assert "--hsarl" in local and local[local.index("--critic-scope") + 1] == "local"
