@@ -13,10 +13,11 @@ from jaxauv import train
 from jaxauv.config import HierarchyConfig, SweepConfig, budget
 from jaxauv.hsarl import HSARLWrapper, critic_mask
 
-# beacons every step, so a failure at step 5 is detected and re-planned within a 25-step episode
-HIERARCHY = HierarchyConfig(enabled=True, beacon_interval=1, link_loss=0.1, failures=1,
+# a lossless link, so no reply is missed and only the failure at step 5 re-plans; beacons
+# every 5 steps detect it after 3 silent rounds, well inside a 60-step episode
+HIERARCHY = HierarchyConfig(enabled=True, beacon_interval=5, link_loss=0.0, failures=1,
                             failure_window=(5, 6))
-BASE = budget("smoke", sweep=SweepConfig(seeds=2), hsarl=HIERARCHY)
+BASE = budget("smoke", sweep=SweepConfig(seeds=2), hsarl=HIERARCHY, episode_length=60)
 CFG = dataclasses.replace(BASE, algo=dataclasses.replace(BASE.algo, critic_scope="local"))
 
 
@@ -51,8 +52,8 @@ def test_the_trainer_runs_the_hierarchy(hsarl_run):
 
 def test_a_failure_replans_and_the_stored_formation_follows_it(hsarl_run):
     """Every episode loses one AUV at step 5 (-1 in the stored formation from then on); the
-    global controller re-plans, so the survivors' formations change mid-episode, and the local
-    critic scope built from the stored formation changes with them."""
+    global controller re-plans, so the survivors' formations change mid-episode (and only
+    then), and the local critic scope built from the stored formation changes with them."""
     _, res = hsarl_run
     replans = episodes = 0
     for member in range(2):
@@ -62,6 +63,7 @@ def test_a_failure_replans_and_the_stored_formation_follows_it(hsarl_run):
                 ep = formation[start:end + 1]
                 dead = ep < 0
                 assert not dead[:5].any() and (dead[5:].sum(1) == 1).all()
+                assert (ep[:5] == ep[0]).all(), "no re-plan before the failure"
                 who = int(np.flatnonzero(dead[5])[0])
                 assert dead[5:, who].all(), "a failed AUV stays failed until the reset"
                 alive = np.arange(ep.shape[1]) != who
@@ -73,7 +75,7 @@ def test_a_failure_replans_and_the_stored_formation_follows_it(hsarl_run):
                     new = np.asarray(critic_mask(ep[-1], "local"))
                     assert not np.array_equal(old, new)
                     assert not new[:, who][alive].any(), "no critic draws on the failed AUV"
-    assert episodes >= 16 and replans >= episodes // 4
+    assert episodes == 8 and replans >= 2  # one full episode per env
 
 
 def test_hsarl_resume_is_bit_identical(hsarl_run, tmp_path):
@@ -86,7 +88,7 @@ def test_hsarl_resume_is_bit_identical(hsarl_run, tmp_path):
 
 def test_hierarchy_options_are_checked():
     for change, field in ((dict(failures=4), "failures"), (dict(link_loss=1.5), "link_loss"),
-                          (dict(failure_window=(20, 30)), "failure_window"),
+                          (dict(failure_window=(50, 70)), "failure_window"),
                           (dict(beacon_interval=0), "beacon_interval")):
         with pytest.raises(ValueError, match=f"HierarchyConfig.{field}"):
             dataclasses.replace(CFG, hsarl=dataclasses.replace(HIERARCHY, **change)).validate()
