@@ -41,6 +41,22 @@ def _positive(owner: str, obj: Any, names: tuple[str, ...], integer: bool) -> No
             _fail(owner, name, value, f"must be a positive {'integer' if integer else 'number'}")
 
 
+#: fields only some algorithms read (the others ignore them): ``AlgoConfig.validate`` refuses a
+#: value other than the default for an algorithm outside the field's owners, since it would
+#: silently do nothing. The rest (lr, tau, gamma, hidden, batch and buffer sizes, exploration,
+#: share_actor, ...) apply to every algorithm that has the concept.
+ALGO_SPECIFIC: dict[str, tuple[str, ...]] = {
+    **dict.fromkeys(("feature_dim", "feature_map", "weights", "weight_temperature", "attention",
+                     "resample", "best_auv", "share_critic", "team_reward", "critic_scope"),
+                    ("dsbm",)),
+    **dict.fromkeys(("policy_delay", "target_noise"), ("matd3",)),
+    **dict.fromkeys(("init_alpha", "target_entropy_ratio"), ("masac", "maddpg_sac")),
+    **dict.fromkeys(("attention_heads", "maac_temperature"), ("maac",)),
+    **dict.fromkeys(("ppo_entropy_coef", "ppo_epochs", "num_minibatches", "clip_eps",
+                     "value_clip_eps", "gae_lambda", "value_norm"), ("mappo",)),
+}
+
+
 @dataclasses.dataclass(frozen=True)
 class AlgoConfig:
     """Algorithm hyperparameters (defaults: the paper's Table 2 where it gives one).
@@ -102,8 +118,9 @@ class AlgoConfig:
             maximum ``log(num_actions)`` (discrete SAC, Christodoulou 2019 uses 0.98; lower keeps
             the policy from staying uniform on a long-horizon task).
         attention_heads: MAAC: attention heads of the critic (Iqbal and Sha 2019: 4).
-        entropy_coef: MAAC: fixed entropy temperature of the soft policy and critic targets;
-            MAPPO: weight of the entropy bonus (Yu et al. 2022: 0.01).
+        maac_temperature: MAAC: fixed entropy temperature alpha of the soft policy and critic
+            targets, on the scaled rewards (see :data:`ALGO_DEFAULTS`).
+        ppo_entropy_coef: MAPPO: weight of the entropy bonus (Yu et al. 2022: 0.01).
         ppo_epochs: MAPPO: passes over each rollout (Yu et al. 2022 MPE: 10 or 15).
         num_minibatches: MAPPO: minibatches per epoch.
         clip_eps: MAPPO: clipping range of the surrogate ratio (0.2).
@@ -142,7 +159,8 @@ class AlgoConfig:
     init_alpha: float = 0.1
     target_entropy_ratio: float = 0.5
     attention_heads: int = 4
-    entropy_coef: float = 0.01
+    maac_temperature: float = 0.01
+    ppo_entropy_coef: float = 0.01
     ppo_epochs: int = 10
     num_minibatches: int = 2
     clip_eps: float = 0.2
@@ -158,6 +176,10 @@ class AlgoConfig:
         """Raise ``ValueError`` naming a bad field; return ``self``."""
         if self.name not in ALGORITHMS:
             _fail("AlgoConfig", "name", self.name, f"must be one of {ALGORITHMS}")
+        for name, owners in ALGO_SPECIFIC.items():
+            if self.name not in owners and getattr(self, name) != _default(self.name, name):
+                _fail("AlgoConfig", name, getattr(self, name),
+                      f"only {', '.join(owners)} read it; {self.name} would ignore it")
         _positive("AlgoConfig", self, ("lr", "tau", "gamma", "weight_temperature",
                                        "gumbel_temperature", "explore_fraction"), integer=False)
         _positive("AlgoConfig", self, ("hidden", "feature_dim", "batch_size", "buffer_size",
@@ -168,7 +190,7 @@ class AlgoConfig:
         for name in ("target_entropy_ratio", "gae_lambda", "target_noise"):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 _fail("AlgoConfig", name, getattr(self, name), "must be in [0, 1]")
-        for name in ("entropy_coef",):
+        for name in ("maac_temperature", "ppo_entropy_coef"):
             if not (math.isfinite(getattr(self, name)) and getattr(self, name) >= 0):
                 _fail("AlgoConfig", name, getattr(self, name), "must be >= 0")
         if self.hidden % self.attention_heads:
@@ -224,10 +246,15 @@ ALGO_DEFAULTS: dict[str, dict[str, Any]] = {
     # alpha = 0.01 on unscaled rewards. The trainer multiplies rewards by
     # TrainConfig.reward_scale (0.1) first, so the same weight of entropy against reward is
     # 0.01 * 0.1 = 1e-3 here (0.01 would make entropy 10x heavier than in MAAC).
-    "maac": {"entropy_coef": MAAC_ALPHA_UNSCALED * DEFAULT_REWARD_SCALE},
+    "maac": {"maac_temperature": MAAC_ALPHA_UNSCALED * DEFAULT_REWARD_SCALE},
     # Yu et al. 2022 (MPE): Adam 7e-4, gradient-norm clip 10
     "mappo": {"lr": 7e-4, "max_grad_norm": 10.0},
 }
+
+
+def _default(algo: str, field: str) -> Any:
+    """``field``'s default for ``algo``: its :data:`ALGO_DEFAULTS` entry or the class default."""
+    return ALGO_DEFAULTS.get(algo, {}).get(field, AlgoConfig.__dataclass_fields__[field].default)
 
 
 def algo_config(name: str = "dsbm", **overrides: Any) -> AlgoConfig:
@@ -453,6 +480,15 @@ class TrainConfig:
         for name, before in (("feature_map", "per_critic"), ("share_actor", False),
                              ("share_critic", False)):
             algo.setdefault(name, before)
+        # before 2026-12-16 one field served MAAC's temperature and MAPPO's entropy bonus
+        old_entropy = algo.pop("entropy_coef", None)
+        if old_entropy is not None and algo["name"] in ("maac", "mappo"):
+            algo["maac_temperature" if algo["name"] == "maac" else "ppo_entropy_coef"] = \
+                old_entropy
+        # fields the algorithm never read (older configs set some for every algorithm)
+        for name, owners in ALGO_SPECIFIC.items():
+            if algo["name"] not in owners and name in algo:
+                algo[name] = _default(algo["name"], name)
         return TrainConfig(algo=AlgoConfig(**algo), sweep=sweep, **data)
 
 
@@ -491,8 +527,9 @@ def budget(name: str, algo: str = "dsbm", **overrides: Any) -> TrainConfig:
         raise ValueError(f"budget={name!r} is invalid: must be one of {BUDGETS}")
     learning = {"explore_fraction": 0.15}
     if name == "smoke":
+        dsbm_only = {"feature_dim": 32} if algo == "dsbm" else {}
         cfg = TrainConfig(algo=algo_config(algo, batch_size=32, buffer_size=2_000, min_buffer=64,
-                                           hidden=32, feature_dim=32),
+                                           hidden=32, **dsbm_only),
                           episode_length=25, num_envs=4, total_steps=100, update_every=5,
                           updates_per_iter=1, chunks=2, eval_envs=4, num_currents=1,
                           precision_weight=PRECISION_WEIGHT)

@@ -44,7 +44,7 @@ def _changed(a, b) -> bool:
 
 
 def _cfg(name: str) -> AlgoConfig:
-    return algo_config(name, **TINY, policy_delay=3)
+    return algo_config(name, **TINY, **({"policy_delay": 3} if name == "matd3" else {}))
 
 
 def _ac(name: str) -> maddpg.ActorCritic:

@@ -198,4 +198,4 @@ def test_maac_temperature_is_maacs_on_the_trainers_reward_scale():
 
     for name in ("smoke", "small", "paper"):
         cfg = budget(name, algo="maac")
-        assert cfg.algo.entropy_coef / cfg.reward_scale == pytest.approx(1 / 100)
+        assert cfg.algo.maac_temperature / cfg.reward_scale == pytest.approx(1 / 100)

@@ -191,6 +191,25 @@ def test_config_round_trip_and_configs_older_than_the_feature_map():
         "shared", True, True)
 
 
+def test_algorithm_specific_fields_and_configs_before_they_were_split():
+    """A field another algorithm owns is refused (it would do nothing); the old shared
+    ``entropy_coef`` restores into MAAC's temperature or MAPPO's bonus, and fields an old
+    config set for an algorithm that never read them are dropped."""
+    from jaxauv.config import TrainConfig, algo_config
+    for name, field, value in (("maddpg", "policy_delay", 3), ("mappo", "feature_dim", 8),
+                               ("dsbm", "ppo_epochs", 4), ("matd3", "maac_temperature", 0.1),
+                               ("maac", "critic_scope", "local")):
+        with pytest.raises(ValueError, match=f"AlgoConfig.{field}=.*{name} would ignore it"):
+            algo_config(name, **{field: value}).validate()
+    assert algo_config("matd3", policy_delay=3).validate().policy_delay == 3
+    for algo, field in (("maac", "maac_temperature"), ("mappo", "ppo_entropy_coef")):
+        old = budget("smoke", algo=algo).to_dict()
+        del old["algo"]["maac_temperature"], old["algo"]["ppo_entropy_coef"]
+        old["algo"].update(entropy_coef=0.123, feature_dim=32)  # the old smoke budget's
+        restored = TrainConfig.from_dict(old).validate().algo
+        assert getattr(restored, field) == 0.123 and restored.feature_dim == 64
+
+
 def test_unknown_budget_raises():
     with pytest.raises(ValueError, match="budget"):
         budget("huge")

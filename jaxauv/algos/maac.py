@@ -18,7 +18,7 @@ github.com/shariqiqbal2810/MAAC). Read top to bottom:
      (the discrete form of the paper's code: ``a_i`` itself only picks the output).
 3. **Critic loss** (Eq. 7-8): ``sum_i E[(Q_i(o, a) - y_i)^2]``,
    ``y_i = r_i + gamma (1 - terminated) (Qbar_i(o', a') - alpha log pibar_i(a'_i | o'_i))``
-   with ``a' ~ pibar(o')`` and the fixed temperature ``alpha = cfg.entropy_coef``; plus
+   with ``a' ~ pibar(o')`` and the fixed temperature ``alpha = cfg.maac_temperature``; plus
    ``ATTENTION_REG`` times the squared attention logits, and the gradients of the shared
    attention parameters divided by ``N`` (they receive every agent's loss), as the authors'
    code does. Truncated episodes bootstrap.
@@ -171,7 +171,7 @@ def make_maac(cfg: AlgoConfig, spec: EnvSpec, total_steps: int) -> Algorithm:
     """Build MAAC's pure functions (see :class:`jaxauv.algos.common.Algorithm`).
 
     Args:
-        cfg: validated :class:`AlgoConfig` (uses ``attention_heads``, ``entropy_coef``,
+        cfg: validated :class:`AlgoConfig` (uses ``attention_heads``, ``maac_temperature``,
             ``logit_reg``).
         spec: environment sizes (at least 2 agents: each attends over the others).
         total_steps: unused (exploration is the policy's own entropy, no schedule).
@@ -183,7 +183,7 @@ def make_maac(cfg: AlgoConfig, spec: EnvSpec, total_steps: int) -> Algorithm:
     policy = CategoricalPolicy(cfg.hidden, a, cfg.share_actor)
     critic_net = AttentionCritic(cfg.hidden, cfg.attention_heads, a)
     optimizer = make_optimizer(cfg.max_grad_norm)
-    alpha = cfg.entropy_coef
+    alpha = cfg.maac_temperature
 
     # ---------------------------------------------------------------------------- interface
     def init(key: jax.Array, hp: HParams) -> MAACState:

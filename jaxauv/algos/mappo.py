@@ -47,7 +47,7 @@ other algorithm here), read top to bottom:
    We keep that plain running mean and variance exactly (Chan et al.'s parallel merge),
    updated once per rollout. The variance is floored at ``1e-2`` as in their code.
 8. **Losses**: the clipped surrogate (``clip_eps``) with advantages normalised over the rollout
-   and the entropy bonus ``entropy_coef``; the clipped value loss (``value_clip_eps``,
+   and the entropy bonus ``ppo_entropy_coef``; the clipped value loss (``value_clip_eps``,
    ``max`` of clipped and unclipped Huber losses, Huber delta 10 as in their code).
    ``ppo_epochs`` epochs of ``num_minibatches`` shuffled minibatches over the ``T * E`` samples
    (each with all ``N`` agents), all inside ``lax.scan``; separate Adam optimisers for actor
@@ -345,7 +345,7 @@ def make_mappo(cfg: AlgoConfig, spec: EnvSpec, total_steps: int, *, num_envs: in
                  "clip_fraction": jnp.mean(jnp.abs(jnp.exp(log_ratio) - 1.0) > cfg.clip_eps),
                  # Schulman's unbiased, non-negative estimator of KL(old || new)
                  "approx_kl": jnp.mean(jnp.expm1(log_ratio) - log_ratio)}
-        return surrogate - cfg.entropy_coef * entropy, stats
+        return surrogate - cfg.ppo_entropy_coef * entropy, stats
 
     def critic_loss_fn(params, b: Batch):
         return jnp.mean(clipped_value_loss(value(params, b.obs), b.old_values, b.targets,
