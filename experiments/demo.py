@@ -42,10 +42,11 @@ def main() -> None:
         dist = np.asarray(traj["distance"])
         energy = np.asarray(traj["energy"])
         ret = np.asarray(traj["reward"]).sum(0)
-        sizes = np.bincount(np.asarray(traj["assignment"]), minlength=env.num_targets)
+        sizes = np.bincount(np.asarray(traj["initial_assignment"]), minlength=env.num_targets)
         print(f"\n[{name} policy] episode in {seconds:.2f} s (incl. compile)")
         print(f"  formation sizes: {sizes.tolist()}")
-        print(f"  mean AUV-target distance: start {dist[0].mean():7.1f} m, "
+        start_distance = np.asarray(traj["initial_distance"])
+        print(f"  mean AUV-target distance: start {start_distance.mean():7.1f} m, "
               f"middle {dist[len(dist) // 2].mean():7.1f} m, end {dist[-1].mean():7.1f} m")
         print(f"  mean episode return per AUV: {ret.mean():9.1f}")
         print(f"  remaining system energy at the end: {energy[-1].sum() / 1e3:8.1f} kJ")

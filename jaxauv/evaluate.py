@@ -43,41 +43,10 @@ from jaxauv.env.dynamics import NUM_ACTIONS
 from jaxauv.env.observation import POSITION_SCALE
 from jaxauv.env.tracking import TrackingEnv
 from jaxauv.env.types import EnvParams, EnvState
-from jaxauv.hsarl import tracking_state
-from jaxauv.rollout import Policy
+from jaxauv.rollout import HSARL_RECORD_FIELDS, RECORD_FIELDS, Policy, rollout  # noqa: F401 (re-exported: the record this module scores)
 
 if TYPE_CHECKING:
     from jaxauv.algos.common import Algorithm
-
-#: The record of :func:`record_episodes`. Step ``t`` holds the state *after* the ``t``-th
-#: decision (``t = 0 .. T-1``) and the actions taken in it. ``E`` environments, ``T`` steps,
-#: ``N`` AUVs, ``M`` targets.
-RECORD_FIELDS: dict[str, str] = {
-    "auv_pos": "float32 [E, T, N, 3] AUV positions, m (z up, surface z = 0)",
-    "auv_vel": "float32 [E, T, N, 3] AUV ground velocities, m/s",
-    "target_pos": "float32 [E, T, M, 3] target positions, m",
-    "target_vel": "float32 [E, T, M, 3] target velocities, m/s",
-    "actions": "int32 [E, T, N] actions taken (0-5 thrust along an axis, 6 stay)",
-    "distance": "float32 [E, T, N] distance of each AUV to its assigned target, m",
-    "velocity_difference": "float32 [E, T, N] |v_auv - v_target| for the assigned target, m/s",
-    "energy": "float32 [E, T, N] energy remaining after the step, J",
-    "energy_used": "float32 [E, T, N] energy drawn in the step, J",
-    "reward": "float32 [E, T, N] reward of the step (Eq. 24-30, environment units)",
-    "assignment": "int32 [E, T, N] assigned target index: AUVs sharing it form a formation",
-    "alive": "bool [E, T, N] AUV alive",
-    "initial_energy": "float32 [E, N] energy at reset, J",
-    "initial_distance": "float32 [E, N] distance to the assigned target at reset, m",
-}
-#: what an HSARL environment (:class:`jaxauv.hsarl.HSARLWrapper`) adds to the record, per step
-HSARL_RECORD_FIELDS: dict[str, str] = {
-    "messages_sent": "int32 [E, T] acoustic messages sent",
-    "messages_lost": "int32 [E, T] messages lost (channel, range, dead receiver)",
-    "bytes_sent": "float32 [E, T] bytes sent",
-    "gc_staleness_mean": "float32 [E, T] mean age of the global controller's records, s",
-    "lc_staleness_mean": "float32 [E, T] mean age of each AUV's record at its LC, s",
-    "replanned": "bool [E, T] the global controller re-planned the formations",
-    "coverage": "bool [E, T] every target held by an alive AUV",
-}
 
 #: Default bin edges of the distance distribution: 0-1000 m in 20 m bins (0.02 normalised).
 DISTANCE_EDGES = np.linspace(0.0, 1000.0, 51)
@@ -117,39 +86,11 @@ def learned_policy(algo: Algorithm, algo_state: Any) -> LearnedPolicy:
     return LearnedPolicy(algo.act, algo_state)
 
 
-def _episode(env: TrackingEnv, params: EnvParams, policy: Policy, key: jax.Array,
-             num_steps: int) -> dict[str, jax.Array]:
-    k_reset, k_run = jax.random.split(key)
-    obs, state = env.reset(k_reset, params)
-
-    def body(carry, k):
-        obs, state = carry
-        k_act, k_env = jax.random.split(k)
-        actions = jnp.asarray(policy(k_act, obs, tracking_state(state)), jnp.int32)
-        obs, state, reward, _, info = env.step(k_env, state, actions, params)
-        es = tracking_state(state)
-        out = {"auv_pos": es.auv_pos, "auv_vel": es.auv_vel,
-               "target_pos": es.target_pos, "target_vel": es.target_vel,
-               "reward": reward}
-        for name in ("actions", "distance", "velocity_difference", "energy", "energy_used",
-                     "assignment", "alive"):
-            out[name] = info[name]
-        out.update({name: info[name] for name in HSARL_RECORD_FIELDS if name in info})
-        return (obs, state), out
-
-    _, record = jax.lax.scan(body, (obs, state), jax.random.split(k_run, num_steps))
-    state = tracking_state(state)
-    record["initial_energy"] = state.energy
-    record["initial_distance"] = jnp.linalg.norm(
-        state.auv_pos - state.target_pos[state.assignment], axis=-1)
-    return record
-
-
 @functools.partial(jax.jit, static_argnames=("env", "num_envs", "num_steps"))
 def _record(env: TrackingEnv, params: EnvParams, policy: Any, key: jax.Array, num_envs: int,
             num_steps: int) -> dict[str, jax.Array]:
     keys = jax.random.split(key, num_envs)
-    return jax.vmap(lambda k: _episode(env, params, policy, k, num_steps))(keys)
+    return jax.vmap(lambda k: rollout(env, params, policy, k, num_steps))(keys)
 
 
 def record_episodes(env: TrackingEnv, params: EnvParams, policy: Policy, key: jax.Array,
@@ -630,8 +571,18 @@ def _policy_summary(records: list[dict[str, np.ndarray]], params: EnvParams,
     }
 
 
+#: base seed of the evaluation episodes (the trainer's final evaluation and `jaxauv evaluate`)
+EVALUATION_SEED = 2**20 + 1
+
+
+def evaluation_key(seed: int, base: int = EVALUATION_SEED) -> jax.Array:
+    """The evaluation key of the sweep member with training seed ``seed``: the trainer's final
+    evaluation and :func:`evaluate_run` run the episodes of ``split(key, num_envs)`` from it."""
+    return jax.random.fold_in(jax.random.PRNGKey(base), seed)
+
+
 def evaluate_run(path: Any, num_envs: int | None = None, references: bool = False,
-                 settle_steps: int | None = None, seed: int = 2**20 + 1) -> dict[str, Any]:
+                 settle_steps: int | None = None, seed: int = EVALUATION_SEED) -> dict[str, Any]:
     """Evaluate the trained policies of a run directory with every metric of this module.
 
     Each member (seed) runs ``num_envs`` greedy episodes (default: the run's ``eval_envs``) of
@@ -652,8 +603,7 @@ def evaluate_run(path: Any, num_envs: int | None = None, references: bool = Fals
     task_params = env.env_params(params)  # EnvParams (params: HSARLParams under HSARL)
     cfg = run.config
     num_envs = cfg.eval_envs if num_envs is None else num_envs
-    base = jax.random.PRNGKey(seed)
-    keys = [jax.random.fold_in(base, int(s)) for s in run.members.seed]
+    keys = [evaluation_key(int(s), seed) for s in run.members.seed]
     records = [jax.device_get(record_episodes(env, params, learned_policy(
         algo, results.member_state(carry.algo, m)), keys[m], num_envs)) for m in range(len(keys))]
     out: dict[str, Any] = {"run": str(run.path), "algo": cfg.algo.name, "scenario": cfg.scenario,

@@ -1,7 +1,10 @@
 """Episode pictures and media (paper Fig. 8 analogue): 3D phase panels with a current slice, an
 animated GIF / MP4, and a long-format CSV for external viewers (ParaView, Blender).
 
-Every function takes a trajectory dict of arrays looked up by key name (numpy or JAX):
+Every function takes the episode record of :func:`jaxauv.rollout.rollout` (or, batched, of
+:func:`jaxauv.evaluate.record_episodes`): per-step arrays ``[T, ...]`` plus the reset row
+``initial_*``, put together into ``T + 1`` states. Any other trajectory dict of arrays, looked
+up by key name (numpy or JAX), works too:
 
 * ``auv_pos [T+1, N, 3]`` and ``target_pos [T+1, M, 3]`` in m (``z`` up, surface ``z = 0``),
   row ``k`` the state after ``k`` decision steps (row 0: the reset state);
@@ -11,9 +14,8 @@ Every function takes a trajectory dict of arrays looked up by key name (numpy or
 * optional ``auv_vel [T+1 | T, N, 3]`` and ``target_vel [T+1 | T, M, 3]`` in m/s (CSV only; a
   ``[T, ...]`` record is aligned with steps ``1..T`` and step 0 is written as NaN).
 
-This is what :func:`jaxauv.rollout.rollout` returns. Batched records with a leading environment
-axis (``auv_pos [E, T+1, N, 3]``, ``assignment [E, N]`` ...) are accepted with
-``env_index=e``, which picks one episode.
+Batched records with a leading environment axis (``auv_pos [E, T(+1), N, 3]``, ``assignment
+[E, N]`` ...) are accepted with ``env_index=e``, which picks one episode.
 
 Time: step ``k`` is at ``k * dt`` seconds, ``dt`` the decision interval
 (:attr:`jaxauv.env.types.EnvConfig.decision_dt`, 2 s by default).
@@ -115,14 +117,20 @@ def _episode(traj: dict, env_index: int | None) -> _Episode:
         a = np.asarray(traj[name])
         return a[env_index] if batched else a
 
-    auv = pick("auv_pos").astype(np.float32)
+    if "initial_auv_pos" in traj:  # the episode record: steps 1..T plus the reset row
+        def pick_steps(name: str) -> np.ndarray:
+            return np.concatenate([pick("initial_" + name)[None], pick(name)])
+    else:
+        pick_steps = pick
+    auv = pick_steps("auv_pos").astype(np.float32)
     rows = auv.shape[0]
     vel = {name: None if name not in traj
-           else _per_step(pick(name).astype(np.float32), rows, 2, name, np.nan)
+           else _per_step(pick_steps(name).astype(np.float32), rows, 2, name, np.nan)
            for name in ("auv_vel", "target_vel")}
     return _Episode(
-        auv=auv, target=pick("target_pos").astype(np.float32),
-        formation=_per_step(pick("assignment").astype(np.int64), rows, 1, "assignment", "first"),
+        auv=auv, target=pick_steps("target_pos").astype(np.float32),
+        formation=_per_step(pick_steps("assignment").astype(np.int64), rows, 1, "assignment",
+                            "first"),
         auv_vel=vel["auv_vel"], target_vel=vel["target_vel"])
 
 

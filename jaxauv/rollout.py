@@ -1,5 +1,6 @@
-"""Jitted single-episode rollouts and three reference policies: random, axis pursuit and a
-scripted tracking controller (the non-learning baseline of the evaluation)."""
+"""The one episode loop of jaxauv (:func:`rollout`, its record :data:`RECORD_FIELDS`) and three
+reference policies: random, axis pursuit and a scripted tracking controller (the non-learning
+baseline of the evaluation)."""
 
 from __future__ import annotations
 
@@ -12,9 +13,48 @@ from jaxauv.env.dynamics import ACTION_DIRECTIONS, NUM_ACTIONS, STAY
 from jaxauv.env.reward import pairwise_distances
 from jaxauv.env.tracking import TrackingEnv
 from jaxauv.env.types import EnvParams, EnvState
+from jaxauv.hsarl import tracking_state
 
 #: ``policy(key, obs [N, obs_dim], state) -> int32 actions [N]``
 Policy = Callable[[jax.Array, jnp.ndarray, EnvState], jnp.ndarray]
+
+
+#: The episode record (:func:`rollout`; :func:`jaxauv.evaluate.record_episodes` adds the leading
+#: ``E``). Step ``t`` holds the state *after* the ``t``-th decision (``t = 0 .. T-1``) and the
+#: actions taken in it; ``initial_*`` is the reset row (the state before the first decision).
+#: ``E`` environments, ``T`` steps, ``N`` AUVs, ``M`` targets.
+RECORD_FIELDS: dict[str, str] = {
+    "auv_pos": "float32 [E, T, N, 3] AUV positions, m (z up, surface z = 0)",
+    "auv_vel": "float32 [E, T, N, 3] AUV ground velocities, m/s",
+    "target_pos": "float32 [E, T, M, 3] target positions, m",
+    "target_vel": "float32 [E, T, M, 3] target velocities, m/s",
+    "actions": "int32 [E, T, N] actions taken (0-5 thrust along an axis, 6 stay)",
+    "distance": "float32 [E, T, N] distance of each AUV to its assigned target, m",
+    "velocity_difference": "float32 [E, T, N] |v_auv - v_target| for the assigned target, m/s",
+    "energy": "float32 [E, T, N] energy remaining after the step, J",
+    "energy_used": "float32 [E, T, N] energy drawn in the step, J",
+    "reward": "float32 [E, T, N] reward of the step (Eq. 24-30, environment units)",
+    "assignment": "int32 [E, T, N] assigned target index: AUVs sharing it form a formation",
+    "alive": "bool [E, T, N] AUV alive",
+    "initial_auv_pos": "float32 [E, N, 3] AUV positions at reset, m",
+    "initial_auv_vel": "float32 [E, N, 3] AUV velocities at reset, m/s",
+    "initial_target_pos": "float32 [E, M, 3] target positions at reset, m",
+    "initial_target_vel": "float32 [E, M, 3] target velocities at reset, m/s",
+    "initial_energy": "float32 [E, N] energy at reset, J",
+    "initial_assignment": "int32 [E, N] assignment at reset",
+    "initial_alive": "bool [E, N] AUV alive at reset",
+    "initial_distance": "float32 [E, N] distance to the assigned target at reset, m",
+}
+#: what an HSARL environment (:class:`jaxauv.hsarl.HSARLWrapper`) adds to the record, per step
+HSARL_RECORD_FIELDS: dict[str, str] = {
+    "messages_sent": "int32 [E, T] acoustic messages sent",
+    "messages_lost": "int32 [E, T] messages lost (channel, range, dead receiver)",
+    "bytes_sent": "float32 [E, T] bytes sent",
+    "gc_staleness_mean": "float32 [E, T] mean age of the global controller's records, s",
+    "lc_staleness_mean": "float32 [E, T] mean age of each AUV's record at its LC, s",
+    "replanned": "bool [E, T] the global controller re-planned the formations",
+    "coverage": "bool [E, T] every target held by an alive AUV",
+}
 
 
 def random_policy(env: TrackingEnv) -> Policy:
@@ -111,12 +151,22 @@ def scripted_policy(env: TrackingEnv, params: EnvParams, approach_gain: float = 
 
 
 def rollout(env: TrackingEnv, params: EnvParams, policy: Policy, key: jax.Array,
-            num_steps: int | None = None) -> dict:
-    """Run one episode (no auto-reset) and return its trajectory.
+            num_steps: int | None = None) -> dict[str, jax.Array]:
+    """Run one episode (no auto-reset) and record it: the one episode record of jaxauv.
 
-    Returns a dict of arrays: ``auv_pos [T+1, N, 3]``, ``target_pos [T+1, M, 3]``, ``reward``,
-    ``distance``, ``velocity_difference``, ``energy`` ``[T, N]``, ``actions`` int32 ``[T, N]``,
-    ``assignment [N]``. Jit it with ``jax.jit(rollout, static_argnums=(0, 2, 4))`` or wrap.
+    Every episode jaxauv runs for a metric or a picture comes from this loop: the trainer's final
+    evaluation, :func:`jaxauv.evaluate.record_episodes` (``jaxauv evaluate``, vmapped),
+    the resilience sweep and, through ``record.npz``, the renderer and the notebooks.
+
+    Keys: ``split(key)`` gives the reset key (the one :func:`jaxauv.render.episode_current_sampler`
+    re-runs the current from) and the key of the steps; step ``t`` splits its key into the
+    policy's and the environment's. ``env`` may be a :class:`TrackingEnv` or an
+    :class:`jaxauv.hsarl.HSARLWrapper` (the policy gets the tracking task's state either way).
+
+    Returns the fields of :data:`RECORD_FIELDS` (without the leading ``E``): per step
+    ``[T, ...]`` (step ``t`` the state after decision ``t``) and the reset row ``initial_*``;
+    under HSARL also :data:`HSARL_RECORD_FIELDS`. Jit it with
+    ``jax.jit(rollout, static_argnums=(0, 2, 4))`` or wrap it.
     """
     steps = env.env_config.episode_length if num_steps is None else num_steps
     k_reset, k_run = jax.random.split(key)
@@ -125,15 +175,24 @@ def rollout(env: TrackingEnv, params: EnvParams, policy: Policy, key: jax.Array,
     def body(carry, k):
         obs, state = carry
         k_act, k_env = jax.random.split(k)
-        actions = policy(k_act, obs, state)
+        actions = jnp.asarray(policy(k_act, obs, tracking_state(state)), jnp.int32)
         obs, state, reward, _, info = env.step(k_env, state, actions, params)
-        out = {"auv_pos": state.auv_pos, "target_pos": state.target_pos, "reward": reward,
-               "distance": info["distance"], "velocity_difference": info["velocity_difference"],
-               "energy": state.energy, "actions": actions}
+        es = tracking_state(state)
+        out = {"auv_pos": es.auv_pos, "auv_vel": es.auv_vel, "target_pos": es.target_pos,
+               "target_vel": es.target_vel, "reward": reward}
+        out.update({name: info[name] for name in ("actions", "distance", "velocity_difference",
+                                                   "energy", "energy_used", "assignment",
+                                                   "alive")})
+        out.update({name: info[name] for name in HSARL_RECORD_FIELDS if name in info})
         return (obs, state), out
 
-    _, traj = jax.lax.scan(body, (obs, state), jax.random.split(k_run, steps))
-    traj["auv_pos"] = jnp.concatenate([state.auv_pos[None], traj["auv_pos"]])
-    traj["target_pos"] = jnp.concatenate([state.target_pos[None], traj["target_pos"]])
-    traj["assignment"] = state.assignment
-    return traj
+    _, record = jax.lax.scan(body, (obs, state), jax.random.split(k_run, steps))
+    start = tracking_state(state)
+    record.update(
+        initial_auv_pos=start.auv_pos, initial_auv_vel=start.auv_vel,
+        initial_target_pos=start.target_pos, initial_target_vel=start.target_vel,
+        initial_energy=start.energy, initial_assignment=start.assignment,
+        initial_alive=start.alive,
+        initial_distance=jnp.linalg.norm(start.auv_pos - start.target_pos[start.assignment],
+                                         axis=-1))
+    return record

@@ -35,9 +35,9 @@ from jaxauv.config import TrainConfig
 from jaxauv.env import LogWrapper, VecEnv
 from jaxauv.env.observation import POSITION_SCALE
 from jaxauv.env.scenarios import make as make_env
-from jaxauv.evaluate import steady_state
+from jaxauv.evaluate import evaluation_key, steady_state
 from jaxauv.hsarl import HSARLConfig, HSARLWrapper, LinkParams, tracking_state
-from jaxauv.rollout import scripted_policy
+from jaxauv.rollout import rollout, scripted_policy
 
 #: metrics the trainer records every iteration, each ``[members, iterations]`` in the results;
 #: the algorithm's own (the keys of its ``update`` metrics: losses, entropy, ...) follow them.
@@ -85,11 +85,14 @@ class Trainer(NamedTuple):
         chunk: ``(Carry, hp) -> (Carry, metrics {name: float32 [iterations_per_chunk]})``.
         train: ``(key, hp) -> (Carry, metrics {name: [num_iterations]})``: the whole run.
         evaluate: ``(Carry, key, policy=0) -> {"distance", "alive": [E, T, N], "return":
-            [E, N]}``: one episode in each of ``eval_envs`` fresh environments with the greedy
-            policy (``policy`` 0), the uniform random policy (1) or the scripted controller (2;
+            [E, N]}``: one episode (:func:`jaxauv.rollout.rollout`, the episode of
+            ``split(key, eval_envs)[e]``, as :func:`jaxauv.evaluate.record_episodes` runs it) in
+            each of ``eval_envs`` fresh environments with the greedy policy (``policy`` 0), the
+            uniform random policy (1) or the scripted controller (2;
             :func:`jaxauv.rollout.scripted_policy`): each AUV's distance to its target (m) and
             liveness at every step, and its episode return (environment reward units,
-            unscaled). :func:`run` scores them with :func:`jaxauv.evaluate.steady_state`.
+            unscaled). :func:`run` scores them with :func:`jaxauv.evaluate.steady_state` on the
+            keys of :func:`jaxauv.evaluate.evaluation_key`.
         hparams: the config's :class:`HParams` (one member).
     """
 
@@ -148,9 +151,9 @@ def make_train(cfg: TrainConfig) -> Trainer:
             return tracking_state(log_state.env_state)
     spec = EnvSpec(env.num_agents, env.obs_dim, env.num_actions, base_env.layout)
     # on-policy algorithms size their rollout storage: update_every steps of num_envs envs
-    rollout = {"num_envs": cfg.num_envs, "rollout_length": cfg.update_every} \
+    storage = {"num_envs": cfg.num_envs, "rollout_length": cfg.update_every} \
         if cfg.algo.on_policy else {}
-    algo = REGISTRY[cfg.algo.name](cfg.algo, spec, cfg.total_steps, **rollout)
+    algo = REGISTRY[cfg.algo.name](cfg.algo, spec, cfg.total_steps, **storage)
 
     def init(key: jax.Array, hp: HParams) -> Carry:
         k_algo, k_env, key = jax.random.split(key, 3)
@@ -206,30 +209,21 @@ def make_train(cfg: TrainConfig) -> Trainer:
         carry, metrics = jax.lax.scan(lambda c, _: chunk(c, hp), init(key, hp), None, cfg.chunks)
         return carry, jax.tree.map(lambda x: x.reshape(-1), metrics)
 
-    scripted = jax.vmap(scripted_policy(base_env, base_env.env_params(params)))
+    scripted = scripted_policy(base_env, base_env.env_params(params))
 
     def evaluate(carry: Carry, key: jax.Array, policy: jax.Array | int = 0):
-        keys = jax.random.split(key, cfg.eval_envs + 1)
-        obs, state = jax.vmap(base_env.reset, in_axes=(0, None))(keys[1:], params)
+        def choose(k, obs, state):
+            # one traced program for the three policies: compiled once, run for each; each is
+            # what jaxauv evaluate runs (LearnedPolicy, random_policy, scripted_policy)
+            greedy = algo.act(carry.algo, obs[None], k, False, state.step)[0]
+            options = jnp.stack([greedy, jax.random.randint(k, greedy.shape, 0, env.num_actions),
+                                 scripted(k, obs, state)])
+            return options[policy]
 
-        def step(c, k):
-            obs, state, ret = c
-            k_act, k_env = jax.random.split(k)
-            # one traced program for the three policies: compiled once, run for each
-            greedy = algo.act(carry.algo, obs, k_act, False, carry.step)
-            options = jnp.stack([
-                greedy, jax.random.randint(k_act, greedy.shape, 0, env.num_actions),
-                scripted(jax.random.split(k_act, cfg.eval_envs), obs, tracking_state(state))])
-            actions = options[policy]
-            obs, state, rewards, _, info = jax.vmap(base_env.step, in_axes=(0, 0, 0, None))(
-                jax.random.split(k_env, cfg.eval_envs), state, actions, params)
-            return (obs, state, ret + rewards), (info["distance"], info["alive"])
-
-        (_, _, ret), (distance, alive) = jax.lax.scan(
-            step, (obs, state, jnp.zeros_like(obs[..., 0])),
-            jax.random.split(keys[0], cfg.episode_length))
-        return {"distance": jnp.swapaxes(distance, 0, 1), "alive": jnp.swapaxes(alive, 0, 1),
-                "return": ret}
+        record = jax.vmap(lambda k: rollout(base_env, params, choose, k, cfg.episode_length))(
+            jax.random.split(key, cfg.eval_envs))
+        return {"distance": record["distance"], "alive": record["alive"],
+                "return": record["reward"].sum(1)}
 
     hp = HParams(lr=jnp.float32(cfg.algo.lr), tau=jnp.float32(cfg.algo.tau))
     return Trainer(init, chunk, train, evaluate, hp)
@@ -454,7 +448,10 @@ def run(cfg: TrainConfig, out: str | Path | None = None, resume: bool = False,
     bar.close()
     evaluation: dict[str, np.ndarray] = {}
     if end == cfg.chunks:
-        eval_keys = jax.vmap(lambda k: jax.random.fold_in(k, 2**20))(keys)
+        # the keys of `jaxauv evaluate`: the trainer's scores are its numbers for the same
+        # number of episodes (one source: jaxauv.rollout.rollout)
+        eval_keys = jax.device_put(np.stack([np.asarray(evaluation_key(int(s)))
+                                             for s in members.seed]), place)
         env, params = env_for(cfg)
         preset = float(env.env_params(params).best_track_distance)
         for index, prefix in enumerate(("", "random_", "scripted_")):

@@ -164,10 +164,20 @@ def test_recording_shapes(recording):
     env, _, rec = recording
     e, t, n, m = 2, 20, env.num_agents, env.num_targets
     shapes = {"auv_pos": (e, t, n, 3), "auv_vel": (e, t, n, 3), "target_pos": (e, t, m, 3),
-              "target_vel": (e, t, m, 3), "initial_energy": (e, n), "initial_distance": (e, n)}
+              "target_vel": (e, t, m, 3), "initial_energy": (e, n), "initial_distance": (e, n),
+              "initial_auv_pos": (e, n, 3), "initial_auv_vel": (e, n, 3),
+              "initial_target_pos": (e, m, 3), "initial_target_vel": (e, m, 3),
+              "initial_assignment": (e, n), "initial_alive": (e, n)}
     assert set(rec) == set(ev.RECORD_FIELDS)
     for name, value in rec.items():
         assert value.shape == shapes.get(name, (e, t, n)), name
+    # the reset row is the state one decision before step 0 (AUVs move <= 2.5 m/s x 2 s)
+    mine = np.take_along_axis(rec["initial_target_pos"], rec["initial_assignment"][..., None],
+                              axis=1)
+    np.testing.assert_allclose(rec["initial_distance"],
+                               np.linalg.norm(rec["initial_auv_pos"] - mine, axis=-1), rtol=1e-5)
+    step = np.linalg.norm(rec["auv_pos"][:, 0] - rec["initial_auv_pos"], axis=-1)
+    assert (step > 0).all() and (step <= 2.5 * 2.0 + 1e-3).all()
     assert rec["actions"].dtype == np.int32 and rec["alive"].dtype == bool
     assert np.all((rec["actions"] >= 0) & (rec["actions"] < NUM_ACTIONS))
     # each env has its own episode; the assignment is fixed within it

@@ -66,6 +66,23 @@ def test_report_tables_parse_and_figures_open(paper_out):
     assert (run_figures / "trajectories_learned.csv").stat().st_size > 1000
 
 
+def test_trainer_evaluation_is_jaxauv_evaluate(paper_out):
+    """One source per metric: the trainer's final evaluation (evaluation.json) and `jaxauv
+    evaluate` (episodes.json, same number of episodes) run the same episodes on the same keys,
+    so they score every member alike."""
+    import json
+
+    run = paper_out[0] / "runs" / "dsbm_4v2_current-off"
+    trainer = json.loads((run / "evaluation.json").read_text())
+    episodes = json.loads((run / "episodes.json").read_text())
+    for policy, prefix in (("learned", ""), ("scripted", "scripted_"), ("random", "random_")):
+        members = episodes[policy]["members"]
+        np.testing.assert_allclose(trainer[prefix + "distance"],
+                                   [m["distance_final_m"] for m in members], rtol=1e-4)
+        np.testing.assert_allclose(trainer[prefix + "accuracy"],
+                                   [m["tracking_accuracy"] for m in members], atol=1e-6)
+
+
 def test_plot_command_draws_a_runs_figures(paper_out, capsys):
     from jaxauv import cli
 

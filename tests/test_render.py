@@ -118,35 +118,45 @@ def _read_csv(path):
     return rows[0], rows[1:]
 
 
+def _states(traj: dict, name: str) -> np.ndarray:
+    """``[T+1, ...]``: a record's reset row, then its steps."""
+    return np.concatenate([traj["initial_" + name][None], traj[name]])
+
+
 def test_csv_rows_columns_and_positions_round_trip(episode, tmp_path):
     env, _, _, traj, _ = episode
     n, m = env.num_agents, env.num_targets
     header, rows = _read_csv(render.export_csv(traj, tmp_path / "e.csv",
                                                dt=env.env_config.decision_dt))
-    assert header == ["step", "time_s", "kind", "id", "formation", "x", "y", "z"]
-    assert len(rows) == (STEPS + 1) * (n + m) and all(len(r) == 8 for r in rows)
+    assert header == ["step", "time_s", "kind", "id", "formation", "x", "y", "z", "vx", "vy",
+                      "vz"]
+    assert len(rows) == (STEPS + 1) * (n + m) and all(len(r) == 11 for r in rows)
     xyz = np.asarray([r[5:8] for r in rows], np.float32).reshape(STEPS + 1, n + m, 3)
-    np.testing.assert_array_equal(xyz[:, :n], traj["auv_pos"])
-    np.testing.assert_array_equal(xyz[:, n:], traj["target_pos"])
+    # row 0 is the record's reset row, rows 1..T its steps
+    np.testing.assert_array_equal(xyz[:, :n], _states(traj, "auv_pos"))
+    np.testing.assert_array_equal(xyz[:, n:], _states(traj, "target_pos"))
+    vel = np.asarray([r[8:11] for r in rows], np.float32).reshape(STEPS + 1, n + m, 3)
+    np.testing.assert_array_equal(vel[:, :n], _states(traj, "auv_vel"))
     last = rows[-1]
     assert last[:5] == [str(STEPS), f"{STEPS * env.env_config.decision_dt:g}", "target",
                         str(m - 1), str(m - 1)]
     formation = np.asarray([r[4] for r in rows[:n]], int)
-    np.testing.assert_array_equal(formation, traj["assignment"])
+    np.testing.assert_array_equal(formation, traj["initial_assignment"])
 
 
 def test_csv_of_a_batched_record_with_velocities(episode, tmp_path):
     _, _, _, traj, _ = episode
-    batched = {"auv_pos": np.stack([traj["auv_pos"], traj["auv_pos"] + 1.0]),
-               "target_pos": np.stack([traj["target_pos"]] * 2),
-               "assignment": np.stack([traj["assignment"]] * 2),
+    positions = _states(traj, "auv_pos")  # a plain [T+1] trajectory, not a record
+    batched = {"auv_pos": np.stack([positions, positions + 1.0]),
+               "target_pos": np.stack([_states(traj, "target_pos")] * 2),
+               "assignment": np.stack([traj["initial_assignment"]] * 2),
                "auv_vel": np.ones((2, STEPS, 4, 3), np.float32),  # steps 1..T only
                "target_vel": np.zeros((2, STEPS + 1, 2, 3), np.float32)}
     with pytest.raises(ValueError, match="pass env_index"):
         render.export_csv(batched, tmp_path / "b.csv")
     header, rows = _read_csv(render.export_csv(batched, tmp_path / "b.csv", env_index=1))
     assert header[-3:] == ["vx", "vy", "vz"] and all(len(r) == 11 for r in rows)
-    assert float(rows[0][5]) == pytest.approx(traj["auv_pos"][0, 0, 0] + 1.0)
+    assert float(rows[0][5]) == pytest.approx(positions[0, 0, 0] + 1.0)
     assert np.isnan(float(rows[0][8])) and float(rows[6][8]) == 1.0  # AUV 0 at steps 0, 1
 
 
@@ -161,7 +171,7 @@ def test_current_sampler_gives_finite_slices_and_is_order_independent(episode):
     # the reset key of rollout(..., key) is split(key)[0]: same start as the recorded episode
     reset_key = jax.random.split(key)[0]
     start = jax.jit(lambda k: env.reset(k, params)[1].auv_pos)(reset_key)
-    np.testing.assert_array_equal(start, traj["auv_pos"][0])
+    np.testing.assert_array_equal(start, traj["initial_auv_pos"])
     # a fresh sampler asked in time order agrees with the cached one asked out of order
     current0 = render._reset_current(env, reset_key, params)
     fresh = render.current_sampler(env, params, current0)
