@@ -109,9 +109,9 @@ def test_whole_run_is_one_jitted_function():
 SHARDED = textwrap.dedent("""
     import jax, numpy as np
     from jaxauv import train
-    from jaxauv.config import SweepConfig, budget
+    from jaxauv.config import HierarchyConfig, SweepConfig, budget
     assert len(jax.devices()) == 2
-    cfg = budget("smoke", sweep=SweepConfig(seeds=2, lr=(3e-3, 1e-3)))
+    cfg = budget("smoke", sweep=SweepConfig(seeds=2, lr=(3e-3, 1e-3)), hsarl=HIERARCHY)
     members, keys, hp = train.sweep_members(cfg)
     plain, sharded = train.compiled_sweep(cfg, shard=False), train.compiled_sweep(cfg, shard=True)
     start = plain.init(keys, hp)
@@ -133,10 +133,13 @@ SHARDED = textwrap.dedent("""
 
 
 @pytest.mark.slow  # two compiles of the sweep in a 2-device subprocess: `make test-all`
-def test_sharded_sweep_equals_unsharded():
+@pytest.mark.parametrize("hierarchy", ["HierarchyConfig()",  # the plain task
+                                       "HierarchyConfig(enabled=True, failures=1)"])  # HSARL
+def test_sharded_sweep_equals_unsharded(hierarchy):
     env = {**os.environ, "XLA_FLAGS": "--xla_force_host_platform_device_count=2",
            "JAX_PLATFORMS": "cpu"}
-    proc = subprocess.run([sys.executable, "-c", SHARDED], env=env, capture_output=True,
+    script = SHARDED.replace("hsarl=HIERARCHY", f"hsarl={hierarchy}")
+    proc = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True,
                           text=True, timeout=600)
     assert "SHARDED_OK" in proc.stdout, proc.stderr[-3000:]
 
