@@ -47,3 +47,48 @@ def restore(directory: Path, carry: Any, metrics: dict[str, np.ndarray]
                 "the version that wrote it, or start a fresh run in another output directory"
             ) from err
     return step, tree["carry"], {k: np.asarray(v) for k, v in tree["metrics"].items()}
+
+
+def restore_without(directory: Path, carry: Any, skip: list[tuple[str, ...]]) -> Any:
+    """The latest checkpoint's carry, shaped like the template ``carry``, without reading the
+    subtrees at the key paths ``skip`` (e.g. ``("carry", "algo", "buffer")``; absent paths are
+    ignored): their leaves come back as zeros with only the leading (member) axis. Raises
+    ``ValueError`` when ``directory`` holds no checkpoint."""
+    with _manager(directory) as manager:
+        step = manager.latest_step()
+    if step is None:
+        raise ValueError(f"{directory} holds no checkpoint to restore")
+    saved = ocp.tree.serialize_tree({"carry": carry}, keep_empty_nodes=True)
+    kept = ocp.tree.to_flat_dict(saved)
+    dropped = {path: leaf for path, leaf in kept.items()
+               if any(path[:len(prefix)] == prefix for prefix in skip)}
+    wanted = saved
+    for prefix in skip:  # drop the skipped subtrees (dict levels) from a copy of the tree
+        wanted = _without(wanted, prefix)
+    restore_args = jax.tree.map(lambda x: ocp.ArrayRestoreArgs(sharding=x.sharding), wanted)
+    item = jax.tree.map(ocp.utils.to_shape_dtype_struct, wanted)
+    path = Path(directory).absolute() / str(step) / "default"
+    restored = ocp.PyTreeCheckpointer().restore(path, args=ocp.args.PyTreeRestore(
+        item=item, restore_args=restore_args, partial_restore=True))
+    flat = ocp.tree.to_flat_dict(restored)
+    flat.update({p: np.zeros(leaf.shape[:1], leaf.dtype) for p, leaf in dropped.items()})
+    # orbax names a leaf by its key path (attribute, dict key or index, as strings)
+    paths, treedef = jax.tree_util.tree_flatten_with_path({"carry": carry})
+    return jax.tree.unflatten(treedef, [flat[tuple(_key_name(k) for k in path)]
+                                        for path, _ in paths])["carry"]
+
+
+def _key_name(key: Any) -> str:
+    for attribute in ("name", "key", "idx"):  # GetAttrKey, DictKey, SequenceKey
+        if hasattr(key, attribute):
+            return str(getattr(key, attribute))
+    raise TypeError(f"unexpected pytree key {key!r}")
+
+
+def _without(tree: dict, path: tuple[str, ...]) -> dict:
+    """A copy of the nested dict ``tree`` without the entry at ``path`` (if there is one)."""
+    if not isinstance(tree, dict) or path[0] not in tree:
+        return tree
+    if len(path) == 1:
+        return {k: v for k, v in tree.items() if k != path[0]}
+    return {**tree, path[0]: _without(tree[path[0]], path[1:])}

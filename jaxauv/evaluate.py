@@ -598,7 +598,7 @@ def evaluate_run(path: Any, num_envs: int | None = None, references: bool = Fals
     from jaxauv.rollout import random_policy, scripted_policy
 
     run = results.load_run(path)
-    carry = results.restore_carry(run)
+    carry = results.restore_carry(run, policy_only=True)  # acting needs no replay buffer
     algo, env, params = results.algorithm(run)
     task_params = env.env_params(params)  # EnvParams (params: HSARLParams under HSARL)
     cfg = run.config

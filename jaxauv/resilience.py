@@ -161,7 +161,7 @@ def resilience_run(path: Any, link_losses: Sequence[float] = LINK_LOSSES,
     bad = [p for p in link_losses if not 0.0 <= p <= 1.0]
     if bad:
         raise ValueError(f"link_losses={list(link_losses)} is invalid: each must be in [0, 1]")
-    carry = results.restore_carry(run)
+    carry = results.restore_carry(run, policy_only=True)  # acting needs no replay buffer
     algo, env, _ = results.algorithm(run)
     policies = {"learned": [learned_policy(algo, results.member_state(carry.algo, m))
                             for m in range(len(run.members))],

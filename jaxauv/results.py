@@ -68,14 +68,25 @@ def load_run(path: str | Path) -> Run:
     return Run(path, cfg, members, metrics, evaluation)
 
 
-def restore_carry(run: Run) -> Any:
+#: fields of an algorithm's state that hold experience, not the policy (replay buffer, rollout)
+EXPERIENCE = ("buffer", "rollout")
+
+
+def restore_carry(run: Run, policy_only: bool = False) -> Any:
     """The trained :class:`jaxauv.train.Carry` of every member (leaves ``[M, ...]``) from the
-    run's latest checkpoint; ``ValueError`` if there is none."""
+    run's latest checkpoint; ``ValueError`` if there is none.
+
+    With ``policy_only`` the algorithm's experience (:data:`EXPERIENCE`: the replay buffer, 1.6
+    GB per 12v4 member, or the rollout) is not read: its leaves come back as zeros ``[M]``, which
+    is all acting greedily needs. Evaluations use it, so they fit beside a training run."""
     fns = train.compiled_sweep(run.config, shard=False)
     _, keys, hp = train.sweep_members(run.config)
     device = SingleDeviceSharding(jax.devices()[0])
     template = jax.tree.map(lambda x: jax.ShapeDtypeStruct(x.shape, x.dtype, sharding=device),
                             jax.eval_shape(fns.init, keys, hp))
+    if policy_only:
+        return checkpoint.restore_without(run.path / "checkpoints", template,
+                                          [("carry", "algo", name) for name in EXPERIENCE])
     shapes = jax.eval_shape(fns.chunk, template, hp)[1]
     metrics = {name: np.zeros((len(run.members), run.config.num_iterations), np.float32)
                for name in shapes}

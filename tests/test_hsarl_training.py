@@ -148,3 +148,25 @@ def test_paper_plans_the_resilience_comparison():
                      "dsbm_12v4_current-off_hsarl-global", "dsbm_12v4_current-off_hsarl-local"}
     local = next(j for j in jobs if j.ablation == "hsarl-local").command(Path("x"), "smoke", 2)
     assert "--hsarl" in local and local[local.index("--critic-scope") + 1] == "local"
+
+
+def test_policy_only_restore_reads_no_experience(hsarl_run):
+    """Evaluations restore the carry without its replay buffer: every other leaf equals the
+    full restore, the buffer's leaves are zeros with only the member axis."""
+    from jaxauv import results
+    from jaxauv.algos import Transition
+
+    out, _ = hsarl_run
+    run = results.load_run(out)
+    full = jax.tree_util.tree_flatten_with_path(results.restore_carry(run))[0]
+    lean = jax.tree_util.tree_flatten_with_path(results.restore_carry(run, policy_only=True))[0]
+    assert len(full) == len(lean)
+    buffers = 0
+    for (path, a), (other, b) in zip(full, lean, strict=True):
+        assert path == other
+        if ".algo.buffer" in jax.tree_util.keystr(path):
+            buffers += 1
+            assert b.shape == a.shape[:1] and not np.asarray(b).any()
+        else:
+            np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    assert buffers == len(Transition._fields) + 2  # one leaf per transition field, size, pos
