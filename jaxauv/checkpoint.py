@@ -15,7 +15,9 @@ import orbax.checkpoint as ocp
 
 
 def _manager(directory: Path) -> ocp.CheckpointManager:
-    options = ocp.CheckpointManagerOptions(max_to_keep=2, create=True)
+    # one checkpoint on disk: orbax commits a new one atomically before deleting the old, so a
+    # crash mid-save keeps the previous one (an 8-seed 12v4 carry is 8.5 GB on disk)
+    options = ocp.CheckpointManagerOptions(max_to_keep=1, create=True)
     return ocp.CheckpointManager(Path(directory).absolute(), options=options)
 
 
