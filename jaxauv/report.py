@@ -295,8 +295,8 @@ def write_report(out: str | Path, paper_budget: str = "") -> Path:
                       if r.config.scenario == scenario}
             path = plots.resilience(series, figures / f"resilience_{scenario}.png",
                                     f"{scenario} under HSARL, current off")
-            sections += [resilience_table(series), "", f"![resilience]({path.relative_to(out)})",
-                         ""]
+            sections += [resilience_table(series), "", resilience_table(series, "tracked"), "",
+                         f"![resilience]({path.relative_to(out)})", ""]
     pictures = [r for r in main if r.config.algo.name == "dsbm" and load_episodes(r)]
     if pictures:
         sections += ["## 3D trajectories (Fig. 8)", ""]
@@ -342,9 +342,10 @@ def _mean_ci(entry: dict) -> str:
     return f"{100 * entry['mean']:.1f} ± {100 * entry['ci95']:.1f}"
 
 
-def resilience_table(series: dict[str, dict]) -> str:
-    """Markdown: steady-state accuracy (%) per policy at each number of failed AUVs (link loss
-    closest to 0.1) and at each link loss (fewest failures), from ``resilience.json`` files."""
+def resilience_table(series: dict[str, dict], score: str = "accuracy") -> str:
+    """Markdown: ``score`` (%; steady-state ``"accuracy"`` or ``"tracked"``, the share of
+    targets tracked) per policy at each number of failed AUVs (link loss closest to 0.1) and at
+    each link loss (fewest failures), from ``resilience.json`` files."""
     first = next(iter(series.values()))
     loss_ref = min(first["link_losses"], key=lambda p: abs(p - 0.1))
     fewest = min(first["failures"])
@@ -353,7 +354,8 @@ def resilience_table(series: dict[str, dict]) -> str:
                   if p != loss_ref])
     head = [f"{k} failed" if name == "failures" else f"loss {k:g}"
             for name, k, _, _ in columns]
-    lines = [f"Accuracy %: failures at link loss {loss_ref:g}; link losses with {fewest} failed.",
+    title = "Accuracy" if score == "accuracy" else "Targets tracked"
+    lines = [f"{title} %: failures at link loss {loss_ref:g}; link losses with {fewest} failed.",
              "", "| policy | " + " | ".join(head) + " |", "|---" * (len(head) + 1) + "|"]
     rows = [(label, res, "learned") for label, res in series.items()]
     rows.append(("scripted controller", first, "scripted"))
@@ -361,6 +363,6 @@ def resilience_table(series: dict[str, dict]) -> str:
         cells = []
         for name, value, other, fixed in columns:
             match = [s for s in res["settings"] if s[name] == value and s[other] == fixed]
-            cells.append(_mean_ci(match[0][policy]["accuracy"]) if match else "n/a")
+            cells.append(_mean_ci(match[0][policy][score]) if match else "n/a")
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
