@@ -205,5 +205,5 @@ def label_of(result: dict[str, Any]) -> str:
     name = ALGO_LABELS.get(result["algo"], result["algo"])
     if not result["trained_under_hsarl"]:
         return f"{name} (trained without HSARL)"
-    return f"{name} (HSARL, {result['critic_scope']} scope)" if result["algo"] == "dsbm" \
-        else f"{name} (HSARL)"
+    scope = {"all": "global", "local": "local"}[result["critic_scope"]]
+    return f"{name} (HSARL, {scope} scope)" if result["algo"] == "dsbm" else f"{name} (HSARL)"
