@@ -9,7 +9,9 @@ exploring policy on them), ``observe`` (the buffer or rollout write, state donat
 place as inside the scan), ``sample`` (one batch from the replay buffer), ``update`` (one whole
 gradient update, state donated). DSBM's update is split further: ``selection`` (Eq. 15-17 and
 50 for a batch, run twice per update), ``q_forward`` (every critic on a batch), ``critic_grad``
-and ``actor_grad`` (value and gradient of Eq. 22 and Eq. 23). ``dsbm[per_critic]`` is DSBM with
+and ``actor_grad`` (value and gradient of Eq. 22 and Eq. 23). Each update also reports its
+floating-point operations (XLA cost analysis) and rate, beside a float32 matmul on the same
+device: how far the step is from what the hardware does. ``dsbm[per_critic]`` is DSBM with
 one feature map per critic (``AlgoConfig.feature_map``), the layout before the shared map.
 An iteration costs ``update_every * (env + act + observe) + updates_per_iter * update``; the
 environment-steps rate printed is ``update_every * num_envs`` over that.
@@ -31,7 +33,14 @@ import jax.numpy as jnp
 
 from jaxauv import train
 from jaxauv.algos import dsbm
-from jaxauv.algos.common import EnvSpec, HParams, Transition, buffer_sample, gumbel_softmax
+from jaxauv.algos.common import (
+    EnvSpec,
+    HParams,
+    Transition,
+    apply_actors,
+    buffer_sample,
+    gumbel_softmax,
+)
 from jaxauv.config import ALGORITHMS, SweepConfig, TrainConfig, budget
 
 
@@ -57,6 +66,21 @@ def chained_ms(fn: Callable, state, *args, repeats: int):
     return 1e3 * statistics.median(times), state
 
 
+def gflop(fn: Callable, *args) -> float:
+    """XLA's cost analysis of ``fn(*args)`` compiled: floating-point operations, in G."""
+    cost = jax.jit(fn).lower(*args).compile().cost_analysis()
+    cost = cost[0] if isinstance(cost, list) else cost  # older jax: one dict per device
+    return float(cost.get("flops", float("nan"))) / 1e9
+
+
+def matmul_gflops(size: int = 1024, repeats: int = 7) -> float:
+    """This machine's float32 matmul rate on one device (a ``size``-square product, median of
+    ``repeats``): the yardstick for how far a training step is from the hardware's limit."""
+    x = jax.random.normal(jax.random.PRNGKey(0), (size, size), jnp.float32)
+    ms = median_ms(jax.jit(lambda a: a @ a), x, repeats=repeats)
+    return 2 * size**3 / (ms * 1e-3) / 1e9
+
+
 def dsbm_parts(cfg: TrainConfig, spec: EnvSpec, state, key: jax.Array, repeats: int) -> dict:
     """The pieces of one DSBM update on one batch of the filled buffer."""
     algo_cfg, n, a = cfg.algo, spec.num_agents, spec.num_actions
@@ -76,7 +100,7 @@ def dsbm_parts(cfg: TrainConfig, spec: EnvSpec, state, key: jax.Array, repeats: 
     actor = dsbm.MLP((algo_cfg.hidden, algo_cfg.hidden), a)
 
     def logits(params):
-        return jax.vmap(actor.apply, in_axes=(0, -2), out_axes=-2)(params, batch.obs)
+        return apply_actors(actor, params, batch.obs, algo_cfg.share_actor)
 
     def actor_loss(params):
         relaxed = gumbel_softmax(key, logits(params), algo_cfg.gumbel_temperature)
@@ -131,6 +155,7 @@ def profile(algo: str, scenario: str, budget_name: str, repeats: int,
         parts["sample"] = median_ms(jax.jit(partial(buffer_sample,
                                                     batch_size=cfg.algo.batch_size)),
                                     state.buffer, key, repeats=repeats)
+    update_gflop = gflop(lambda s, k: algo_fns.update(s, k, hp)[0], state, key)
     parts["update"], state = chained_ms(
         jax.jit(lambda s, k: algo_fns.update(s, k, hp)[0], donate_argnums=0), state, key,
         repeats=repeats)
@@ -143,6 +168,8 @@ def profile(algo: str, scenario: str, budget_name: str, repeats: int,
             "batch_size": cfg.algo.batch_size, "parts_ms": parts, "iteration_ms": iteration_ms,
             "env_steps_per_s": cfg.update_every * e / iteration_ms * 1e3,
             "update_share": cfg.updates_per_iter * parts["update"] / iteration_ms,
+            "update_gflop": update_gflop,
+            "update_gflops": update_gflop / (parts["update"] * 1e-3),
             "device": str(jax.devices()[0])}
 
 
@@ -150,12 +177,13 @@ def table(rows: list[dict]) -> str:
     parts = ["env", "act", "observe", "sample", "update", "selection", "q_forward",
              "critic_grad", "actor_grad"]
     lines = ["| algorithm | scenario | " + " | ".join(f"{p} ms" for p in parts)
-             + " | env-steps/s | update share |",
-             "|---|---|" + "---|" * (len(parts) + 2)]
+             + " | env-steps/s | update share | update GFLOP | update GFLOP/s |",
+             "|---|---|" + "---|" * (len(parts) + 4)]
     for r in rows:
         cells = [f"{r['parts_ms'][p]:.2f}" if p in r["parts_ms"] else "-" for p in parts]
         lines.append(f"| {r['algo']} | {r['scenario']} | " + " | ".join(cells)
-                     + f" | {r['env_steps_per_s']:,.0f} | {100 * r['update_share']:.0f}% |")
+                     + f" | {r['env_steps_per_s']:,.0f} | {100 * r['update_share']:.0f}%"
+                     + f" | {r['update_gflop']:.2f} | {r['update_gflops']:.1f} |")
     return "\n".join(lines)
 
 
@@ -179,11 +207,13 @@ def main() -> None:
                 print(f"{row['algo']:18s} {scenario:5s} " + " ".join(
                     f"{k}={v:.2f}" for k, v in row["parts_ms"].items())
                       + f"  -> {row['env_steps_per_s']:,.0f} env-steps/s", flush=True)
+    peak = matmul_gflops()
+    text = table(rows) + f"\n\nfloat32 1024x1024 matmul on one device: {peak:.1f} GFLOP/s\n"
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(rows, indent=2))
-    out.with_suffix(".md").write_text(table(rows) + "\n")
-    print("\n" + table(rows))
+    out.write_text(json.dumps({"rows": rows, "matmul_gflops": peak}, indent=2))
+    out.with_suffix(".md").write_text(text)
+    print("\n" + text)
     print(f"\nwrote {out} and {out.with_suffix('.md')}")
 
 
