@@ -39,7 +39,7 @@ import numpy as np
 from jaxauv import evaluate, report, results
 from jaxauv.config import ALGORITHMS
 from jaxauv.plots import ALGO_LABELS
-from jaxauv.train import t_interval
+from jaxauv.train import format_interval, t_interval
 
 #: the paper's Table 5 (12 ET-AUVs tracking 4 targets), tracking accuracy in %
 PAPER_TABLE5 = {
@@ -63,7 +63,7 @@ def _interval(values, fmt: str) -> tuple[str, list[float]]:
     if not values.size:
         return "n/a", [math.nan, math.nan]
     mean, half = t_interval(values)
-    return f"{mean:{fmt}} ± {half:{fmt}}", [mean, half]
+    return format_interval(values, fmt), [mean, half]
 
 
 def row(members: list[dict], episodes_to_90: np.ndarray | None = None) -> dict:

@@ -253,6 +253,7 @@ def resilience_command(args: EvaluateArgs) -> None:
             for _, key, fmt in columns:
                 value = setting[policy][key]
                 cells.append("n/a" if value["mean"] is None else
+                             f"{value['mean']:{fmt}} (1 value)" if value["ci95"] is None else
                              f"{value['mean']:{fmt}}±{value['ci95']:{fmt}}")
             print(" ".join(f"{c:>16}" for c in (f"{setting['link_loss']:g}",
                                                  str(setting["failures"]), policy, *cells)))

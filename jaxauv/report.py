@@ -18,7 +18,7 @@ import numpy as np
 from jaxauv import plots, resilience, results
 from jaxauv.env.observation import POSITION_SCALE
 from jaxauv.plots import ALGO_LABELS
-from jaxauv.train import t_interval
+from jaxauv.train import format_interval
 
 #: the paper's reported numbers (Tables 3-5, 12v4; percent; columns in the order of ``algorithms``)
 PAPER_NUMBERS = {
@@ -63,13 +63,11 @@ def ablation_of(run: results.Run) -> str:
 
 
 def _ci(values) -> str:
-    mean, half = t_interval(np.asarray(values, np.float64))
-    return f"{mean:.1f} ± {half:.1f}"
+    return format_interval(np.asarray(values, np.float64), ".1f")
 
 
 def _ci_norm(values) -> str:
-    mean, half = t_interval(np.asarray(values, np.float64))
-    return f"{mean:.4f} ± {half:.4f}"
+    return format_interval(np.asarray(values, np.float64), ".4f")
 
 
 def _order(runs: list[results.Run]) -> list[results.Run]:
@@ -339,6 +337,8 @@ RESILIENCE_NOTE = (
 def _mean_ci(entry: dict) -> str:
     if entry["mean"] is None:
         return "n/a"
+    if entry["ci95"] is None:  # one seed: no interval
+        return f"{100 * entry['mean']:.1f} (1 value)"
     return f"{100 * entry['mean']:.1f} ± {100 * entry['ci95']:.1f}"
 
 

@@ -135,7 +135,7 @@ def _interval(values: Sequence[float]) -> dict[str, Any]:
     if not finite.size:  # undefined for every member (e.g. a re-plan delay without failures)
         return {"mean": None, "ci95": None, "members": [None] * len(values)}
     mean, half = t_interval(finite)
-    return {"mean": mean, "ci95": half, "members": [None if not np.isfinite(v) else float(v)
+    return {"mean": mean, "ci95": None if np.isnan(half) else half, "members": [None if not np.isfinite(v) else float(v)
                                                      for v in values]}
 
 

@@ -470,16 +470,23 @@ def run(cfg: TrainConfig, out: str | Path | None = None, resume: bool = False,
 
 # ------------------------------------------------------------------------------ outputs
 def t_interval(values: np.ndarray, confidence: float = 0.95) -> tuple[float, float]:
-    """Mean and half-width of the Student-t confidence interval (0 half-width for one value)."""
+    """Mean and half-width of the Student-t confidence interval; the half-width is NaN for a
+    single value (an interval needs a spread), so callers print it as undefined, not as 0."""
     from scipy import stats
 
     values = np.asarray(values, np.float64)
     mean = float(values.mean())
     if len(values) < 2:
-        return mean, 0.0
+        return mean, math.nan
     half = stats.t.ppf(0.5 + confidence / 2, len(values) - 1) * values.std(ddof=1) / math.sqrt(
         len(values))
     return mean, float(half)
+
+
+def format_interval(values: np.ndarray, fmt: str, sep: str = " ± ") -> str:
+    """``mean ± half`` of :func:`t_interval`, or ``mean (1 value)`` where no interval exists."""
+    mean, half = t_interval(values)
+    return f"{mean:{fmt}} (1 value)" if math.isnan(half) else f"{mean:{fmt}}{sep}{half:{fmt}}"
 
 
 def summary_table(results: Results) -> str:
@@ -505,8 +512,7 @@ def summary_table(results: Results) -> str:
             values = np.asarray(ev[prefix + name], np.float64) * scale
             values = values[np.isfinite(values)]
             if values.size:
-                mean, half = t_interval(values)
-                cells.append(f"{f'{mean:.1f}±{half:.1f}':>{width}}")
+                cells.append(f"{format_interval(values, '.1f', '±'):>{width}}")
             else:  # e.g. no AUV ever arrived
                 cells.append(f"{'n/a':>{width}}")
         lines.append(f"{label:>9} " + " ".join(cells))

@@ -81,6 +81,18 @@ def test_interquartile_mean_known():
     np.testing.assert_allclose(ev.interquartile_mean(y), stats.trim_mean(y.ravel(), 0.25))
 
 
+def test_t_interval_against_the_t_table_and_undefined_for_one_value():
+    from jaxauv.train import format_interval, t_interval
+
+    # {1, 2, 3}: mean 2, sample std 1, t(0.975, 2 dof) = 4.303 from the t table
+    mean, half = t_interval(np.array([1.0, 2.0, 3.0]))
+    assert mean == 2.0 and half == pytest.approx(4.303 / np.sqrt(3), rel=1e-4)
+    mean, half = t_interval(np.array([564.0]))
+    assert mean == 564.0 and np.isnan(half)  # one seed has no interval, not a zero-width one
+    assert format_interval(np.array([564.0]), ".1f") == "564.0 (1 value)"
+    assert format_interval(np.array([1.0, 2.0, 3.0]), ".1f") == "2.0 ± 2.5"
+
+
 def test_bootstrap_ci_contains_mean_and_shrinks():
     rng = np.random.default_rng(0)
     many = rng.normal(5.0, 2.0, size=400)
