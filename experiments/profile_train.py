@@ -81,6 +81,27 @@ def matmul_gflops(size: int = 1024, repeats: int = 7) -> float:
     return 2 * size**3 / (ms * 1e-3) / 1e9
 
 
+def ppo_update_gflop(cfg: TrainConfig, spec: EnvSpec, state, key: jax.Array,
+                     hp: HParams) -> float:
+    """FLOPs of MAPPO's whole update. XLA counts a loop body once, so the update (a scan of
+    ``ppo_epochs`` epochs, each a scan of ``num_minibatches`` steps) counts as ``prepare + m``
+    with ``m`` one minibatch step; with one minibatch per epoch it counts ``prepare + 2m`` (the
+    same work on twice the samples). The two give ``m`` and the total
+    ``prepare + epochs * minibatches * m``."""
+    def counted(minibatches: int) -> float:
+        algo_cfg = dataclasses.replace(cfg.algo, num_minibatches=minibatches)
+        fns = train.REGISTRY[cfg.algo.name](algo_cfg, spec, cfg.total_steps,
+                                            num_envs=cfg.num_envs,
+                                            rollout_length=cfg.update_every)
+        return gflop(lambda s, k: fns.update(s, k, hp)[0], state, key)
+
+    if cfg.algo.num_minibatches != 2:
+        raise ValueError("ppo_update_gflop assumes the budget's 2 minibatches per epoch")
+    step = counted(1) - counted(2)
+    prepare = counted(2) - step
+    return prepare + cfg.algo.ppo_epochs * cfg.algo.num_minibatches * step
+
+
 def dsbm_parts(cfg: TrainConfig, spec: EnvSpec, state, key: jax.Array, repeats: int) -> dict:
     """The pieces of one DSBM update on one batch of the filled buffer."""
     algo_cfg, n, a = cfg.algo, spec.num_agents, spec.num_actions
@@ -155,7 +176,8 @@ def profile(algo: str, scenario: str, budget_name: str, repeats: int,
         parts["sample"] = median_ms(jax.jit(partial(buffer_sample,
                                                     batch_size=cfg.algo.batch_size)),
                                     state.buffer, key, repeats=repeats)
-    update_gflop = gflop(lambda s, k: algo_fns.update(s, k, hp)[0], state, key)
+    update_gflop = (ppo_update_gflop(cfg, spec, state, key, hp) if cfg.algo.on_policy
+                    else gflop(lambda s, k: algo_fns.update(s, k, hp)[0], state, key))
     parts["update"], state = chained_ms(
         jax.jit(lambda s, k: algo_fns.update(s, k, hp)[0], donate_argnums=0), state, key,
         repeats=repeats)
