@@ -12,7 +12,8 @@ gradient update, state donated). DSBM's update is split further: ``selection`` (
 and ``actor_grad`` (value and gradient of Eq. 22 and Eq. 23). Each update also reports its
 floating-point operations (XLA cost analysis) and rate, beside a float32 matmul on the same
 device: how far the step is from what the hardware does. ``dsbm[per_critic]`` is DSBM with
-one feature map per critic (``AlgoConfig.feature_map``), the layout before the shared map.
+one feature map per critic (``AlgoConfig.feature_map``), the layout before the shared map;
+``mappo[world]`` is MAPPO whose critic reads the world state (``critic_state="world"``).
 An iteration costs ``update_every * (env + act + observe) + updates_per_iter * update``; the
 environment-steps rate printed is ``update_every * num_envs`` over that.
 """
@@ -42,6 +43,7 @@ from jaxauv.algos.common import (
     gumbel_softmax,
 )
 from jaxauv.config import ALGORITHMS, SweepConfig, TrainConfig, budget
+from jaxauv.env import world_state_dim
 
 
 def median_ms(fn: Callable, *args, repeats: int) -> float:
@@ -81,8 +83,7 @@ def matmul_gflops(size: int = 1024, repeats: int = 7) -> float:
     return 2 * size**3 / (ms * 1e-3) / 1e9
 
 
-def ppo_update_gflop(cfg: TrainConfig, spec: EnvSpec, state, key: jax.Array,
-                     hp: HParams) -> float:
+def ppo_update_gflop(cfg: TrainConfig, env, state, key: jax.Array, hp: HParams) -> float:
     """FLOPs of MAPPO's whole update. XLA counts a loop body once, so the update (a scan of
     ``ppo_epochs`` epochs, each a scan of ``num_minibatches`` steps) counts as ``prepare + m``
     with ``m`` one minibatch step; with one minibatch per epoch it counts ``prepare + 2m`` (the
@@ -90,9 +91,7 @@ def ppo_update_gflop(cfg: TrainConfig, spec: EnvSpec, state, key: jax.Array,
     ``prepare + epochs * minibatches * m``."""
     def counted(minibatches: int) -> float:
         algo_cfg = dataclasses.replace(cfg.algo, num_minibatches=minibatches)
-        fns = train.REGISTRY[cfg.algo.name](algo_cfg, spec, cfg.total_steps,
-                                            num_envs=cfg.num_envs,
-                                            rollout_length=cfg.update_every)
+        fns = train.algorithm_for(dataclasses.replace(cfg, algo=algo_cfg), env)
         return gflop(lambda s, k: fns.update(s, k, hp)[0], state, key)
 
     if cfg.algo.num_minibatches != 2:
@@ -142,15 +141,14 @@ def dsbm_parts(cfg: TrainConfig, spec: EnvSpec, state, key: jax.Array, repeats: 
 
 
 def profile(algo: str, scenario: str, budget_name: str, repeats: int,
-            feature_map: str | None = None) -> dict:
+            variant: tuple[str, str] | None = None) -> dict:
     cfg = budget(budget_name, algo=algo, scenario=scenario, sweep=SweepConfig(seeds=1))
-    if feature_map is not None:
-        cfg = dataclasses.replace(cfg, algo=dataclasses.replace(cfg.algo, feature_map=feature_map))
+    if variant is not None:  # (AlgoConfig field, value)
+        cfg = dataclasses.replace(cfg, algo=dataclasses.replace(cfg.algo, **dict([variant])))
     env, params = train.env_for(cfg)
-    spec = EnvSpec(env.num_agents, env.obs_dim, env.num_actions, env.layout)
-    rollout = {"num_envs": cfg.num_envs, "rollout_length": cfg.update_every} \
-        if cfg.algo.on_policy else {}
-    algo_fns = train.REGISTRY[algo](cfg.algo, spec, cfg.total_steps, **rollout)
+    algo_fns = train.algorithm_for(cfg, env)
+    spec = EnvSpec(env.num_agents, env.obs_dim, env.num_actions, env.layout,
+                   world_state_dim(env.num_agents, env.num_targets))
     hp = HParams(jnp.float32(cfg.algo.lr), jnp.float32(cfg.algo.tau))
     key = jax.random.PRNGKey(0)
     state = jax.jit(algo_fns.init)(key, hp)
@@ -164,6 +162,9 @@ def profile(algo: str, scenario: str, budget_name: str, repeats: int,
     items = Transition(obs, actions, jnp.zeros((e, env.num_agents)), obs, jnp.zeros(e),
                        jnp.zeros(e), jnp.zeros((e, env.num_agents)),
                        jnp.zeros((e, env.num_agents), jnp.int32))
+    if algo_fns.world_state:
+        world = jnp.zeros((e, spec.state_dim))
+        items = items._replace(state=world, next_state=world)
     parts = {
         "env": median_ms(jax.jit(jax.vmap(env.step, in_axes=(0, 0, 0, None))),
                          jax.random.split(key, e), env_state, actions, params, repeats=repeats),
@@ -176,7 +177,7 @@ def profile(algo: str, scenario: str, budget_name: str, repeats: int,
         parts["sample"] = median_ms(jax.jit(partial(buffer_sample,
                                                     batch_size=cfg.algo.batch_size)),
                                     state.buffer, key, repeats=repeats)
-    update_gflop = (ppo_update_gflop(cfg, spec, state, key, hp) if cfg.algo.on_policy
+    update_gflop = (ppo_update_gflop(cfg, env, state, key, hp) if cfg.algo.on_policy
                     else gflop(lambda s, k: algo_fns.update(s, k, hp)[0], state, key))
     parts["update"], state = chained_ms(
         jax.jit(lambda s, k: algo_fns.update(s, k, hp)[0], donate_argnums=0), state, key,
@@ -185,7 +186,7 @@ def profile(algo: str, scenario: str, budget_name: str, repeats: int,
         parts.update(dsbm_parts(cfg, spec, state, key, repeats))
     iteration_ms = cfg.update_every * (parts["env"] + parts["act"] + parts["observe"]) \
         + cfg.updates_per_iter * parts["update"]
-    name = algo if feature_map is None else f"{algo}[{feature_map}]"
+    name = algo if variant is None else f"{algo}[{variant[1]}]"
     return {"algo": name, "scenario": scenario, "num_envs": e, "update_every": cfg.update_every,
             "batch_size": cfg.algo.batch_size, "parts_ms": parts, "iteration_ms": iteration_ms,
             "env_steps_per_s": cfg.update_every * e / iteration_ms * 1e3,
@@ -193,6 +194,10 @@ def profile(algo: str, scenario: str, budget_name: str, repeats: int,
             "update_gflop": update_gflop,
             "update_gflops": update_gflop / (parts["update"] * 1e-3),
             "device": str(jax.devices()[0])}
+
+
+#: the options profiled beside each algorithm's default: (AlgoConfig field, value)
+VARIANTS = {"dsbm": [("feature_map", "per_critic")], "mappo": [("critic_state", "world")]}
 
 
 def table(rows: list[dict]) -> str:
@@ -222,9 +227,11 @@ def main() -> None:
     rows = []
     for scenario in args.scenarios:
         for algo in args.algos:
-            maps = [None] + ([] if algo != "dsbm" or args.no_per_critic else ["per_critic"])
-            for feature_map in maps:
-                row = profile(algo, scenario, args.budget, args.repeats, feature_map)
+            variants = [None] + VARIANTS.get(algo, [])
+            if algo == "dsbm" and args.no_per_critic:
+                variants = [None]
+            for variant in variants:
+                row = profile(algo, scenario, args.budget, args.repeats, variant)
                 rows.append(row)
                 print(f"{row['algo']:18s} {scenario:5s} " + " ".join(
                     f"{k}={v:.2f}" for k, v in row["parts_ms"].items())

@@ -77,6 +77,8 @@ class TrainArgs:
     """Dynamic-Switching Resampling (second critic update on the top half of D1)"""
     critic_scope: Literal["all", "local"] | None = None
     """AUVs a critic selects from: all N, or the local controller's formation (HSARL)"""
+    critic_state: Literal["observations", "world"] | None = None
+    """MAPPO: the critic's global state, every agent's observation or the true world state"""
     hsarl: bool = False
     """train under the HSARL hierarchy (paper Sec. IV): formations planned by the USV global
     controller, beacons over a lossy acoustic link, AUV failures"""
@@ -148,6 +150,7 @@ class TrainArgs:
         algo = {k: v for k, v in (("weights", self.weights),
                                   ("resample", self.resample), ("attention", self.attention),
                                   ("critic_scope", self.critic_scope),
+                                  ("critic_state", self.critic_state),
                                   ("best_auv", self.best_auv),
                                   ("feature_map", self.feature_map),
                                   ("share_actor", self.share_actor),

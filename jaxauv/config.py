@@ -26,6 +26,9 @@ BEST_AUV_RULES = ("previous", "outcome")  # DSBM: rewards before the action, or 
 FEATURE_MAPS = ("shared", "per_critic")  # DSBM: one f(o_k, a_k) of Eq. 19 for all critics, or one each
 BUDGETS = ("smoke", "small", "paper")
 CRITIC_SCOPES = ("all", "local")  # HSARL: every AUV, or those of the same local controller
+#: MAPPO: the global part of the critic's agent-specific state, all observations concatenated
+#: (Yu et al.'s "CL") or the environment's world state (their "EP"; jaxauv.env.world_state)
+CRITIC_STATES = ("observations", "world")
 
 
 def _fail(owner: str, field: str, value: Any, allowed: str) -> None:
@@ -53,7 +56,7 @@ ALGO_SPECIFIC: dict[str, tuple[str, ...]] = {
     **dict.fromkeys(("init_alpha", "target_entropy_ratio"), ("masac", "maddpg_sac")),
     **dict.fromkeys(("attention_heads", "maac_temperature"), ("maac",)),
     **dict.fromkeys(("ppo_entropy_coef", "ppo_epochs", "num_minibatches", "clip_eps",
-                     "value_clip_eps", "gae_lambda", "value_norm"), ("mappo",)),
+                     "value_clip_eps", "gae_lambda", "value_norm", "critic_state"), ("mappo",)),
 }
 
 
@@ -127,6 +130,9 @@ class AlgoConfig:
         value_clip_eps: MAPPO: clipping range of the value update (0.2).
         gae_lambda: MAPPO: GAE lambda (0.95).
         value_norm: MAPPO: normalise value targets with running statistics (ValueNorm).
+        critic_state: MAPPO: the global part of the critic's input, ``"observations"`` (every
+            agent's observation) or ``"world"`` (the environment's true world state, smaller);
+            see :mod:`jaxauv.algos.mappo`.
     """
 
     name: str = "dsbm"
@@ -167,6 +173,7 @@ class AlgoConfig:
     value_clip_eps: float = 0.2
     gae_lambda: float = 0.95
     value_norm: bool = True
+    critic_state: str = "observations"
 
     @property
     def on_policy(self) -> bool:
@@ -217,6 +224,9 @@ class AlgoConfig:
             _fail("AlgoConfig", "best_auv", self.best_auv, f"must be one of {BEST_AUV_RULES}")
         if self.feature_map not in FEATURE_MAPS:
             _fail("AlgoConfig", "feature_map", self.feature_map, f"must be one of {FEATURE_MAPS}")
+        if self.critic_state not in CRITIC_STATES:
+            _fail("AlgoConfig", "critic_state", self.critic_state,
+                  f"must be one of {CRITIC_STATES}")
         if self.team_reward not in TEAM_REWARDS:
             _fail("AlgoConfig", "team_reward", self.team_reward, f"must be one of {TEAM_REWARDS}")
         for name in ("eps_start", "eps_end"):

@@ -99,14 +99,9 @@ def restore_carry(run: Run, policy_only: bool = False) -> Any:
 def algorithm(run: Run):
     """The run's :class:`jaxauv.algos.Algorithm` (pure functions; pair it with a restored
     ``carry.algo``), its environment and environment parameters."""
-    from jaxauv.algos import REGISTRY, EnvSpec
-
     cfg = run.config
     env, params = train.env_for(cfg)
-    spec = EnvSpec(env.num_agents, env.obs_dim, env.num_actions, env.layout)
-    rollout = {"num_envs": cfg.num_envs, "rollout_length": cfg.update_every} \
-        if cfg.algo.on_policy else {}
-    return REGISTRY[cfg.algo.name](cfg.algo, spec, cfg.total_steps, **rollout), env, params
+    return train.algorithm_for(cfg, env), env, params
 
 
 def member_state(tree: Any, member: int) -> Any:

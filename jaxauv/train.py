@@ -30,9 +30,9 @@ from flax import struct
 from jax.sharding import Mesh, NamedSharding, PartitionSpec, SingleDeviceSharding
 
 from jaxauv import distributed
-from jaxauv.algos import REGISTRY, EnvSpec, HParams, Transition
+from jaxauv.algos import REGISTRY, Algorithm, EnvSpec, HParams, Transition
 from jaxauv.config import TrainConfig
-from jaxauv.env import LogWrapper, VecEnv
+from jaxauv.env import LogWrapper, VecEnv, world_state, world_state_dim
 from jaxauv.env.observation import POSITION_SCALE
 from jaxauv.env.scenarios import make as make_env
 from jaxauv.evaluate import evaluation_key, steady_state
@@ -124,6 +124,17 @@ def env_for(cfg: TrainConfig):
                                            failure_window=h.failure_window)
 
 
+def algorithm_for(cfg: TrainConfig, env: Any) -> Algorithm:
+    """The pure functions of ``cfg.algo`` for environment ``env`` (as :func:`env_for` makes it):
+    its sizes, observation layout and world-state size, and for an on-policy algorithm rollout
+    storage of ``update_every`` steps of ``num_envs`` environments."""
+    spec = EnvSpec(env.num_agents, env.obs_dim, env.num_actions, env.layout,
+                   world_state_dim(env.num_agents, env.num_targets))
+    storage = {"num_envs": cfg.num_envs, "rollout_length": cfg.update_every} \
+        if cfg.algo.on_policy else {}
+    return REGISTRY[cfg.algo.name](cfg.algo, spec, cfg.total_steps, **storage)
+
+
 def make_train(cfg: TrainConfig) -> Trainer:
     """Build the trainer of ``cfg`` (validated here, on the host, before anything is traced)."""
     cfg.validate()
@@ -149,11 +160,7 @@ def make_train(cfg: TrainConfig) -> Trainer:
 
         def env_states(log_state):
             return tracking_state(log_state.env_state)
-    spec = EnvSpec(env.num_agents, env.obs_dim, env.num_actions, base_env.layout)
-    # on-policy algorithms size their rollout storage: update_every steps of num_envs envs
-    storage = {"num_envs": cfg.num_envs, "rollout_length": cfg.update_every} \
-        if cfg.algo.on_policy else {}
-    algo = REGISTRY[cfg.algo.name](cfg.algo, spec, cfg.total_steps, **storage)
+    algo = algorithm_for(cfg, base_env)
 
     def init(key: jax.Array, hp: HParams) -> Carry:
         k_algo, k_env, key = jax.random.split(key, 3)
@@ -175,6 +182,9 @@ def make_train(cfg: TrainConfig) -> Trainer:
         items = Transition(carry.obs, actions, scaled, info["final_observation"],
                            info["terminated"].astype(jnp.float32), done.astype(jnp.float32),
                            carry.last_rewards, formation)
+        if algo.world_state:  # the true state before the step and after it (pre-reset)
+            items = items._replace(state=world_state(env_states(carry.env_state)),
+                                   next_state=world_state(tracking_state(info["final_state"])))
         return carry.replace(
             algo=algo.observe(carry.algo, items), env_state=env_state, obs=obs, key=key,
             step=carry.step + 1, episodes=carry.episodes + jnp.sum(done, dtype=jnp.int32),

@@ -1,6 +1,7 @@
 """Unit tests of MAPPO's mechanisms: the clipped surrogate, GAE, value clipping, ValueNorm, the
 wrapping rollout storage, one jitted update, the policies, and a smoke training run."""
 
+import dataclasses
 import threading
 
 import jax
@@ -12,6 +13,7 @@ from jaxauv import train
 from jaxauv.algos import mappo
 from jaxauv.algos.common import EnvSpec, HParams, Transition
 from jaxauv.config import SweepConfig, algo_config, budget
+from jaxauv.env import world_state_dim
 
 EPS = 0.2
 
@@ -106,23 +108,38 @@ def test_critic_state_is_agent_specific_global_state():
 
 
 
-def test_factored_centralised_value_equals_the_direct_critic():
-    """centralised_value skips the N copies of the global block; it must equal the critic
-    applied to the explicit s_i (obs of mixed scales, as the egocentric blocks have)."""
+def test_critic_state_with_a_world_state_puts_it_between_own_obs_and_index():
+    obs = jnp.arange(2 * 3 * 2, dtype=jnp.float32).reshape(2, 3, 2)  # [E=2, N=3, D=2]
+    world = jnp.asarray([[7.0, 8.0, 9.0, 10.0], [-1.0, -2.0, -3.0, -4.0]])  # [E, W=4]
+    s = mappo.critic_inputs(obs, world)
+    assert s.shape == (2, 3, 2 + 4 + 3)
+    for i in range(3):
+        np.testing.assert_array_equal(s[:, i, :2], obs[:, i])
+        np.testing.assert_array_equal(s[:, i, 2:6], world)
+        np.testing.assert_array_equal(s[:, i, 6:], np.broadcast_to(np.eye(3)[i], (2, 3)))
+
+
+@pytest.mark.parametrize("world_dim", [None, 7])
+def test_factored_centralised_value_equals_the_direct_critic(world_dim):
+    """centralised_value skips the N copies of the global block (every observation, or a world
+    state); it must equal the critic applied to the explicit s_i (obs of mixed scales, as the
+    egocentric blocks have)."""
     n, d = 4, 6
     net = mappo.PPONet(16, 1, 1.0)
     k = jax.random.split(jax.random.PRNGKey(0), 4)
-    params = net.init(k[0], mappo.critic_inputs(jnp.zeros((1, n, d))))
+    world = None if world_dim is None else 3.0 * jax.random.normal(k[3], (5, 3, world_dim))
+    params = net.init(k[0], mappo.critic_inputs(jnp.zeros((1, n, d)),
+                                                None if world is None else world[0, :1]))
     # non-trivial LayerNorm parameters, so their folding into the first layer is exercised
     params = jax.tree.map(lambda x: x + 0.3 * jax.random.normal(k[1], x.shape), params)
     obs = jax.random.normal(k[2], (5, 3, n, d)) * jnp.asarray([0.1, 1.0, 5.0, 1.0, 0.0, 2.0])
-    direct = net.apply(params, mappo.critic_inputs(obs))
-    factored = mappo.centralised_value(net, params, obs)
+    direct = net.apply(params, mappo.critic_inputs(obs, world))
+    factored = mappo.centralised_value(net, params, obs, world)
     assert factored.shape == direct.shape == (5, 3, n, 1)
     np.testing.assert_allclose(factored, direct, rtol=2e-4, atol=2e-5)
     grads = [jax.grad(lambda p, f=f: f(p).sum())(params) for f in (
-        lambda p: net.apply(p, mappo.critic_inputs(obs)),
-        lambda p: mappo.centralised_value(net, p, obs))]
+        lambda p: net.apply(p, mappo.critic_inputs(obs, world)),
+        lambda p: mappo.centralised_value(net, p, obs, world))]
     for a, b in zip(jax.tree.leaves(grads[0]), jax.tree.leaves(grads[1]), strict=True):
         np.testing.assert_allclose(a, b, rtol=2e-3, atol=2e-4)
 
@@ -224,3 +241,25 @@ def test_smoke_training_run():
     # arrival is NaN where no AUV comes within 100 m (25-step smoke episodes from 1 km)
     assert all(np.isfinite(v).all() for k, v in res.evaluation.items() if "arrival" not in k)
     assert int(res.carry.algo.updates[0]) == cfg.num_iterations
+
+
+def test_world_state_critic_trains_on_the_true_states_of_its_rollout():
+    """critic_state="world": the trainer stores each step's world state before and after the
+    step (the final, pre-reset one at an episode end) in MAPPO's rollout, and training runs."""
+    cfg = budget("smoke", algo="mappo", sweep=SweepConfig(seeds=1))
+    cfg = dataclasses.replace(cfg, algo=dataclasses.replace(cfg.algo, critic_state="world"))
+    res = train.run(cfg, progress=False)
+    assert np.isfinite(res.metrics["critic_loss"]).all()
+    assert res.metrics["critic_loss"][:, -1].min() > 0, "updates ran"
+    roll = res.carry.algo.rollout  # [1 member, T, E, ...]
+    n, m = 4, 2  # the smoke budget's 4v2
+    assert roll.state.shape[-1] == world_state_dim(n, m) == 52
+    # within an episode, a step's next_state is the following step's state
+    t = roll.state.shape[1]
+    not_done = np.asarray(roll.done[0, :-1]) == 0.0
+    np.testing.assert_allclose(np.asarray(roll.next_state[0, :-1])[not_done],
+                               np.asarray(roll.state[0, 1:])[not_done], atol=1e-6)
+    # alive flags are 0/1 and energy fractions in [0, 1] (layout: 8 + M values per AUV first)
+    auv = np.asarray(roll.state[0])[..., :n * (8 + m)].reshape(t, -1, n, 8 + m)
+    assert set(np.unique(auv[..., 6])) <= {0.0, 1.0}
+    assert (auv[..., 7] >= 0).all() and (auv[..., 7] <= 1).all()

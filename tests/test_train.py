@@ -180,6 +180,31 @@ def test_checkpoint_of_another_structure_raises_a_clear_error(tmp_path):
         checkpoint.restore(tmp_path, newer, metrics)
 
 
+def test_checkpoint_written_before_an_optional_none_field_restores_leaf_by_leaf(tmp_path):
+    # Transition gained world-state fields that are None for most algorithms: a checkpoint
+    # written before them holds the same leaves and must still resume, bit for bit.
+    from typing import NamedTuple
+
+    from jaxauv import checkpoint
+    from jaxauv.algos.common import Transition, example_transition
+
+    old_fields = Transition._fields[:8]
+    OldTransition = NamedTuple("Transition", [(f, object) for f in old_fields])  # noqa: UP014
+    rng = np.random.default_rng(0)
+    values = [rng.normal(size=np.shape(x)).astype(np.float32)
+              for x in example_transition(2, 3)[:8]]
+    metrics = {"m": np.arange(2, dtype=np.float32)}
+    checkpoint.save(tmp_path, 3, {"buffer": OldTransition(*values), "step": np.int32(7)},
+                    metrics)
+    template = {"buffer": Transition(*[np.zeros_like(v) for v in values]), "step": np.int32(0)}
+    assert template["buffer"].state is None
+    step, carry, got = checkpoint.restore(tmp_path, template, {"m": np.zeros(2, np.float32)})
+    assert step == 3 and int(carry["step"]) == 7 and carry["buffer"].state is None
+    for name, value in zip(old_fields, values, strict=True):
+        np.testing.assert_array_equal(np.asarray(getattr(carry["buffer"], name)), value)
+    np.testing.assert_array_equal(got["m"], metrics["m"])
+
+
 def test_config_round_trip_and_configs_older_than_the_feature_map():
     from jaxauv.config import TrainConfig
     cfg = budget("smoke", algo="dsbm")

@@ -32,6 +32,8 @@ class EnvSpec:
     #: the observations' :class:`jaxauv.env.observation.ObservationLayout` (``None``: unknown;
     #: needed only by code that reads named blocks, e.g. DSBM's ``critic_scope="local"``)
     layout: Any = struct.field(pytree_node=False, default=None)
+    #: the size of the environment's world state (:mod:`jaxauv.env.world_state`; 0: none)
+    state_dim: int = struct.field(pytree_node=False, default=0)
 
 
 @struct.dataclass
@@ -62,14 +64,19 @@ class Transition(NamedTuple):
     # a critic may condition on them (DSBM's best-AUV selection) without seeing the outcome
     formation: jax.Array  # [..., N] int32 the target each AUV held during this step (its
     # formation; HSARL re-plans change it mid-episode), -1 for a failed AUV
+    state: jax.Array | None = None  # [..., W] the world state before the step
+    # (jaxauv.env.world_state), only for an algorithm whose Algorithm.world_state is set
+    next_state: jax.Array | None = None  # [..., W] after it (the final one at episode ends)
 
 
-def example_transition(num_agents: int, obs_dim: int) -> Transition:
-    """One all-zero transition (no leading axis): the item template of buffers and rollouts."""
+def example_transition(num_agents: int, obs_dim: int, state_dim: int | None = None) -> Transition:
+    """One all-zero transition (no leading axis): the item template of buffers and rollouts;
+    with ``state_dim`` it carries world states of that size, else none (``None`` fields)."""
+    state = None if state_dim is None else jnp.zeros((state_dim,))
     return Transition(jnp.zeros((num_agents, obs_dim)), jnp.zeros((num_agents,), jnp.int32),
                       jnp.zeros((num_agents,)), jnp.zeros((num_agents, obs_dim)), jnp.zeros(()),
                       jnp.zeros(()), jnp.zeros((num_agents,)),
-                      jnp.zeros((num_agents,), jnp.int32))
+                      jnp.zeros((num_agents,), jnp.int32), state, state)
 
 
 class Algorithm(NamedTuple):
@@ -92,12 +99,16 @@ class Algorithm(NamedTuple):
         update: ``(algo_state, key, hparams) -> (algo_state, metrics dict of float32 [])``;
             the trainer records every key each iteration (the same keys whether or not the
             update ran, e.g. zeros while the buffer fills).
+        world_state: whether ``observe`` needs the transitions' world states
+            (``Transition.state``, ``next_state`` of ``EnvSpec.state_dim`` values); the
+            trainer leaves them ``None`` otherwise.
     """
 
     init: Callable[[jax.Array, HParams], PyTree]
     act: Callable[..., jax.Array]
     observe: Callable[[PyTree, Transition], PyTree]
     update: Callable[[PyTree, jax.Array, HParams], tuple[PyTree, dict[str, jax.Array]]]
+    world_state: bool = False
 
 
 # ------------------------------------------------------------------------------ networks

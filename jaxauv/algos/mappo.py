@@ -14,11 +14,14 @@ other algorithm here), read top to bottom:
 2. **Actor** ``pi(a | o_i, i)``: categorical over the 7 actions (logits ``[..., N, A]``).
    Exploration samples from it; evaluation is greedy (``argmax``).
 3. **Centralised critic** ``V(s_i)`` per agent with an *agent-specific global state* (Yu et
-   al.'s "AS" choice, the one they recommend: a global state plus agent-specific features).
-   The environment offers no separate global state, so its global part is their "CL" state,
-   the concatenation of all agents' observations (the same for everyone):
-   ``s_i = [o_i, o_1, ..., o_N, one_hot(i)]`` ``[D + N D + N]``, agent ``i``'s own observation
-   first and its index last. The critic is evaluated in factored form
+   al.'s "AS" choice, the one they recommend: a global state plus agent-specific features):
+   ``s_i = [o_i, g, one_hot(i)]``, agent ``i``'s own observation first and its index last.
+   The global part ``g`` (the same for everyone) is chosen by ``AlgoConfig.critic_state``:
+   ``"observations"`` (default) is their "CL" state, the concatenation of all agents'
+   observations ``o_1 ... o_N`` (``N D`` values); ``"world"`` is their "EP" state, the
+   environment's true world state (:mod:`jaxauv.env.world_state`: positions, velocities,
+   energy and formation of every vehicle, ``W`` values; 168 against 2,004 on 12v4), as
+   JaxMARL's environments offer it for MAPPO. The critic is evaluated in factored form
    (:func:`centralised_value`): the shared block passes the first layer once per sample, not
    once per agent.
 4. **Networks** as Yu et al.'s reference code (``MLPBase``): LayerNorm of the inputs (feature
@@ -190,39 +193,49 @@ def actor_inputs(obs: jax.Array) -> jax.Array:
     return jnp.concatenate([obs, jnp.broadcast_to(jnp.eye(n), (*obs.shape[:-1], n))], -1)
 
 
-def critic_inputs(obs: jax.Array) -> jax.Array:
-    """``[..., N, D] -> [..., N, D + N D + N]``: the agent-specific global state
-    ``s_i = [o_i, o_1, ..., o_N, one_hot(i)]``."""
-    n, d = obs.shape[-2:]
-    everyone = jnp.broadcast_to(obs.reshape(*obs.shape[:-2], 1, n * d), (*obs.shape[:-1], n * d))
-    return jnp.concatenate([obs, everyone, jnp.broadcast_to(jnp.eye(n), (*obs.shape[:-1], n))],
+def global_block(obs: jax.Array, world: jax.Array | None) -> jax.Array:
+    """The global part ``g`` of ``s_i``: ``world [..., W]``, or with ``world=None`` every
+    agent's observation ``obs [..., N, D]`` flattened to ``[..., N D]``."""
+    return obs.reshape(*obs.shape[:-2], -1) if world is None else world
+
+
+def critic_inputs(obs: jax.Array, world: jax.Array | None = None) -> jax.Array:
+    """``[..., N, D] -> [..., N, D + G + N]``: the agent-specific global state
+    ``s_i = [o_i, g, one_hot(i)]`` with ``g`` of :func:`global_block`."""
+    n = obs.shape[-2]
+    g = global_block(obs, world)
+    shared = jnp.broadcast_to(g[..., None, :], (*obs.shape[:-1], g.shape[-1]))
+    return jnp.concatenate([obs, shared, jnp.broadcast_to(jnp.eye(n), (*obs.shape[:-1], n))],
                            -1)
 
 
-def centralised_value(net: PPONet, params: dict, obs: jax.Array) -> jax.Array:
-    """``net.apply(params, critic_inputs(obs))`` without building the ``N`` copies of the global
-    part: the input LayerNorm and first Dense layer are linear in the input pieces, so the
-    all-agents block ``o_1 ... o_N`` is multiplied by its kernel rows once per sample instead of
-    once per agent (``N`` times less of the critic's largest matmul; 12v4: 2,004 of the 2,183
-    inputs). The same function up to float32 round-off (tested against the direct form).
+def centralised_value(net: PPONet, params: dict, obs: jax.Array,
+                      world: jax.Array | None = None) -> jax.Array:
+    """``net.apply(params, critic_inputs(obs, world))`` without building the ``N`` copies of
+    the global part: the input LayerNorm and first Dense layer are linear in the input pieces,
+    so the shared block ``g`` is multiplied by its kernel rows once per sample instead of once
+    per agent (``N`` times less of the critic's largest matmul with ``g`` every observation;
+    12v4: 2,004 of the 2,183 inputs). The same function up to float32 round-off (tested
+    against the direct form).
 
     Args:
-        net: the critic :class:`PPONet`; params: its parameters; obs: ``[..., N, D]``.
+        net: the critic :class:`PPONet`; params: its parameters; obs: ``[..., N, D]``;
+        world: ``[..., W]`` the world state, or ``None`` for every observation as ``g``.
     Returns:
         ``[..., N, net.out]``.
     """
     p = params["params"]
     n, d = obs.shape[-2:]
-    width = d + n * d + n  # the size of s_i
+    g = global_block(obs, world)
+    width = d + g.shape[-1] + n  # the size of s_i
     norm, first = p["LayerNorm_0"], p["Dense_0"]
     kernel = norm["scale"][:, None] * first["kernel"]  # LayerNorm's scale folded in
-    everyone = obs.reshape(*obs.shape[:-2], n * d)
+    end = d + g.shape[-1]
     # s_i @ kernel, piece by piece: own o_i, the shared block, one_hot(i)
-    mixed = (obs @ kernel[:d] + (everyone @ kernel[d:d + n * d])[..., None, :]
-             + kernel[d + n * d:])
+    mixed = obs @ kernel[:d] + (g @ kernel[d:end])[..., None, :] + kernel[end:]
     # LayerNorm statistics of s_i (flax: var = E[x^2] - E[x]^2, eps 1e-6); one_hot adds 1 to both
-    total = obs.sum(-1) + everyone.sum(-1)[..., None] + 1.0
-    total_sq = jnp.square(obs).sum(-1) + jnp.square(everyone).sum(-1)[..., None] + 1.0
+    total = obs.sum(-1) + g.sum(-1)[..., None] + 1.0
+    total_sq = jnp.square(obs).sum(-1) + jnp.square(g).sum(-1)[..., None] + 1.0
     mean = total / width
     var = jnp.maximum(total_sq / width - jnp.square(mean), 0.0)
     x = ((mixed - mean[..., None] * kernel.sum(0)) * jax.lax.rsqrt(var + 1e-6)[..., None]
@@ -252,6 +265,7 @@ class Batch(struct.PyTreeNode):
     """The flattened rollout a PPO update trains on (leaves ``[S, ...]``)."""
 
     obs: jax.Array  # [S, N, D]
+    world: jax.Array | None  # [S, W] world states (critic_state="world"), else None
     actions: jax.Array  # [S, N]
     old_logp: jax.Array  # [S, N]
     old_values: jax.Array  # [S, N] normalised predictions of the behaviour critic
@@ -290,18 +304,25 @@ def make_mappo(cfg: AlgoConfig, spec: EnvSpec, total_steps: int, *, num_envs: in
         """``obs [..., N, D]`` -> categorical over ``[..., N]`` agents' actions."""
         return distrax.Categorical(logits=actor_net.apply(params, actor_inputs(obs)))
 
-    def value(params, obs):
-        """``obs [..., N, D]`` -> normalised ``V(s_i)`` ``[..., N]``."""
-        return centralised_value(critic_net, params, obs)[..., 0]
+    world_states = cfg.critic_state == "world"
+    if world_states and spec.state_dim < 1:
+        raise ValueError("critic_state='world' needs the environment's world-state size "
+                         "(EnvSpec.state_dim)")
+    state_dim = spec.state_dim if world_states else None
+
+    def value(params, obs, world):
+        """``obs [..., N, D]``, ``world [..., W]`` or None -> normalised ``V(s_i)`` ``[..., N]``."""
+        return centralised_value(critic_net, params, obs, world)[..., 0]
 
     # ---------------------------------------------------------------------------- interface
     def init(key: jax.Array, hp: HParams) -> MAPPOState:
         del hp
         k_actor, k_critic = jax.random.split(key)
         actor = actor_net.init(k_actor, actor_inputs(jnp.zeros((1, n, d))))
-        critic = critic_net.init(k_critic, critic_inputs(jnp.zeros((1, n, d))))
+        world = None if state_dim is None else jnp.zeros((1, state_dim))
+        critic = critic_net.init(k_critic, critic_inputs(jnp.zeros((1, n, d)), world))
         rollout = jax.tree.map(lambda x: jnp.zeros((rollout_length, num_envs, *x.shape), x.dtype),
-                               example_transition(n, d))
+                               example_transition(n, d, state_dim))
         return MAPPOState(actor, critic, optimizer.init(actor), optimizer.init(critic),
                           value_norm_init(), rollout, jnp.zeros((), jnp.int32),
                           jnp.zeros((), jnp.int32))
@@ -322,8 +343,8 @@ def make_mappo(cfg: AlgoConfig, spec: EnvSpec, total_steps: int, *, num_envs: in
         """Behaviour log-probs and values, GAE, new ValueNorm statistics, flattened batch."""
         roll = state.rollout
         old_logp = policy(state.actor, roll.obs).log_prob(roll.actions)  # [T, E, N]
-        old_values = value(state.critic, roll.obs)
-        next_values = value(state.critic, roll.next_obs)
+        old_values = value(state.critic, roll.obs, roll.state)
+        next_values = value(state.critic, roll.next_obs, roll.next_state)
         advantages, returns = gae(roll.rewards, denorm(state.value_norm, old_values),
                                   denorm(state.value_norm, next_values),
                                   roll.terminated[..., None], roll.done[..., None], cfg.gamma,
@@ -331,7 +352,7 @@ def make_mappo(cfg: AlgoConfig, spec: EnvSpec, total_steps: int, *, num_envs: in
         stats = value_norm_update(state.value_norm, returns) if cfg.value_norm \
             else state.value_norm
         advantages = (advantages - advantages.mean()) / (advantages.std() + ADV_EPS)
-        batch = Batch(roll.obs, roll.actions, old_logp, old_values, advantages,
+        batch = Batch(roll.obs, roll.state, roll.actions, old_logp, old_values, advantages,
                       norm(stats, returns))
         return stats, jax.tree.map(lambda x: x.reshape(samples, *x.shape[2:]), batch)
 
@@ -348,8 +369,8 @@ def make_mappo(cfg: AlgoConfig, spec: EnvSpec, total_steps: int, *, num_envs: in
         return surrogate - cfg.ppo_entropy_coef * entropy, stats
 
     def critic_loss_fn(params, b: Batch):
-        return jnp.mean(clipped_value_loss(value(params, b.obs), b.old_values, b.targets,
-                                           cfg.value_clip_eps))
+        return jnp.mean(clipped_value_loss(value(params, b.obs, b.world), b.old_values,
+                                           b.targets, cfg.value_clip_eps))
 
     def update(state: MAPPOState, key: jax.Array, hp: HParams):
         stats, batch = prepare(state)
@@ -374,4 +395,5 @@ def make_mappo(cfg: AlgoConfig, spec: EnvSpec, total_steps: int, *, num_envs: in
                               critic_opt=critic_opt, value_norm=stats, updates=state.updates + 1)
         return state, {name: jnp.mean(metrics[name]).astype(jnp.float32) for name in METRICS}
 
-    return Algorithm(init=init, act=act, observe=observe, update=update)
+    return Algorithm(init=init, act=act, observe=observe, update=update,
+                     world_state=world_states)

@@ -6,6 +6,7 @@ from jaxauv.env.observation import ObservationLayout, obs_dim
 from jaxauv.env.scenarios import SCENARIOS, make
 from jaxauv.env.tracking import TrackingEnv
 from jaxauv.env.types import EnvConfig, EnvParams, EnvState, VehicleAttributes
+from jaxauv.env.world_state import world_state, world_state_dim
 from jaxauv.env.wrappers import (
     AgentDictWrapper,
     AutoResetWrapper,
@@ -19,5 +20,5 @@ __all__ = [
     "ACTION_NAMES", "NUM_ACTIONS", "SCENARIOS", "AgentDictWrapper", "ArraySpec",
     "AutoResetWrapper", "DiscreteSpec", "EnvConfig", "EnvParams", "EnvState", "Environment",
     "LogWrapper", "ObservationLayout", "TrackingEnv", "VecEnv", "VecState", "VehicleAttributes", "Wrapper",
-    "check_actions", "make", "obs_dim",
+    "check_actions", "make", "obs_dim", "world_state", "world_state_dim",
 ]

@@ -30,7 +30,9 @@ class AutoResetWrapper(Wrapper):
     """Resets an environment when its episode ends, inside jit.
 
     ``step`` returns the first observation of the new episode when ``done``; the last observation
-    of the finished episode is ``info["final_observation"]``. ``info["terminated"]`` and
+    of the finished episode is ``info["final_observation"]`` and its last state
+    ``info["final_state"]`` (e.g. for a centralised critic's world state; unused entries cost
+    nothing under ``jit``). ``info["terminated"]`` and
     ``info["truncated"]`` stay distinct, so a learner can bootstrap through truncation.
     """
 
@@ -46,7 +48,7 @@ class AutoResetWrapper(Wrapper):
         k_step, k_reset = jax.random.split(key)
         obs, next_state, rewards, done, info = self.env.step(k_step, state, actions, params)
         reset_obs, reset_state = self.env.reset(k_reset, params)
-        info = {**info, "final_observation": obs}
+        info = {**info, "final_observation": obs, "final_state": next_state}
         return (_select(done, reset_obs, obs), _select(done, reset_state, next_state), rewards,
                 done, info)
 
@@ -66,7 +68,8 @@ class VecEnv(Wrapper):
     ``reset(key, params) -> (obs [B, N, D], VecState)``;
     ``step(key, vstate, actions [B, N], params) -> (obs, vstate, rewards [B, N], dones [B], info)``.
     Finished environments restart exactly as with :class:`AutoResetWrapper`
-    (``info["final_observation"]`` holds their last observation), but the reset is computed under a
+    (``info["final_observation"]`` and ``info["final_state"]`` hold their last observation and
+    state), but the reset is computed under a
     ``lax.cond`` on "any environment done", so the steps of an episode don't pay for it. (Under an
     outer ``vmap`` with a batched predicate the cond becomes a select and both branches run; that
     is correct, only slower.)
@@ -153,10 +156,11 @@ class VecEnv(Wrapper):
             select = jax.vmap(_select)
             return select(dones, fresh_obs, obs), select(dones, fresh_envs, envs), currents
 
+        envs_before_reset = envs
         obs_out, envs, currents = jax.lax.cond(jnp.any(dones), restart, lambda carry: carry,
                                                (obs, envs, currents))
-        return obs_out, VecState(envs, currents), rewards, dones, {**info,
-                                                                   "final_observation": obs}
+        return obs_out, VecState(envs, currents), rewards, dones, {
+            **info, "final_observation": obs, "final_state": envs_before_reset}
 
 
 @struct.dataclass
