@@ -78,7 +78,7 @@ class TrainArgs:
     critic_scope: Literal["all", "local"] | None = None
     """AUVs a critic selects from: all N, or the local controller's formation (HSARL)"""
     critic_state: Literal["observations", "world"] | None = None
-    """MAPPO: the critic's global state, every agent's observation or the true world state"""
+    """MAPPO: the critic's global state, the true world state (default) or every observation"""
     hsarl: bool = False
     """train under the HSARL hierarchy (paper Sec. IV): formations planned by the USV global
     controller, beacons over a lossy acoustic link, AUV failures"""

@@ -130,9 +130,9 @@ class AlgoConfig:
         value_clip_eps: MAPPO: clipping range of the value update (0.2).
         gae_lambda: MAPPO: GAE lambda (0.95).
         value_norm: MAPPO: normalise value targets with running statistics (ValueNorm).
-        critic_state: MAPPO: the global part of the critic's input, ``"observations"`` (every
-            agent's observation) or ``"world"`` (the environment's true world state, smaller);
-            see :mod:`jaxauv.algos.mappo`.
+        critic_state: MAPPO: the global part of the critic's input, ``"world"`` (its default:
+            the environment's true world state) or ``"observations"`` (every agent's
+            observation, the default before 2026-12-16); see :mod:`jaxauv.algos.mappo`.
     """
 
     name: str = "dsbm"
@@ -258,7 +258,7 @@ ALGO_DEFAULTS: dict[str, dict[str, Any]] = {
     # 0.01 * 0.1 = 1e-3 here (0.01 would make entropy 10x heavier than in MAAC).
     "maac": {"maac_temperature": MAAC_ALPHA_UNSCALED * DEFAULT_REWARD_SCALE},
     # Yu et al. 2022 (MPE): Adam 7e-4, gradient-norm clip 10
-    "mappo": {"lr": 7e-4, "max_grad_norm": 10.0},
+    "mappo": {"lr": 7e-4, "max_grad_norm": 10.0, "critic_state": "world"},
 }
 
 
@@ -488,7 +488,7 @@ class TrainConfig:
         # configs written before these fields existed trained one map per critic and one
         # actor and critic per AUV
         for name, before in (("feature_map", "per_critic"), ("share_actor", False),
-                             ("share_critic", False)):
+                             ("share_critic", False), ("critic_state", "observations")):
             algo.setdefault(name, before)
         # before 2026-12-16 one field served MAAC's temperature and MAPPO's entropy bonus
         old_entropy = algo.pop("entropy_coef", None)

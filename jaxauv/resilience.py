@@ -189,7 +189,8 @@ def resilience_run(path: Any, link_losses: Sequence[float] = LINK_LOSSES,
     bar.close()
     out = {"run": str(run.path), "algo": cfg.algo.name, "scenario": cfg.scenario,
            "current": cfg.current, "trained_under_hsarl": cfg.hsarl.enabled,
-           "critic_scope": cfg.algo.critic_scope, "num_envs": num_envs,
+           "critic_scope": cfg.algo.critic_scope, "critic_state": cfg.algo.critic_state,
+           "num_envs": num_envs,
            "members": len(run.members), "link_losses": [float(p) for p in link_losses],
            "failures": [int(k) for k in failures], "settings": out_settings}
     (run.path / "resilience.json").write_text(json.dumps(out, indent=1, allow_nan=False))
@@ -203,6 +204,9 @@ def label_of(result: dict[str, Any]) -> str:
     from jaxauv.plots import ALGO_LABELS
 
     name = ALGO_LABELS.get(result["algo"], result["algo"])
+    if result["algo"] == "mappo":  # results before the field: the critic read every observation
+        critic = result.get("critic_state", "observations")
+        name += {"world": ", world-state critic", "observations": ", observations critic"}[critic]
     if not result["trained_under_hsarl"]:
         return f"{name} (trained without HSARL)"
     scope = {"all": "global", "local": "local"}[result["critic_scope"]]

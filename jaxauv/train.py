@@ -358,8 +358,14 @@ class Results:
 
 
 def check_resume(cfg: TrainConfig, out: Path) -> None:
-    """Raise ``ValueError`` naming the fields where ``out/config.json`` differs from ``cfg``."""
+    """Raise ``ValueError`` naming the fields where ``out/config.json`` differs from ``cfg``.
+    The saved config is read as :meth:`TrainConfig.from_dict` reads it (fields added since it
+    was written take the values that run trained with), so an older run resumes."""
     saved = json.loads((out / "config.json").read_text())
+    try:
+        saved = json.loads(json.dumps(TrainConfig.from_dict(saved).to_dict()))
+    except (TypeError, KeyError, ValueError):
+        pass  # not a config this version reads: compare it as written
     now = json.loads(json.dumps(cfg.to_dict()))
 
     def diff(a, b, prefix=""):

@@ -1,7 +1,6 @@
 """Unit tests of MAPPO's mechanisms: the clipped surrogate, GAE, value clipping, ValueNorm, the
 wrapping rollout storage, one jitted update, the policies, and a smoke training run."""
 
-import dataclasses
 import threading
 
 import jax
@@ -149,7 +148,9 @@ T, E, N, D = 3, 2, 3, 5
 
 @pytest.fixture(scope="module")
 def tiny():
-    cfg = algo_config("mappo", hidden=16, ppo_epochs=2, num_minibatches=2)
+    # the critic on every observation (the steps below carry no world states)
+    cfg = algo_config("mappo", hidden=16, ppo_epochs=2, num_minibatches=2,
+                      critic_state="observations")
     algo = mappo.make_mappo(cfg, EnvSpec(N, D, 7), 100, num_envs=E, rollout_length=T)
     hp = HParams(jnp.float32(1e-2), jnp.float32(0.5))
     state = jax.jit(algo.init)(jax.random.PRNGKey(0), hp)
@@ -244,10 +245,13 @@ def test_smoke_training_run():
 
 
 def test_world_state_critic_trains_on_the_true_states_of_its_rollout():
-    """critic_state="world": the trainer stores each step's world state before and after the
-    step (the final, pre-reset one at an episode end) in MAPPO's rollout, and training runs."""
+    """critic_state="world" (the default): the trainer stores each step's world state before
+    and after the step (the final, pre-reset one at an episode end) in MAPPO's rollout, and
+    training runs; without a world-state size the algorithm refuses to build."""
     cfg = budget("smoke", algo="mappo", sweep=SweepConfig(seeds=1))
-    cfg = dataclasses.replace(cfg, algo=dataclasses.replace(cfg.algo, critic_state="world"))
+    assert cfg.algo.critic_state == "world"
+    with pytest.raises(ValueError, match="state_dim"):
+        mappo.make_mappo(cfg.algo, EnvSpec(4, 10, 7), 100, num_envs=2, rollout_length=4)
     res = train.run(cfg, progress=False)
     assert np.isfinite(res.metrics["critic_loss"]).all()
     assert res.metrics["critic_loss"][:, -1].min() > 0, "updates ran"
