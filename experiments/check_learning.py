@@ -156,6 +156,7 @@ def main() -> None:
             rows[(scenario, current)] = policies
     text = table(rows, args.budget)
     print(text)
+    out.mkdir(parents=True, exist_ok=True)
     (out / "check_learning.md").write_text(text + "\n")
     (out / "check_learning.json").write_text(json.dumps(
         {f"{s}_current-{c}": v for (s, c), v in rows.items()}, indent=1))
