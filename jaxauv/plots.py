@@ -189,7 +189,8 @@ def resilience(series: dict[str, dict], path: str | Path, title: str = "") -> Pa
         ax.set_ylabel(ylabel)
         ax.set_ylim(0, 1.02)
         ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=7)
+    # the coverage panel's lines sit near 1: its lower part has room for the legend
+    axes[2].legend(fontsize=7, loc="lower left")
     fig.suptitle(title)
     return _save(fig, path, plt)
 
