@@ -102,6 +102,8 @@ class TrainArgs:
     """decisions per episode"""
     batch_size: int | None = None
     """critic batch (D1)"""
+    num_minibatches: int | None = None
+    """MAPPO: minibatches per epoch over each rollout"""
     updates_per_iter: int | None = None
     """gradient updates per training iteration"""
     progress: bool = True
@@ -155,7 +157,8 @@ class TrainArgs:
                                   ("feature_map", self.feature_map),
                                   ("share_actor", self.share_actor),
                                   ("share_critic", self.share_critic),
-                                  ("batch_size", self.batch_size)) if v is not None}
+                                  ("batch_size", self.batch_size),
+                                  ("num_minibatches", self.num_minibatches)) if v is not None}
         return dataclasses.replace(cfg, algo=dataclasses.replace(cfg.algo, **algo)).validate()
 
     def run_dir(self) -> Path:
