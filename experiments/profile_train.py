@@ -13,7 +13,8 @@ and ``actor_grad`` (value and gradient of Eq. 22 and Eq. 23). Each update also r
 floating-point operations (XLA cost analysis) and rate, beside a float32 matmul on the same
 device: how far the step is from what the hardware does. ``dsbm[per_critic]`` is DSBM with
 one feature map per critic (``AlgoConfig.feature_map``), the layout before the shared map;
-``mappo[world]`` is MAPPO whose critic reads the world state (``critic_state="world"``).
+``mappo[observations]`` is MAPPO whose critic reads every observation instead of the world state
+(``critic_state="observations"``).
 An iteration costs ``update_every * (env + act + observe) + updates_per_iter * update``; the
 environment-steps rate printed is ``update_every * num_envs`` over that.
 """
@@ -197,7 +198,8 @@ def profile(algo: str, scenario: str, budget_name: str, repeats: int,
 
 
 #: the options profiled beside each algorithm's default: (AlgoConfig field, value)
-VARIANTS = {"dsbm": [("feature_map", "per_critic")], "mappo": [("critic_state", "world")]}
+VARIANTS = {"dsbm": [("feature_map", "per_critic")],
+            "mappo": [("critic_state", "observations")]}
 
 
 def table(rows: list[dict]) -> str:
