@@ -155,6 +155,7 @@ def test_policy_only_restore_reads_no_experience(hsarl_run):
     full restore, the buffer's leaves are zeros with only the member axis."""
     from jaxauv import results
     from jaxauv.algos import Transition
+    from jaxauv.algos.common import example_transition
 
     out, _ = hsarl_run
     run = results.load_run(out)
@@ -169,4 +170,6 @@ def test_policy_only_restore_reads_no_experience(hsarl_run):
             assert b.shape == a.shape[:1] and not np.asarray(b).any()
         else:
             np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
-    assert buffers == len(Transition._fields) + 2  # one leaf per transition field, size, pos
+    # one leaf per stored transition field (DSBM stores no world states), size, pos
+    assert buffers == len(jax.tree.leaves(example_transition(2, 3))) + 2 \
+        == len(Transition._fields) - 2 + 2
