@@ -44,7 +44,6 @@ from jaxauv.algos.common import (
     gumbel_softmax,
 )
 from jaxauv.config import ALGORITHMS, SweepConfig, TrainConfig, budget
-from jaxauv.env import world_state_dim
 
 
 def median_ms(fn: Callable, *args, repeats: int) -> float:
@@ -148,8 +147,7 @@ def profile(algo: str, scenario: str, budget_name: str, repeats: int,
         cfg = dataclasses.replace(cfg, algo=dataclasses.replace(cfg.algo, **dict([variant])))
     env, params = train.env_for(cfg)
     algo_fns = train.algorithm_for(cfg, env)
-    spec = EnvSpec(env.num_agents, env.obs_dim, env.num_actions, env.layout,
-                   world_state_dim(env.num_agents, env.num_targets))
+    spec = train.env_spec(env)
     hp = HParams(jnp.float32(cfg.algo.lr), jnp.float32(cfg.algo.tau))
     key = jax.random.PRNGKey(0)
     state = jax.jit(algo_fns.init)(key, hp)

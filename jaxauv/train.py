@@ -124,12 +124,18 @@ def env_for(cfg: TrainConfig):
                                            failure_window=h.failure_window)
 
 
-def algorithm_for(cfg: TrainConfig, env: Any) -> Algorithm:
-    """The pure functions of ``cfg.algo`` for environment ``env`` (as :func:`env_for` makes it):
-    its sizes, observation layout and world-state size, and for an on-policy algorithm rollout
-    storage of ``update_every`` steps of ``num_envs`` environments."""
-    spec = EnvSpec(env.num_agents, env.obs_dim, env.num_actions, env.layout,
+def env_spec(env: Any) -> EnvSpec:
+    """What an algorithm needs to know of ``env``: its sizes, observation layout and
+    world-state size."""
+    return EnvSpec(env.num_agents, env.obs_dim, env.num_actions, env.layout,
                    world_state_dim(env.num_agents, env.num_targets))
+
+
+def algorithm_for(cfg: TrainConfig, env: Any) -> Algorithm:
+    """The pure functions of ``cfg.algo`` for environment ``env`` (as :func:`env_for` makes it),
+    with rollout storage of ``update_every`` steps of ``num_envs`` environments for an
+    on-policy algorithm."""
+    spec = env_spec(env)
     storage = {"num_envs": cfg.num_envs, "rollout_length": cfg.update_every} \
         if cfg.algo.on_policy else {}
     return REGISTRY[cfg.algo.name](cfg.algo, spec, cfg.total_steps, **storage)
