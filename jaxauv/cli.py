@@ -66,7 +66,8 @@ class TrainArgs:
     share_actor: bool | None = None
     """off-policy algorithms: one actor network shared by every AUV (parameter sharing)"""
     share_critic: bool | None = None
-    """DSBM: one critic head shared by every AUV's Q_i (parameter sharing) instead of one each"""
+    """DSBM, MADDPG, MATD3, MASAC, MADDPG-SAC: one critic shared by every AUV (parameter
+    sharing) instead of one each"""
     start_distance: tuple[float, float] | None = None
     """horizontal start distance range from the targets in m (default: the paper's ~1 km)"""
     weights: Literal["softmax", "literal"] | None = None

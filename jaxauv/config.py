@@ -29,6 +29,12 @@ CRITIC_SCOPES = ("all", "local")  # HSARL: every AUV, or those of the same local
 #: MAPPO: the global part of the critic's agent-specific state, all observations concatenated
 #: (Yu et al.'s "CL") or the environment's world state (their "EP"; jaxauv.env.world_state)
 CRITIC_STATES = ("observations", "world")
+#: the baselines with one centralised critic per agent (MADDPG's layout), which
+#: ``AlgoConfig.share_critic`` can replace by one network for every agent
+PER_AGENT_CRITICS = ("maddpg", "matd3", "masac", "maddpg_sac")
+#: the layout of ``TrainConfig.to_dict``: 2 since the baselines read ``share_critic`` (before,
+#: the field was written for every algorithm but only DSBM read it)
+CONFIG_FORMAT = 2
 
 
 def _fail(owner: str, field: str, value: Any, allowed: str) -> None:
@@ -50,8 +56,9 @@ def _positive(owner: str, obj: Any, names: tuple[str, ...], integer: bool) -> No
 #: share_actor, ...) apply to every algorithm that has the concept.
 ALGO_SPECIFIC: dict[str, tuple[str, ...]] = {
     **dict.fromkeys(("feature_dim", "feature_map", "weights", "weight_temperature", "attention",
-                     "resample", "best_auv", "share_critic", "team_reward", "critic_scope"),
+                     "resample", "best_auv", "team_reward", "critic_scope"),
                     ("dsbm",)),
+    "share_critic": ("dsbm", *PER_AGENT_CRITICS),
     **dict.fromkeys(("policy_delay", "target_noise"), ("matd3",)),
     **dict.fromkeys(("init_alpha", "target_entropy_ratio"), ("masac", "maddpg_sac")),
     **dict.fromkeys(("attention_heads", "maac_temperature"), ("maac",)),
@@ -99,7 +106,10 @@ class AlgoConfig:
             papers' layout: chosen for what it measured (README, "Does it learn?").
         share_critic: DSBM: ``True`` (default) one critic head ``Q(m1, m2)`` for every AUV
             (critic ``i`` still sees its own selection, own AUV first in ``m1``, and its own
-            ``m2``); ``False`` one ``Q_i`` each, Eq. 20 as written.
+            ``m2``); ``False`` one ``Q_i`` each, Eq. 20 as written. MADDPG, MATD3, MASAC and
+            MADDPG-SAC (:data:`PER_AGENT_CRITICS`): ``True`` one centralised critic (MATD3,
+            MASAC: one twin pair) for every AUV, its input ordered with AUV ``i`` first;
+            ``False`` one per AUV as their papers write ``Q_i`` (see :data:`ALGO_DEFAULTS`).
         team_reward: ``"mean"`` or ``"sum"`` over AUVs: the score ranking D1 samples for D2.
         gumbel_temperature: temperature of the Gumbel-softmax relaxation and of exploration
             sampling.
@@ -248,10 +258,8 @@ DEFAULT_REWARD_SCALE = 0.1
 #: so the comparison is like for like, except where on-policy learning needs its own.
 ALGO_DEFAULTS: dict[str, dict[str, Any]] = {
     "dsbm": {},
-    "maddpg": {},
-    "matd3": {},
-    "masac": {},
-    "maddpg_sac": {},
+    # one centralised critic per AUV, as MADDPG, MATD3, MASAC and MADDPG-SAC are written
+    **{name: {"share_critic": False} for name in PER_AGENT_CRITICS},
     # MAAC's code (Iqbal and Sha 2019) subtracts log_pi / reward_scale with reward_scale 100:
     # alpha = 0.01 on unscaled rewards. The trainer multiplies rewards by
     # TrainConfig.reward_scale (0.1) first, so the same weight of entropy against reward is
@@ -471,11 +479,15 @@ class TrainConfig:
         return self
 
     def to_dict(self) -> dict:
-        return dataclasses.asdict(self)
+        """The config as JSON-able data, with its layout version (``"format"``)."""
+        return {**dataclasses.asdict(self), "format": CONFIG_FORMAT}
 
     @staticmethod
     def from_dict(data: dict) -> TrainConfig:
+        """Read :meth:`to_dict`'s data, or an older run's ``config.json``: fields added since
+        take the values that run trained with."""
         data = dict(data)
+        old_format = data.pop("format", 1) < CONFIG_FORMAT
         sweep = dict(data.pop("sweep"))
         sweep = SweepConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in sweep.items()})
         if data.get("start_distance") is not None:
@@ -499,6 +511,8 @@ class TrainConfig:
         for name, owners in ALGO_SPECIFIC.items():
             if algo["name"] not in owners and name in algo:
                 algo[name] = _default(algo["name"], name)
+        if old_format and algo["name"] in PER_AGENT_CRITICS:
+            algo["share_critic"] = False  # written for them, never read: one critic per AUV
         return TrainConfig(algo=AlgoConfig(**algo), sweep=sweep, **data)
 
 

@@ -227,3 +227,56 @@ def test_shared_actor_serves_every_agent(name):
                                                             False, jnp.int32(0)))
     np.testing.assert_array_equal(greedy[:, 0], greedy[:, 2])
     assert (greedy[:, 0] != greedy[:, 1]).any()
+
+
+# ------------------------------------------------------------------------------ shared critic
+def test_own_first_orders_every_agents_view_cyclically():
+    x = jnp.arange(2 * 4 * 3).reshape(2, 4, 3)
+    out = np.asarray(common.own_first(x))
+    assert out.shape == (2, 4, 4, 3)
+    for i in range(4):
+        for j in range(4):
+            np.testing.assert_array_equal(out[:, i, j], np.asarray(x)[:, (i + j) % 4])
+
+
+def test_shared_critic_input_puts_the_own_agent_first_in_both_action_forms():
+    batch = _batch(2)
+    actions = jax.nn.one_hot(batch.actions, 7)
+    obs = np.asarray(batch.obs)
+    x = np.asarray(maddpg.shared_critic_input(batch.obs, actions))
+    assert x.shape == (2, 3, 3 * 4 + 3 * 7)
+    for i in range(3):
+        order = [(i + j) % 3 for j in range(3)]
+        np.testing.assert_array_equal(x[:, i, :12], obs[:, order].reshape(2, -1))
+        np.testing.assert_array_equal(x[:, i, 12:], np.asarray(actions)[:, order].reshape(2, -1))
+    # critic-specific joint actions [N, B, N, A]: critic i reads actions[i], ordered for i
+    per_critic = maddpg.policy_action_inputs(jnp.full((2, 3, 7), 0.5), actions)
+    y = np.asarray(maddpg.shared_critic_input(batch.obs, per_critic))
+    for i in range(3):
+        order = [(i + j) % 3 for j in range(3)]
+        np.testing.assert_array_equal(y[:, i, 12:], np.asarray(per_critic[i])[:, order]
+                                      .reshape(2, -1))
+        assert (y[:, i, 12:19] == 0.5).all(), "the own (relaxed) action in slot 0"
+
+
+@pytest.mark.parametrize("name", sorted(BUILDERS))
+def test_shared_critic_is_one_network_equivariant_to_relabelling_agents(name):
+    """share_critic: the critic parameters carry no per-agent axis, and relabelling the agents
+    (a cyclic shift) shifts the Q values with them, as a per-agent stack would not."""
+    cfg = algo_config(name, **{**TINY, "share_critic": True})
+    ac = maddpg.ActorCritic(cfg, SPEC, 100)
+    params = ac.init_critic(jax.random.PRNGKey(3))
+    per_agent = _ac(name).init_critic(jax.random.PRNGKey(3))
+    assert all(leaf.shape[0] == 3 for leaf in jax.tree.leaves(per_agent))
+    assert all(leaf.ndim <= 2 and leaf.shape[0] != 3 for leaf in jax.tree.leaves(params))
+    batch = _batch(4)
+    actions = jax.nn.one_hot(batch.actions, 7)
+    q = np.asarray(ac.q(params, batch.obs, actions))
+    shifted = np.asarray(ac.q(params, jnp.roll(batch.obs, 1, 1), jnp.roll(actions, 1, 1)))
+    np.testing.assert_allclose(shifted, np.roll(q, 1, 1), rtol=1e-5, atol=1e-6)
+    assert not np.allclose(q[:, 0], q[:, 1]), "agents with different inputs get different Q"
+    algo = BUILDERS[name](cfg, SPEC, total_steps=100)
+    state = algo.observe(algo.init(jax.random.PRNGKey(0), HP), _batch(32))
+    new, metrics = jax.jit(algo.update)(state, jax.random.PRNGKey(5), HP)
+    assert int(new.updates) == 1 and all(bool(jnp.isfinite(v)) for v in metrics.values())
+    assert _changed(new.critic, state.critic)

@@ -199,3 +199,30 @@ def test_maac_temperature_is_maacs_on_the_trainers_reward_scale():
     for name in ("smoke", "small", "paper"):
         cfg = budget(name, algo="maac")
         assert cfg.algo.maac_temperature / cfg.reward_scale == pytest.approx(1 / 100)
+
+
+def test_shared_critic_inputs_put_the_own_agent_first_and_hide_its_action():
+    obs = jax.random.normal(jax.random.PRNGKey(0), (2, 3, 5))
+    one_hot = jax.nn.one_hot(jnp.asarray([[1, 4, 6], [0, 0, 2]]), 7)
+    x = np.asarray(masac.critic_inputs(obs, one_hot, own_first_order=True))
+    assert x.shape == (2, 3, 3 * 5 + 3 * 7)
+    for i in range(3):
+        order = [(i + j) % 3 for j in range(3)]
+        np.testing.assert_array_equal(x[:, i, :15], np.asarray(obs)[:, order].reshape(2, 15))
+        acts = x[:, i, 15:].reshape(2, 3, 7)
+        assert not acts[:, 0].any(), "slot 0 is the own action, hidden"
+        np.testing.assert_array_equal(acts[:, 1:], np.asarray(one_hot)[:, order[1:]])
+
+
+def test_masac_shared_critic_is_one_twin_pair_and_updates():
+    cfg = algo_config("masac", batch_size=16, buffer_size=64, min_buffer=16, hidden=16,
+                      share_critic=True)
+    algo = masac.make_masac(cfg, SPEC, 100)
+    hp = HParams(jnp.float32(1e-2), jnp.float32(0.5))
+    state = algo.observe(algo.init(jax.random.PRNGKey(0), hp), _items(32))
+    assert all(leaf.shape[0] == 2 and leaf.ndim <= 3 for leaf in jax.tree.leaves(state.critic))
+    kernel = state.critic["params"]["Dense_0"]["kernel"]
+    assert kernel.shape == (2, SPEC.num_agents * (SPEC.obs_dim + SPEC.num_actions), 16)
+    new, metrics = jax.jit(algo.update)(state, jax.random.PRNGKey(5), hp)
+    assert int(new.updates) == 1 and all(bool(jnp.isfinite(v)) for v in metrics.values())
+    assert not np.array_equal(new.critic["params"]["Dense_0"]["kernel"], kernel)

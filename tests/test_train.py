@@ -219,6 +219,20 @@ def test_config_round_trip_and_configs_older_than_the_feature_map():
         "shared", True, True)
 
 
+def test_baseline_configs_written_before_they_read_share_critic_restore_per_agent_critics():
+    """Format-1 configs wrote ``share_critic: true`` for every algorithm, though only DSBM read
+    it: a baseline's such run trained one critic per AUV and must restore as one."""
+    from jaxauv.config import TrainConfig
+    for algo in ("maddpg", "matd3", "masac", "maddpg_sac", "dsbm"):
+        cfg = budget("smoke", algo=algo)
+        shared = dataclasses.replace(cfg, algo=dataclasses.replace(cfg.algo, share_critic=True))
+        assert TrainConfig.from_dict(json.loads(json.dumps(shared.to_dict()))) == shared
+        old = shared.to_dict()
+        del old["format"]
+        assert TrainConfig.from_dict(old).algo.share_critic == (algo == "dsbm")
+    assert budget("smoke", algo="matd3").algo.share_critic is False
+
+
 def test_algorithm_specific_fields_and_configs_before_they_were_split():
     """A field another algorithm owns is refused (it would do nothing); the old shared
     ``entropy_coef`` restores into MAAC's temperature or MAPPO's bonus, and fields an old

@@ -145,6 +145,16 @@ def apply_actors(module: nn.Module, params: PyTree, obs: jax.Array, shared: bool
     return jax.vmap(module.apply, in_axes=(0, -2), out_axes=-2)(params, obs)
 
 
+def own_first(x: jax.Array) -> jax.Array:
+    """Every agent's view of the agent axis, its own row first: ``x [..., N, F]`` ->
+    ``[..., N, N, F]`` with ``out[..., i, j] = x[..., (i + j) % N]``. A critic shared by all
+    agents (``AlgoConfig.share_critic``) reads row ``i`` as agent ``i``'s input: its own
+    observation and action in slot 0, the others in a fixed cyclic order after it."""
+    n = x.shape[-2]
+    order = (jnp.arange(n)[:, None] + jnp.arange(n)[None, :]) % n
+    return jnp.take(x, order, axis=-2)
+
+
 # ------------------------------------------------------------------------------ replay buffer
 @struct.dataclass
 class ReplayBuffer:

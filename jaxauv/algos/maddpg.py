@@ -13,7 +13,9 @@ NeurIPS; paper ref. [37]), over the 7 discrete actions. Read top to bottom:
    a uniformly random action with a linearly decayed probability epsilon; evaluation is greedy.
 2. **Centralised critics** ``Q_i(x, a_1..a_N)``, ``x = (o_1..o_N)`` (Sec. 4.1): one MLP per AUV
    over the concatenation ``[o_1..o_N, one_hot(a_1)..one_hot(a_N)]`` (the order of MADDPG's
-   ``q_input``), stacked on ``[N]`` too.
+   ``q_input``), stacked on ``[N]`` too; or, with ``AlgoConfig.share_critic``, one MLP for
+   every ``Q_i`` whose input puts AUV ``i``'s observation and action first
+   (:func:`shared_critic_input`; parameter sharing as for the actor, not MADDPG's layout).
 3. **Critic loss** (Sec. 4.1): ``sum_i E[(Q_i(x, a) - y_i)^2]`` with
    ``y_i = r_i + gamma (1 - terminated) Q'_i(x', a'_1..a'_N)``, ``a'_k`` a straight-through
    Gumbel sample of the target actor ``pi'_k(o'_k)``. Truncated episodes bootstrap.
@@ -63,6 +65,7 @@ from jaxauv.algos.common import (
     init_actors,
     init_stacked,
     make_optimizer,
+    own_first,
     soft_update,
 )
 from jaxauv.config import AlgoConfig
@@ -77,6 +80,21 @@ def centralised_input(obs: jax.Array, actions: jax.Array) -> jax.Array:
     relaxed) -> ``[..., N D + N A]``, all observations then all actions (MADDPG's order)."""
     lead = obs.shape[:-2]
     return jnp.concatenate([obs.reshape(*lead, -1), actions.reshape(*lead, -1)], -1)
+
+
+def shared_critic_input(obs: jax.Array, actions: jax.Array) -> jax.Array:
+    """The input of a critic shared by every agent (``share_critic``): ``[B, N, N D + N A]``,
+    row ``i`` the observations then the actions with agent ``i``'s first and the others in
+    cyclic order (:func:`jaxauv.algos.common.own_first`), so one network tells its own AUV
+    from the rest. ``obs [B, N, D]``; ``actions [B, N, A]`` (every critic sees them) or
+    ``[N, B, N, A]`` (critic ``i`` sees ``actions[i]``)."""
+    b, n, _ = obs.shape
+    if actions.ndim == obs.ndim:
+        acts = own_first(actions)
+    else:  # acts[b, i, j] = actions[i, b, (i + j) % N]
+        order = (jnp.arange(n)[:, None] + jnp.arange(n)[None, :]) % n
+        acts = jnp.moveaxis(actions[jnp.arange(n)[:, None], :, order], 2, 0)
+    return jnp.concatenate([own_first(obs).reshape(b, n, -1), acts.reshape(b, n, -1)], -1)
 
 
 def policy_action_inputs(relaxed: jax.Array, taken: jax.Array) -> jax.Array:
@@ -99,7 +117,7 @@ class MADDPGState:
     """Everything MADDPG carries between steps (a pytree; vmappable; orbax-saveable)."""
 
     actor: PyTree  # stacked [N] actor parameters (one set with share_actor)
-    critic: PyTree  # stacked [N] critic parameters (MATD3: [2, N], the twins)
+    critic: PyTree  # stacked [N] critic parameters (MATD3: [2, N], the twins; no [N] shared)
     target_actor: PyTree
     target_critic: PyTree
     actor_opt: PyTree
@@ -137,8 +155,12 @@ class ActorCritic:
                            jnp.zeros((1, self.spec.obs_dim)), self.cfg.share_actor)
 
     def init_critic(self, key: jax.Array) -> PyTree:
+        """Critic parameters stacked ``[N]``, or one set with ``share_critic``."""
         n, d, a = self.spec.num_agents, self.spec.obs_dim, self.spec.num_actions
-        return init_stacked(self.critic_net, key, n, jnp.zeros((1, n * (d + a))))
+        example = jnp.zeros((1, n * (d + a)))
+        if self.cfg.share_critic:
+            return self.critic_net.init(key, example)
+        return init_stacked(self.critic_net, key, n, example)
 
     def init_state(self, key: jax.Array, twin: bool = False,
                    cls: type[MADDPGState] = MADDPGState, **extra: jax.Array) -> MADDPGState:
@@ -162,7 +184,10 @@ class ActorCritic:
     def q(self, params: PyTree, obs: jax.Array, actions: jax.Array) -> jax.Array:
         """``Q_i(x, a)`` of all critics (params stacked ``[N]``): ``obs [B, N, D]`` with
         ``actions [B, N, A]`` seen by every critic, or ``[N, B, N, A]`` where critic ``i`` sees
-        ``actions[i]``; returns ``[B, N]``."""
+        ``actions[i]``; returns ``[B, N]``. With ``share_critic`` one MLP (unstacked params)
+        is every ``Q_i``, fed :func:`shared_critic_input` (own AUV first)."""
+        if self.cfg.share_critic:
+            return self.critic_net.apply(params, shared_critic_input(obs, actions))[..., 0]
         if actions.ndim == obs.ndim:
             q = jax.vmap(self.critic_net.apply, in_axes=(0, None))(
                 params, centralised_input(obs, actions))

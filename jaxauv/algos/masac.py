@@ -13,7 +13,9 @@ Read top to bottom:
 2. **Twin centralised soft critics** ``Q_i^{1,2}(o, a_-i, .)``, two MLPs per AUV (stacked
    ``[N, 2]``). Their input is every AUV's observation and the one-hot actions of the *other*
    AUVs (:func:`critic_inputs`); they output one value per own action, so expectations over
-   ``a_i ~ pi_i`` are exact sums over the 7 actions (Christodoulou 2019, Sec. 4).
+   ``a_i ~ pi_i`` are exact sums over the 7 actions (Christodoulou 2019, Sec. 4). With
+   ``AlgoConfig.share_critic`` one twin pair (stacked ``[2]``) serves every AUV, its input
+   ordered with AUV ``i`` first (parameter sharing, not Wu et al.'s layout).
 3. **Critic loss**: ``sum_i sum_k E[(Q_i^k(o, a_-i, a_i) - y_i)^2]`` with the soft target
    (:func:`soft_target`)
    ``y_i = r_i + gamma (1 - terminated) sum_a' pi_i(a'|o'_i) (min_k Qbar_i^k(o', a'_-i, a')
@@ -60,6 +62,7 @@ from jaxauv.algos.common import (
     init_actors,
     init_stacked,
     make_optimizer,
+    own_first,
     soft_update,
 )
 from jaxauv.config import AlgoConfig
@@ -106,16 +109,22 @@ class CategoricalPolicy:
 
 
 # ------------------------------------------------------------------------------ soft updates
-def critic_inputs(obs: jax.Array, actions: jax.Array) -> jax.Array:
+def critic_inputs(obs: jax.Array, actions: jax.Array, own_first_order: bool = False
+                  ) -> jax.Array:
     """The centralised input of every critic ``i``: all observations and the others' actions.
 
     Args:
         obs: ``[B, N, D]``; actions: one-hot ``[B, N, A]``.
+        own_first_order: order row ``i``'s agents with ``i`` first, the others in cyclic order
+            (:func:`jaxauv.algos.common.own_first`), for a critic shared by every agent.
     Returns:
         ``[B, N, N D + N A]``; row ``i`` has agent ``i``'s own action slot zeroed (the critic
         outputs one value per own action instead), which keeps shapes static.
     """
     b, n, _ = obs.shape
+    if own_first_order:
+        others = own_first(actions) * (jnp.arange(n) > 0)[:, None]  # own slot 0 zeroed
+        return jnp.concatenate([own_first(obs).reshape(b, n, -1), others.reshape(b, n, -1)], -1)
     others = actions[:, None] * (1.0 - jnp.eye(n))[None, :, :, None]  # [B, N(critic), N, A]
     flat_obs = jnp.broadcast_to(obs.reshape(b, 1, -1), (b, n, obs.shape[1] * obs.shape[2]))
     return jnp.concatenate([flat_obs, others.reshape(b, n, -1)], -1)
@@ -156,7 +165,7 @@ class MASACState:
     """Everything MASAC carries between steps (a pytree; vmappable; orbax-saveable)."""
 
     actor: dict  # stacked [N] actor parameters (one set with share_actor)
-    critic: dict  # stacked [N, 2] twin critic parameters
+    critic: dict  # stacked [N, 2] twin critic parameters ([2] with share_critic)
     target_critic: dict
     log_alpha: jax.Array  # float32 [N]
     actor_opt: tuple
@@ -187,6 +196,8 @@ def make_masac(cfg: AlgoConfig, spec: EnvSpec, total_steps: int) -> Algorithm:
     def q_values(params: PyTree, x: jax.Array) -> jax.Array:
         """Twin critics of all agents: ``x [B, N, F]`` -> ``[2, B, N, A]``."""
         twin = jax.vmap(critic_net.apply, in_axes=(0, None))  # [2] params, x [B, F]
+        if cfg.share_critic:  # one twin pair for every agent: params [2]
+            return twin(params, x)
         return jax.vmap(twin, in_axes=(0, 1), out_axes=2)(params, x)
 
     # ---------------------------------------------------------------------------- interface
@@ -195,8 +206,9 @@ def make_masac(cfg: AlgoConfig, spec: EnvSpec, total_steps: int) -> Algorithm:
         k_actor, k_critic = jax.random.split(key)
         actor = policy.init(k_actor, n, d)
         example = jnp.zeros((1, n * (d + a)))
-        critic = jax.vmap(lambda k: init_stacked(critic_net, k, 2, example))(
-            jax.random.split(k_critic, n))
+        critic = init_stacked(critic_net, k_critic, 2, example) if cfg.share_critic else \
+            jax.vmap(lambda k: init_stacked(critic_net, k, 2, example))(
+                jax.random.split(k_critic, n))
         log_alpha = jnp.full((n,), math.log(cfg.init_alpha), jnp.float32)
         return MASACState(actor, critic, critic, log_alpha, optimizer.init(actor),
                           optimizer.init(critic), alpha_optimizer.init(log_alpha),
@@ -215,10 +227,11 @@ def make_masac(cfg: AlgoConfig, spec: EnvSpec, total_steps: int) -> Algorithm:
         alpha = jnp.exp(state.log_alpha)
         next_pi = policy.distribution(state.actor, batch.next_obs)
         next_others = jax.nn.one_hot(next_pi.sample(seed=key), a)  # a'_-i ~ pi_-i(o'_-i)
-        q1n, q2n = q_values(state.target_critic, critic_inputs(batch.next_obs, next_others))
+        q1n, q2n = q_values(state.target_critic,
+                            critic_inputs(batch.next_obs, next_others, cfg.share_critic))
         y = jax.lax.stop_gradient(soft_target(batch.rewards, batch.terminated, next_pi.logits,
                                               q1n, q2n, alpha, cfg.gamma))
-        x = critic_inputs(batch.obs, jax.nn.one_hot(batch.actions, a))
+        x = critic_inputs(batch.obs, jax.nn.one_hot(batch.actions, a), cfg.share_critic)
 
         def loss_fn(params):
             q = q_values(params, x)
@@ -231,7 +244,8 @@ def make_masac(cfg: AlgoConfig, spec: EnvSpec, total_steps: int) -> Algorithm:
 
     def actor_step(state: MASACState, hp: HParams, batch: Transition):
         alpha = jnp.exp(state.log_alpha)
-        q = q_values(state.critic, critic_inputs(batch.obs, jax.nn.one_hot(batch.actions, a)))
+        q = q_values(state.critic,
+                     critic_inputs(batch.obs, jax.nn.one_hot(batch.actions, a), cfg.share_critic))
         q_min = jnp.min(q, axis=0)  # [B, N, A]
 
         def loss_fn(params):
