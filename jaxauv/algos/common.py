@@ -150,9 +150,12 @@ def own_first(x: jax.Array) -> jax.Array:
     ``[..., N, N, F]`` with ``out[..., i, j] = x[..., (i + j) % N]``. A critic shared by all
     agents (``AlgoConfig.share_critic``) reads row ``i`` as agent ``i``'s input: its own
     observation and action in slot 0, the others in a fixed cyclic order after it."""
-    n = x.shape[-2]
-    order = (jnp.arange(n)[:, None] + jnp.arange(n)[None, :]) % n
-    return jnp.take(x, order, axis=-2)
+    return jnp.take(x, own_first_order(x.shape[-2]), axis=-2)
+
+
+def own_first_order(n: int) -> jax.Array:
+    """The agent indices of :func:`own_first`: ``[N, N]``, row ``i`` is ``i, i+1, ... (mod N)``."""
+    return (jnp.arange(n)[:, None] + jnp.arange(n)[None, :]) % n
 
 
 # ------------------------------------------------------------------------------ replay buffer

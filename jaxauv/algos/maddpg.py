@@ -66,6 +66,7 @@ from jaxauv.algos.common import (
     init_stacked,
     make_optimizer,
     own_first,
+    own_first_order,
     soft_update,
 )
 from jaxauv.config import AlgoConfig
@@ -92,8 +93,7 @@ def shared_critic_input(obs: jax.Array, actions: jax.Array) -> jax.Array:
     if actions.ndim == obs.ndim:
         acts = own_first(actions)
     else:  # acts[b, i, j] = actions[i, b, (i + j) % N]
-        order = (jnp.arange(n)[:, None] + jnp.arange(n)[None, :]) % n
-        acts = jnp.moveaxis(actions[jnp.arange(n)[:, None], :, order], 2, 0)
+        acts = jnp.moveaxis(actions[jnp.arange(n)[:, None], :, own_first_order(n)], 2, 0)
     return jnp.concatenate([own_first(obs).reshape(b, n, -1), acts.reshape(b, n, -1)], -1)
 
 
