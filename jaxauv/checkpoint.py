@@ -16,7 +16,7 @@ import orbax.checkpoint as ocp
 
 def _manager(directory: Path) -> ocp.CheckpointManager:
     # one checkpoint on disk: orbax commits a new one atomically before deleting the old, so a
-    # crash mid-save keeps the previous one (an 8-seed 12v4 carry is 8.5 GB on disk)
+    # crash mid-save keeps the previous one (a sweep's carry, replay buffers included, is large)
     options = ocp.CheckpointManagerOptions(max_to_keep=1, create=True)
     return ocp.CheckpointManager(Path(directory).absolute(), options=options)
 

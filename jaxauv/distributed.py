@@ -15,7 +15,7 @@ Launch: one process per host (or per GPU), e.g. on localhost::
     jaxauv train ... --distributed --coordinator localhost:12345 --num-processes 2 --process-id 1
 
 Under SLURM or Open MPI, ``--distributed`` alone: the coordinator, process count and index are
-read from the scheduler's environment (see the README, "Sweeps over several machines").
+read from the scheduler's environment (see ``docs/training.md``, "Sweeps over several machines").
 """
 
 from __future__ import annotations

@@ -12,12 +12,9 @@ Two layers:
     :func:`distance_distribution`, :func:`velocity_distribution`;
   - intra-formation strategy consistency (Tables 3-4): :func:`formation_consistency`;
   - energy (Fig. 8-9): :func:`system_energy`, :func:`energy_use`;
-  - tracking accuracy (Table 5): :func:`tracking_accuracy`;
-  - convergence (Fig. 2-3): :func:`convergence`, :func:`steps_to_fraction`;
-  - aggregates over seeds and tasks (Agarwal et al. 2021, "Deep RL at the Edge of the
-    Statistical Precipice"): :func:`interquartile_mean`, :func:`stratified_bootstrap_ci`,
-    :func:`aggregate`;
-  - :func:`summarise`: every episode metric of a record as JSON-friendly floats.
+  - :func:`summarise`: every episode metric of a record as JSON-friendly floats, with the
+    tracking accuracy (Table 5) of :mod:`jaxauv.metrics`, where the pure metrics of seeds and
+    runs (steady state, convergence, intervals, aggregates, evaluation keys) live.
 
 Units are SI (m, m/s, J) unless a name says otherwise; the paper's normalised distances are
 metres divided by :data:`jaxauv.env.observation.POSITION_SCALE` (1 km), so its tracking tolerance
@@ -37,12 +34,18 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 from jax.tree_util import Partial
-from scipy import stats
 
 from jaxauv.env.dynamics import NUM_ACTIONS
 from jaxauv.env.observation import POSITION_SCALE
 from jaxauv.env.tracking import TrackingEnv
 from jaxauv.env.types import EnvParams, EnvState
+from jaxauv.metrics import (
+    EVALUATION_SEED,
+    TRACKING_TOLERANCE,
+    accuracy_after_arrival,
+    evaluation_key,
+    steady_state,
+)
 from jaxauv.rollout import HSARL_RECORD_FIELDS, RECORD_FIELDS, Policy, rollout  # noqa: F401 (re-exported: the record this module scores)
 
 if TYPE_CHECKING:
@@ -54,13 +57,6 @@ DISTANCE_EDGES = np.linspace(0.0, 1000.0, 51)
 VELOCITY_EDGES = np.linspace(0.0, 5.0, 51)
 #: Default quantile levels reported with a distribution.
 QUANTILES = (0.05, 0.25, 0.5, 0.75, 0.95)
-#: Paper Sec. VI-B: "within 0.005 of the preset distance", normalised by POSITION_SCALE (5 m).
-TRACKING_TOLERANCE = 0.005
-#: Radius (m) inside which an AUV has *arrived* at its target (time to arrival).
-ARRIVAL_RADIUS = 100.0
-#: The steady-state window of the README's earlier numbers (400-step episodes, steps [200, 400)),
-#: kept as a secondary column so old and new results can be compared.
-LEGACY_WINDOW = (200, 400)
 
 
 # ------------------------------------------------------------------------------ recording
@@ -246,213 +242,6 @@ def energy_use(energy: np.ndarray, initial_energy: np.ndarray) -> np.ndarray:
     return -np.diff(totals, axis=1)
 
 
-# ------------------------------------------------------------------------------ accuracy
-def tracking_accuracy(distance: np.ndarray, preset: float = 80.0,
-                      tolerance: float = TRACKING_TOLERANCE, scale: float = POSITION_SCALE,
-                      mask: np.ndarray | None = None) -> float:
-    """Table 5: fraction of AUV-steps with ``|distance - preset| <= tolerance * scale``.
-
-    Args:
-        distance: AUV-target distances in m, any shape (e.g. ``[E, T, N]``).
-        preset: the preset tracking distance in m (``params.best_track_distance``, 80 m).
-        tolerance: in normalised units; the paper's 0.005 (inclusive at the boundary).
-        scale: metres per normalised unit (``POSITION_SCALE`` = 1000 m, so 0.005 is 5 m).
-        mask: optional bool, broadcastable; False entries (dead AUVs) are left out.
-
-    Returns:
-        The fraction in ``[0, 1]`` (NaN with no sample).
-    """
-    error = np.abs(np.asarray(distance, np.float64) - float(preset))
-    accurate = error <= float(tolerance) * float(scale)
-    if mask is not None:
-        accurate = accurate[np.broadcast_to(np.asarray(mask, bool), accurate.shape)]
-    return float(accurate.mean()) if accurate.size else math.nan
-
-
-def arrival_steps(distance: np.ndarray, alive: np.ndarray | None = None,
-                  radius: float = ARRIVAL_RADIUS) -> np.ndarray:
-    """Time to arrival: per episode and AUV, the first step (0-based index into the record)
-    at which the AUV is within ``radius`` m of its assigned target.
-
-    Args:
-        distance: ``[E, T, N]`` AUV-target distances in m.
-        alive: optional bool ``[E, T, N]``; steps of a dead AUV do not count as arrived.
-        radius: arrival radius in m (default 100 m: 20 m outside the 80 m tracking distance).
-
-    Returns:
-        float ``[E, N]``: the step index, ``NaN`` where the AUV never arrives.
-    """
-    inside = np.asarray(distance, np.float64) <= float(radius)
-    if alive is not None:
-        inside &= np.asarray(alive, bool)
-    first = np.argmax(inside, axis=1).astype(np.float64)
-    return np.where(inside.any(axis=1), first, np.nan)
-
-
-def accuracy_after_arrival(distance: np.ndarray, alive: np.ndarray | None = None,
-                           preset: float = 80.0, tolerance: float = TRACKING_TOLERANCE,
-                           radius: float = ARRIVAL_RADIUS) -> float:
-    """:func:`tracking_accuracy` over each AUV's steps from its arrival (:func:`arrival_steps`)
-    to the end of the episode; AUVs that never arrive contribute no step (NaN if none does)."""
-    distance = np.asarray(distance, np.float64)
-    arrival = arrival_steps(distance, alive, radius)  # [E, N]
-    steps = np.arange(distance.shape[1])[None, :, None]
-    mask = steps >= np.where(np.isnan(arrival), np.inf, arrival)[:, None, :]
-    if alive is not None:
-        mask &= np.asarray(alive, bool)
-    return tracking_accuracy(distance, preset, tolerance, mask=mask)
-
-
-def steady_state(distance: np.ndarray, alive: np.ndarray, preset: float = 80.0,
-                 start: int | None = None, tolerance: float = TRACKING_TOLERANCE
-                 ) -> dict[str, float]:
-    """The steady-state scores of ``distance`` / ``alive`` ``[E, T, N]`` (live AUVs only):
-    ``accuracy`` (:func:`tracking_accuracy` over steps ``[start, T)``, default ``T // 2``),
-    ``error`` (mean ``|d - preset|`` there, m), ``arrival`` (mean :func:`arrival_steps` of the
-    AUVs that arrive; NaN if none does), ``arrived_fraction`` (of AUV-episodes) and
-    ``final_distance`` (mean at the last step, m)."""
-    distance, alive = np.asarray(distance, np.float64), np.asarray(alive, bool)
-    start = distance.shape[1] // 2 if start is None else start
-    window = distance[:, start:][alive[:, start:]]
-    arrival = arrival_steps(distance, alive)
-    arrived = arrival[np.isfinite(arrival)]
-    final = distance[:, -1][alive[:, -1]]
-    return {"accuracy": tracking_accuracy(window, preset, tolerance),
-            "error": float(np.mean(np.abs(window - preset))) if window.size else math.nan,
-            "arrival": float(arrived.mean()) if arrived.size else math.nan,
-            "arrived_fraction": float(np.isfinite(arrival).mean()) if arrival.size else math.nan,
-            "final_distance": float(final.mean()) if final.size else math.nan}
-
-
-# ------------------------------------------------------------------------------ convergence
-def _per_seed_x(x: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
-    return np.broadcast_to(np.asarray(x, np.float64), shape)
-
-
-def steps_to_fraction(returns: np.ndarray, x: np.ndarray, fraction: float = 0.9,
-                      final_window: int = 1) -> np.ndarray:
-    """Per seed, the first ``x`` (env steps or episodes) at which the return has covered
-    ``fraction`` of its way from the initial to the final value.
-
-    Progress is ``(R_i - R_0) / (R_final - R_0)``, so negative returns (this task's rewards) and
-    decreasing curves are handled alike; ``R_final`` is the mean of the last ``final_window``
-    iterations. A seed without change (``R_final = R_0``) reaches it at ``x[0]``.
-
-    Args:
-        returns: ``[S, I]`` mean episode return of each seed at each iteration.
-        x: ``[I]`` or ``[S, I]`` env steps or episodes at each iteration.
-        fraction: in ``(0, 1]``.
-        final_window: iterations averaged for the final value (smooths a noisy end).
-
-    Returns:
-        float ``[S]`` in the unit of ``x``.
-    """
-    returns = np.asarray(returns, np.float64)
-    x = _per_seed_x(x, returns.shape)
-    initial = returns[:, :1]
-    span = returns[:, -final_window:].mean(1, keepdims=True) - initial
-    safe = np.where(span == 0, 1.0, span)
-    progress = np.where(span == 0, 1.0, (returns - initial) / safe)
-    first = np.argmax(progress >= fraction, axis=1)  # the final window may not reach it:
-    reached = np.any(progress >= fraction, axis=1)  # then the last iteration
-    index = np.where(reached, first, returns.shape[1] - 1)
-    return x[np.arange(len(x)), index]
-
-
-def convergence(returns: np.ndarray, x: np.ndarray, confidence: float = 0.95,
-                fraction: float = 0.9, final_window: int = 1) -> dict[str, np.ndarray]:
-    """Convergence curve (Fig. 2-3): mean over seeds with a Student-t interval, and the
-    per-seed :func:`steps_to_fraction`.
-
-    Args:
-        returns: ``[S, I]`` episode returns (environment reward units) of ``S`` seeds.
-        x: ``[I]`` or ``[S, I]`` env steps or episodes; the curve's abscissa is the seed mean.
-        confidence: two-sided level of the interval ``mean +- t_{(1+c)/2, S-1} sd / sqrt(S)``
-            (NaN bounds with one seed).
-        fraction, final_window: see :func:`steps_to_fraction`.
-
-    Returns:
-        ``{"x" [I], "mean" [I], "low" [I], "high" [I], "to_fraction" [S]}``.
-    """
-    returns = np.asarray(returns, np.float64)
-    seeds = returns.shape[0]
-    mean = returns.mean(0)
-    if seeds > 1:
-        half = stats.t.ppf(0.5 + confidence / 2, seeds - 1) * returns.std(0, ddof=1) \
-            / math.sqrt(seeds)
-    else:
-        half = np.full_like(mean, np.nan)
-    return {"x": _per_seed_x(x, returns.shape).mean(0), "mean": mean, "low": mean - half,
-            "high": mean + half,
-            "to_fraction": steps_to_fraction(returns, x, fraction, final_window)}
-
-
-# ------------------------------------------------------------------------------ aggregates
-def interquartile_mean(x: np.ndarray, axis: int | None = None) -> np.ndarray | float:
-    """IQM (Agarwal et al. 2021): mean of the middle 50% of ``x`` along ``axis`` (flattened when
-    ``None``), dropping ``floor(n / 4)`` values at each end (as ``scipy.stats.trim_mean(x,
-    0.25)``; a plain mean for ``n < 4``). Same unit as ``x``."""
-    x = np.asarray(x, np.float64)
-    if axis is None:
-        x, axis = x.ravel(), 0
-    x = np.sort(np.moveaxis(x, axis, -1), axis=-1)
-    n = x.shape[-1]
-    cut = n // 4
-    result = x[..., cut:n - cut].mean(-1)
-    return float(result) if result.ndim == 0 else result
-
-
-STATISTICS: dict[str, Callable[..., Any]] = {
-    "iqm": interquartile_mean, "mean": np.mean, "median": np.median}
-
-
-def _tasks(scores: np.ndarray | Mapping[str, np.ndarray]) -> list[np.ndarray]:
-    """Scores as a list of per-task run arrays: ``[S]`` (one task), ``[S, T]`` or a mapping."""
-    if isinstance(scores, Mapping):
-        return [np.asarray(v, np.float64).ravel() for v in scores.values()]
-    scores = np.asarray(scores, np.float64)
-    return [scores] if scores.ndim == 1 else [scores[:, t] for t in range(scores.shape[1])]
-
-
-def stratified_bootstrap_ci(scores: np.ndarray | Mapping[str, np.ndarray],
-                            statistic: str | Callable[..., Any] = "iqm", reps: int = 2000,
-                            confidence: float = 0.95, seed: int = 0) -> dict[str, float]:
-    """Point estimate and percentile stratified-bootstrap interval of an aggregate statistic.
-
-    Each replicate resamples, with replacement, the runs (seeds) of every task separately and
-    applies ``statistic`` to the pooled runs of all tasks (rliable's stratified bootstrap).
-
-    Args:
-        scores: ``[S]`` (one task), ``[S, T]`` (runs x tasks) or ``{task: [S_t]}`` (tasks may
-            have different numbers of runs), e.g. final returns or tracking accuracies.
-        statistic: ``"iqm"``, ``"mean"``, ``"median"`` or ``f(x, axis=-1)``.
-        reps: bootstrap replicates.
-        confidence: two-sided level of the interval.
-        seed: seed of the ``np.random.Generator`` that draws the resamples.
-
-    Returns:
-        ``{"point", "low", "high"}`` in the unit of ``scores``.
-    """
-    fn = STATISTICS[statistic] if isinstance(statistic, str) else statistic
-    tasks = _tasks(scores)
-    rng = np.random.default_rng(seed)
-    resampled = np.concatenate(
-        [runs[rng.integers(0, runs.size, size=(reps, runs.size))] for runs in tasks], axis=1)
-    values = np.asarray(fn(resampled, axis=-1))
-    alpha = (1.0 - confidence) / 2
-    low, high = np.quantile(values, [alpha, 1.0 - alpha])
-    return {"point": float(fn(np.concatenate(tasks), axis=-1)), "low": float(low),
-            "high": float(high)}
-
-
-def aggregate(scores: np.ndarray | Mapping[str, np.ndarray], reps: int = 2000,
-              confidence: float = 0.95, seed: int = 0) -> dict[str, dict[str, float]]:
-    """IQM, mean and median over runs (and tasks), each with its stratified-bootstrap interval
-    (:func:`stratified_bootstrap_ci`, the same ``seed`` for each)."""
-    return {name: stratified_bootstrap_ci(scores, name, reps, confidence, seed)
-            for name in STATISTICS}
-
-
 # ------------------------------------------------------------------------------ summary
 def _finite_or_none(value: float) -> float | None:
     return float(value) if math.isfinite(value) else None
@@ -472,8 +261,7 @@ def summarise(record: Mapping[str, Any], params: EnvParams, settle_steps: int | 
     over the window; ``tracking_accuracy`` (the steady-state accuracy: window,
     :func:`tracking_accuracy`) and ``tracking_tolerance_m``; ``tracking_accuracy_after_arrival``
     (from each AUV's arrival within :data:`ARRIVAL_RADIUS`, :func:`accuracy_after_arrival`);
-    ``tracking_accuracy_legacy`` (steps :data:`LEGACY_WINDOW`, the README's earlier window;
-    ``None`` for shorter episodes); ``arrival_step_mean`` (over AUVs that arrive) and
+    ``arrival_step_mean`` (over AUVs that arrive) and
     ``arrived_fraction`` (:func:`arrival_steps`); ``distance_error_median_m`` and
     ``distance_error_p90_m`` (``|d - d_be|`` over the window); ``velocity_difference_mean_ms``, ``velocity_difference_median_ms``
     (window); ``consistency_all_alike``, ``consistency_partly_alike``,
@@ -511,10 +299,6 @@ def summarise(record: Mapping[str, Any], params: EnvParams, settle_steps: int | 
         "tracking_tolerance_m": tolerance * POSITION_SCALE,
         "tracking_accuracy_after_arrival": accuracy_after_arrival(
             rec["distance"], rec["alive"], preset, tolerance),
-        "tracking_accuracy_legacy": (tracking_accuracy(
-            _window(rec["distance"], *LEGACY_WINDOW), preset, tolerance,
-            mask=_window(rec["alive"], *LEGACY_WINDOW)) if num_steps >= LEGACY_WINDOW[1]
-            else math.nan),
         "arrival_step_mean": scores["arrival"],
         "arrived_fraction": scores["arrived_fraction"],
         "distance_error_median_m": median(np.abs(distance - preset)),
@@ -571,14 +355,6 @@ def _policy_summary(records: list[dict[str, np.ndarray]], params: EnvParams,
     }
 
 
-#: base seed of the evaluation episodes (the trainer's final evaluation and `jaxauv evaluate`)
-EVALUATION_SEED = 2**20 + 1
-
-
-def evaluation_key(seed: int, base: int = EVALUATION_SEED) -> jax.Array:
-    """The evaluation key of the sweep member with training seed ``seed``: the trainer's final
-    evaluation and :func:`evaluate_run` run the episodes of ``split(key, num_envs)`` from it."""
-    return jax.random.fold_in(jax.random.PRNGKey(base), seed)
 
 
 def evaluate_run(path: Any, num_envs: int | None = None, references: bool = False,

@@ -18,9 +18,9 @@ hierarchy's assignments allow, not what a sensor-limited policy can do.
 Per setting and policy, over the members (seeds), mean and 95% t-interval of:
 
 * ``accuracy``: steady-state tracking accuracy of the alive AUVs (``[T/2, T)``,
-  :func:`jaxauv.evaluate.steady_state`);
+  :func:`jaxauv.metrics.steady_state`);
 * ``tracked``: share of target-steps of that window on which an alive AUV holding the target is
-  within :data:`jaxauv.evaluate.ARRIVAL_RADIUS` (100 m) of it;
+  within :data:`jaxauv.metrics.ARRIVAL_RADIUS` (100 m) of it;
 * ``replan_delay_s``: time from an AUV's failure to the global controller's next re-plan (over
   the failures followed by one in the episode), and ``replanned_fraction`` of failures that are;
 * ``messages``, ``messages_lost_fraction``, ``bytes``: acoustic traffic per episode;
@@ -40,14 +40,9 @@ import jax
 import numpy as np
 from flax import struct
 
-from jaxauv.evaluate import (
-    ARRIVAL_RADIUS,
-    LearnedPolicy,
-    learned_policy,
-    record_episodes,
-    steady_state,
-)
+from jaxauv.evaluate import LearnedPolicy, learned_policy, record_episodes
 from jaxauv.hsarl import HSARLConfig, HSARLParams, HSARLWrapper
+from jaxauv.metrics import ARRIVAL_RADIUS, steady_state, t_interval
 from jaxauv.rollout import scripted_policy
 
 #: the issue's grid: link-loss probabilities and numbers of failed AUVs
@@ -129,7 +124,6 @@ def episode_scores(record: dict[str, np.ndarray], preset: float, decision_dt: fl
 
 
 def _interval(values: Sequence[float]) -> dict[str, Any]:
-    from jaxauv.train import t_interval
 
     finite = np.asarray([v for v in values if np.isfinite(v)], np.float64)
     if not finite.size:  # undefined for every member (e.g. a re-plan delay without failures)

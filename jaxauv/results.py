@@ -76,8 +76,8 @@ def restore_carry(run: Run, policy_only: bool = False) -> Any:
     """The trained :class:`jaxauv.train.Carry` of every member (leaves ``[M, ...]``) from the
     run's latest checkpoint; ``ValueError`` if there is none.
 
-    With ``policy_only`` the algorithm's experience (:data:`EXPERIENCE`: the replay buffer, 1.6
-    GB per 12v4 member, or the rollout) is not read: its leaves come back as zeros ``[M]``, which
+    With ``policy_only`` the algorithm's experience (:data:`EXPERIENCE`: the replay buffer, most
+    of a member's memory, or the rollout) is not read: its leaves come back as zeros ``[M]``, which
     is all acting greedily needs. Evaluations use it, so they fit beside a training run."""
     fns = train.compiled_sweep(run.config, shard=False)
     _, keys, hp = train.sweep_members(run.config)

@@ -10,6 +10,7 @@ from scipy import stats
 
 import jaxauv
 from jaxauv import evaluate as ev
+from jaxauv import metrics
 from jaxauv.algos.common import Algorithm
 from jaxauv.env.dynamics import NUM_ACTIONS, STAY
 from jaxauv.rollout import scripted_policy
@@ -59,30 +60,30 @@ def test_consistency_excludes_singletons_and_dead():
 
 # ------------------------------------------------------------------------------ accuracy
 def test_tracking_accuracy_boundary_inclusive():
-    tol_m = ev.TRACKING_TOLERANCE * 1000.0
+    tol_m = metrics.TRACKING_TOLERANCE * 1000.0
     assert tol_m == 5.0
     d = np.asarray([80.0 + tol_m, 80.0 - tol_m, 80.0 + tol_m + 1e-3, 80.0 - tol_m - 1e-3],
                    np.float32)
-    assert ev.tracking_accuracy(d[:2]) == 1.0
-    assert ev.tracking_accuracy(d[2:]) == 0.0
-    assert ev.tracking_accuracy(d) == 0.5
-    assert ev.tracking_accuracy(d, tolerance=0.01) == 1.0  # 10 m
-    assert ev.tracking_accuracy(d, mask=np.asarray([True, False, True, False])) == 0.5
+    assert metrics.tracking_accuracy(d[:2]) == 1.0
+    assert metrics.tracking_accuracy(d[2:]) == 0.0
+    assert metrics.tracking_accuracy(d) == 0.5
+    assert metrics.tracking_accuracy(d, tolerance=0.01) == 1.0  # 10 m
+    assert metrics.tracking_accuracy(d, mask=np.asarray([True, False, True, False])) == 0.5
 
 
 # ------------------------------------------------------------------------------ aggregates
 def test_interquartile_mean_known():
     x = np.asarray([1000.0, 1, 2, 3, 4, 5, 6, -100])  # sorted: -100 1 2 3 4 5 6 1000
-    assert ev.interquartile_mean(x) == 3.5
-    assert ev.interquartile_mean(np.arange(1.0, 9.0)) == 4.5
+    assert metrics.interquartile_mean(x) == 3.5
+    assert metrics.interquartile_mean(np.arange(1.0, 9.0)) == 4.5
     rng = np.random.default_rng(1)
     y = rng.normal(size=(3, 11))
-    np.testing.assert_allclose(ev.interquartile_mean(y, axis=1), stats.trim_mean(y, 0.25, axis=1))
-    np.testing.assert_allclose(ev.interquartile_mean(y), stats.trim_mean(y.ravel(), 0.25))
+    np.testing.assert_allclose(metrics.interquartile_mean(y, axis=1), stats.trim_mean(y, 0.25, axis=1))
+    np.testing.assert_allclose(metrics.interquartile_mean(y), stats.trim_mean(y.ravel(), 0.25))
 
 
 def test_t_interval_against_the_t_table_and_undefined_for_one_value():
-    from jaxauv.train import format_interval, t_interval
+    from jaxauv.metrics import format_interval, t_interval
 
     # {1, 2, 3}: mean 2, sample std 1, t(0.975, 2 dof) = 4.303 from the t table
     mean, half = t_interval(np.array([1.0, 2.0, 3.0]))
@@ -96,16 +97,16 @@ def test_t_interval_against_the_t_table_and_undefined_for_one_value():
 def test_bootstrap_ci_contains_mean_and_shrinks():
     rng = np.random.default_rng(0)
     many = rng.normal(5.0, 2.0, size=400)
-    few_ci = ev.stratified_bootstrap_ci(many[:8], "mean", seed=3)
-    many_ci = ev.stratified_bootstrap_ci(many, "mean", seed=3)
+    few_ci = metrics.stratified_bootstrap_ci(many[:8], "mean", seed=3)
+    many_ci = metrics.stratified_bootstrap_ci(many, "mean", seed=3)
     for ci, data in ((few_ci, many[:8]), (many_ci, many)):
         assert ci["low"] <= data.mean() <= ci["high"]
         assert ci["point"] == pytest.approx(data.mean())
     assert many_ci["high"] - many_ci["low"] < 0.5 * (few_ci["high"] - few_ci["low"])
-    assert ev.stratified_bootstrap_ci(many[:8], "mean", seed=3) == few_ci  # seeded
+    assert metrics.stratified_bootstrap_ci(many[:8], "mean", seed=3) == few_ci  # seeded
     # tasks: a mapping with different run counts, pooled IQM point
     tasks = {"4v2": many[:10], "12v4": many[10:16] + 10.0}
-    agg = ev.aggregate(tasks, reps=500, seed=0)
+    agg = metrics.aggregate(tasks, reps=500, seed=0)
     pooled = np.concatenate([tasks["4v2"], tasks["12v4"]])
     assert agg["iqm"]["point"] == pytest.approx(stats.trim_mean(pooled, 0.25))
     assert agg["mean"]["low"] <= pooled.mean() <= agg["mean"]["high"]
@@ -117,11 +118,11 @@ def test_steps_to_fraction_and_convergence():
     rising = np.linspace(-100.0, 0.0, 11)  # negative returns improving linearly
     falling = np.linspace(0.0, -50.0, 11)  # a curve that gets worse: progress still measured
     late = np.concatenate([np.full(8, -100.0), [-5.0, -1.0, 0.0]])
-    out = ev.steps_to_fraction(np.stack([rising, falling, late]), episodes, fraction=0.9)
+    out = metrics.steps_to_fraction(np.stack([rising, falling, late]), episodes, fraction=0.9)
     np.testing.assert_allclose(out, [90.0, 90.0, 80.0])
-    flat = ev.steps_to_fraction(np.full((1, 11), -3.0), episodes)
+    flat = metrics.steps_to_fraction(np.full((1, 11), -3.0), episodes)
     assert flat[0] == 0.0
-    conv = ev.convergence(np.stack([rising, rising + 2.0]), episodes)
+    conv = metrics.convergence(np.stack([rising, rising + 2.0]), episodes)
     np.testing.assert_allclose(conv["mean"], rising + 1.0)
     half = stats.t.ppf(0.975, 1) * np.sqrt(2.0) / np.sqrt(2.0)  # sd of {0, 2} is sqrt(2)
     np.testing.assert_allclose(conv["high"] - conv["mean"], half)
@@ -226,28 +227,26 @@ def test_arrival_and_steady_state_window_on_a_hand_made_record():
     d0 = [300.0, 200.0, 120.0, 100.0, 84.0, 80.0, 90.0, 76.0]
     d1 = [500.0, 450.0, 400.0, 350.0, 300.0, 250.0, 200.0, 150.0]
     distance = np.stack([d0, d1], -1)[None]
-    np.testing.assert_array_equal(ev.arrival_steps(distance), [[3.0, np.nan]])
+    np.testing.assert_array_equal(metrics.arrival_steps(distance), [[3.0, np.nan]])
     # from arrival: AUV 0's steps 3..7 = 100, 84, 80, 90, 76 -> 84, 80 and 76 within 5 m
-    assert ev.accuracy_after_arrival(distance) == pytest.approx(3 / 5)
+    assert metrics.accuracy_after_arrival(distance) == pytest.approx(3 / 5)
     summary = ev.summarise(_hand_record(distance), jaxauv.EnvParams(), settle_steps=4)
     # window [4, 8): AUV 0 has 84, 80, 90, 76 (3 of 4 within 5 m), AUV 1 none: 3 of 8
     assert summary["tracking_accuracy"] == pytest.approx(3 / 8)
     assert summary["arrival_step_mean"] == 3.0 and summary["arrived_fraction"] == 0.5
     errors = np.abs(np.concatenate([d0[4:], d1[4:]]) - 80.0)
     assert summary["distance_error_median_m"] == pytest.approx(float(np.median(errors)))
-    assert summary["tracking_accuracy_legacy"] is None  # the [200, 400) window needs 400 steps
     # a dead AUV does not arrive, and its steps do not count
     alive = np.ones_like(distance, bool)
     alive[0, :, 0] = np.arange(8) < 3
-    assert np.isnan(ev.arrival_steps(distance, alive)).all()
-    assert np.isnan(ev.accuracy_after_arrival(distance, alive))
+    assert np.isnan(metrics.arrival_steps(distance, alive)).all()
+    assert np.isnan(metrics.accuracy_after_arrival(distance, alive))
 
 
-def test_legacy_window_is_steps_200_to_400():
+def test_steady_state_window_is_the_second_half():
     distance = np.full((1, 600, 1), 300.0)
-    distance[0, 200:400] = 80.0  # on station exactly in the old window, then gone
+    distance[0, 200:400] = 80.0  # on station for steps [200, 400), then gone
     summary = ev.summarise(_hand_record(distance), jaxauv.EnvParams())
-    assert summary["tracking_accuracy_legacy"] == 1.0
     # the default window [300, 600) holds 100 of those steps
     assert summary["tracking_accuracy"] == pytest.approx(1 / 3)
     assert summary["settle_steps"] == 300

@@ -71,23 +71,19 @@ def test_critic_state_is_mappos_and_checked():
         algo_config("dsbm", critic_state="world").validate()
 
 
-def test_mappo_runs_written_before_the_world_state_resume_with_their_critic(tmp_path):
-    """A MAPPO config.json from before the field (and before entropy_coef was split) reads
-    back as the critic it trained with, and check_resume accepts the run it describes."""
+def test_resume_refuses_another_critic_state(tmp_path):
+    """check_resume accepts the run a MAPPO config.json describes and names ``critic_state``
+    when the critic differs."""
     import dataclasses
     import json
 
     from jaxauv import train
-    from jaxauv.config import SweepConfig, TrainConfig, budget
+    from jaxauv.config import SweepConfig, budget
 
     cfg = budget("smoke", algo="mappo", sweep=SweepConfig(seeds=1))
     cfg = dataclasses.replace(cfg, algo=dataclasses.replace(cfg.algo,
                                                             critic_state="observations"))
-    old = cfg.to_dict()
-    del old["algo"]["critic_state"]
-    old["algo"]["entropy_coef"] = old["algo"].pop("ppo_entropy_coef")
-    assert TrainConfig.from_dict(old) == cfg
-    (tmp_path / "config.json").write_text(json.dumps(old))
+    (tmp_path / "config.json").write_text(json.dumps(cfg.to_dict()))
     train.check_resume(cfg, tmp_path)
     with pytest.raises(ValueError, match="critic_state"):
         train.check_resume(budget("smoke", algo="mappo", sweep=SweepConfig(seeds=1)), tmp_path)

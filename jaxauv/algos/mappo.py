@@ -21,9 +21,7 @@ other algorithm here), read top to bottom:
    (:mod:`jaxauv.env.world_state`: positions, velocities, energy and formation of every
    vehicle, ``W`` values; 168 against 2,004 on 12v4), as JaxMARL's environments offer it for
    MAPPO; ``"observations"`` is their "CL" state, the concatenation of all agents'
-   observations ``o_1 ... o_N`` (``N D`` values), the default before 2026-12-16. The world
-   state learned better here (steady-state accuracy 82% against 70% on 4v2, 61% against 38%
-   on 12v4, 8 seeds each) at 19% fewer FLOPs per update. The critic is evaluated in factored form
+   observations ``o_1 ... o_N`` (``N D`` values). The critic is evaluated in factored form
    (:func:`centralised_value`): the shared block passes the first layer once per sample, not
    once per agent.
 4. **Networks** as Yu et al.'s reference code (``MLPBase``): LayerNorm of the inputs (feature

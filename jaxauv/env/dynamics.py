@@ -59,7 +59,7 @@ def thrust(actions: jnp.ndarray, max_thrust: jnp.ndarray, throttle: jnp.ndarray)
 
 
 # The integrator works component-major, ``[3, N]``: with the 3 components as the minor axis the
-# norms and broadcasts of every sub-step defeat vectorisation (measured 2x slower on CPU).
+# norms and broadcasts of every sub-step defeat vectorisation.
 
 def _limit_speed(relative: jnp.ndarray, max_speed: jnp.ndarray) -> jnp.ndarray:
     speed = jnp.sqrt(jnp.sum(jnp.square(relative), axis=0) + 1e-12)

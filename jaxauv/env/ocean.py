@@ -442,7 +442,7 @@ def _pad_z_face(f: jax.Array, wall: float, sign: float) -> jax.Array:
 
 def _halo(f: jax.Array, pad_z) -> jax.Array:
     """Halo of ``f [..., nx, ny, nz]``: periodic in x, y, ``pad_z`` in z. The barrier keeps XLA
-    from fusing the concatenations into every stencil (about 3x faster when vmapped)."""
+    from fusing the concatenations into every stencil, which recomputes them per element."""
     f = jnp.concatenate([f[..., -2:, :, :], f, f[..., :2, :, :]], axis=-3)
     f = jnp.concatenate([f[..., :, -2:, :], f, f[..., :, :2, :]], axis=-2)
     return jax.lax.optimization_barrier(pad_z(f))
@@ -517,7 +517,7 @@ def _split(velocity: jax.Array) -> Components:
 
 def _stack(components: Components) -> jax.Array:
     # Materialise each component first: a stack fused into the producers would evaluate all
-    # three stencils per element (about 4x slower on CPU).
+    # three stencils per element.
     return jnp.stack(jax.lax.optimization_barrier(components), axis=-4)
 
 
