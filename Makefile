@@ -4,7 +4,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: install test test-all demo train sweep paper bench bench-train bench-gpu check-learning lint clean
+.PHONY: install test test-all demo train sweep paper bench bench-train bench-gpu check-learning docs lint clean
 
 ALGO ?= dsbm
 SCENARIO ?= 4v2
@@ -32,10 +32,10 @@ test-all: $(STAMP)  ## every test, including the slow end-to-end ones
 demo: $(STAMP)  ## random, pursuit and scripted 12v4 episodes with current; 3D PNGs, GIF, CSV in results/demo
 	$(PY) experiments/demo.py
 
-train: $(STAMP)  ## one seed of ALGO on SCENARIO (default: DSBM 4v2, small budget, a few minutes)
+train: $(STAMP)  ## one seed of ALGO on SCENARIO (default: DSBM 4v2, small budget)
 	$(VENV)/bin/jaxauv train --algo $(ALGO) --scenario $(SCENARIO) --current $(CURRENT) --budget $(BUDGET) --seeds 1 --out $(RUN_DIR)_1seed
 
-sweep: $(STAMP)  ## SEEDS seeds in one vmapped program (small: 8 seeds of 4v2 in ~5 min on 2 CPU cores)
+sweep: $(STAMP)  ## SEEDS seeds in one vmapped program, members sharded over the CPU cores
 	$(VENV)/bin/jaxauv train --algo $(ALGO) --scenario $(SCENARIO) --current $(CURRENT) --budget $(BUDGET) --seeds $(SEEDS) --cpu-devices $(CORES) --out $(RUN_DIR)
 
 paper: $(STAMP)  ## the paper's Sec. VI: all algorithms x scenarios x current + ablations, report in results/paper/BUDGET (resumable)
@@ -60,8 +60,12 @@ bench-gpu:  ## on a GPU machine whose PYTHON has jaxauv and a CUDA jaxlib: env +
 check-learning: $(STAMP)  ## every algorithm, SEEDS seeds, 4v2 and 12v4 with and without current, small budget; steady-state table vs scripted and random
 	$(PY) experiments/check_learning.py --seeds $(SEEDS)
 
+docs: $(STAMP)  ## regenerate docs/results.md, benchmarks.md, resilience.md and the README table from results/summary
+	$(PY) -m jaxauv.docs
+
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .
 
-clean:
-	rm -rf results runs .pytest_cache .ruff_cache .hypothesis
+clean:  ## remove runs and generated results (keeps the committed results/summary)
+	rm -rf runs .pytest_cache .ruff_cache .hypothesis
+	[ ! -d results ] || find results -mindepth 1 -maxdepth 1 ! -name summary -exec rm -rf {} +

@@ -27,7 +27,7 @@ import jax.numpy as jnp
 from jax.sharding import NamedSharding, PartitionSpec
 
 import jaxauv
-from jaxauv import train
+from jaxauv import summary, train
 
 
 def make_rollout(env, params, num_envs: int, num_steps: int, num_currents: int | None):
@@ -92,7 +92,9 @@ def bench_one(name: str, current: str, num_envs: int, num_steps: int, repeats: i
     return {"scenario": name, "current": current, "num_envs": num_envs, "devices": used,
             "steps": num_steps, "substeps": env.env_config.substeps, "compile_s": compile_s,
             "run_s": run_s, "env_steps_per_s": env_steps,
-            "agent_steps_per_s": env_steps * env.num_agents}
+            "agent_steps_per_s": env_steps * env.num_agents,
+            "agent_steps_per_s_repeats": [num_envs * num_steps * env.num_agents / t
+                                          for t in times]}
 
 
 def main() -> None:
@@ -107,7 +109,11 @@ def main() -> None:
     parser.add_argument("--devices", type=int, default=1,
                         help="CPU devices to shard each batch over (e.g. one per core)")
     parser.add_argument("--json", default=None, help="write the results here")
+    parser.add_argument("--summary", default=None, metavar="NAME",
+                        help="also write the results summary results/summary/benchmark_NAME.json "
+                             "(the data `make docs` reads)")
     args = parser.parse_args()
+    started = time.perf_counter()
     if args.quick:
         args.scenarios, args.currents, args.batches = ["12v4"], ["none"], [1024]
     if args.devices < 1:
@@ -140,6 +146,15 @@ def main() -> None:
                 "device": str(jax.devices()[0]), "devices": len(devices)}
         path.write_text(json.dumps({"meta": meta, "results": rows}, indent=2))
         print(f"wrote {path}")
+    if args.summary:
+        cell = summary.benchmark_summary(
+            f"benchmark_{args.summary}", summary.command_line(), time.perf_counter() - started,
+            [{"scenario": r["scenario"], "current": r["current"], "envs": r["num_envs"],
+              "devices": r["devices"], "values": r["agent_steps_per_s_repeats"]} for r in rows],
+            metric="agent-steps/s", unit="agent steps per second",
+            title=f"Environment throughput: jit(scan(vmap(step))), random actions, auto-reset, "
+                  f"{args.steps} decision steps of {rows[0]['substeps']} physics sub-steps")
+        print(f"wrote {summary.write(cell)}")
 
 
 if __name__ == "__main__":

@@ -14,7 +14,6 @@ the same keys. Columns, each the mean over seeds with its 95% Student-t interval
 
 * **accuracy**: steady-state tracking accuracy, the fraction of AUV-steps with |d - 80 m| <= 5 m
   over the second half of each episode ([300, 600) for the paper's 600 decisions);
-* **legacy**: the same over steps [200, 400) (the README's earlier window);
 * **|d - 80|**: mean distance error over the same window, m;
 * **arrival**: mean first step within 100 m of the target (AUVs that arrive);
 * **return**: episode return per AUV (environment reward units);
@@ -38,20 +37,13 @@ import numpy as np
 
 from jaxauv import evaluate, report, results
 from jaxauv.config import ALGORITHMS
+from jaxauv.metrics import format_interval, t_interval
+from jaxauv.paper_numbers import paper_value
 from jaxauv.plots import ALGO_LABELS
-from jaxauv.train import format_interval, t_interval
 
-#: the paper's Table 5 (12 ET-AUVs tracking 4 targets), tracking accuracy in %
-PAPER_TABLE5 = {
-    "off": {"dsbm": 94.23, "maddpg_sac": 49.83, "maac": 55.40, "maddpg": 50.30, "matd3": 83.30,
-            "mappo": 88.40, "masac": 46.83},
-    "on": {"dsbm": 99.90, "maddpg_sac": 28.77, "maac": 27.67, "maddpg": 26.77, "matd3": 38.37,
-           "mappo": 41.97, "masac": 38.47},
-}
 #: column -> (key of an ``evaluate.summarise`` member, scale, format)
 COLUMNS = {
     "accuracy %": ("tracking_accuracy", 100.0, ".1f"),
-    "legacy % [200,400)": ("tracking_accuracy_legacy", 100.0, ".1f"),
     "|d - 80| m": ("distance_error_mean_m", 1.0, ".1f"),
     "arrival step": ("arrival_step_mean", 1.0, ".0f"),
     "return": ("return_mean", 1.0, ".0f"),
@@ -84,8 +76,7 @@ def evaluated(run_dir: Path, references: bool) -> dict:
     """``episodes.json`` of a run, (re)computed when missing or lacking the references."""
     run = results.load_run(run_dir)
     episodes = report.load_episodes(run)
-    if episodes is None or (references and "scripted" not in episodes) \
-            or "tracking_accuracy_legacy" not in episodes["learned"]["members"][0]:
+    if episodes is None or (references and "scripted" not in episodes):
         episodes = evaluate.evaluate_run(run_dir, references=references)
     return episodes
 
@@ -101,7 +92,8 @@ def table(rows: dict[tuple[str, str], dict[str, dict]], budget: str) -> str:
     for (scenario, current), policies in rows.items():
         measured = []
         for name, entry in policies.items():
-            paper = PAPER_TABLE5[current].get(name) if scenario == "12v4" else None
+            paper = paper_value("accuracy", name, current == "on") if scenario == "12v4" \
+                else None
             label = ALGO_LABELS.get(name, name)
             cells = [entry["cells"][c] for c in (*COLUMNS, "episodes to 90%")]
             lines.append(f"| {scenario} | {current} | {label} | {entry['seeds']} | "
@@ -125,6 +117,9 @@ def main() -> None:
     parser.add_argument("--workers", type=int, default=1,
                         help="sweeps run at once (each uses every core already)")
     parser.add_argument("--out", type=Path, default=None)
+    parser.add_argument("--summary-dir", type=Path, default=None,
+                        help="where the sweeps write their results summaries (default "
+                             "<out>/summary; results/summary records them as the docs' data)")
     parser.add_argument("--table-only", action="store_true",
                         help="train nothing: tabulate the finished sweeps in --out")
     args = parser.parse_args()
@@ -133,7 +128,8 @@ def main() -> None:
         subprocess.run([sys.executable, str(Path(__file__).parent / "paper.py"), "--budget",
                         args.budget, "--seeds", str(args.seeds), "--scenarios", *args.scenarios,
                         "--currents", *args.currents, "--algos", *args.algos, "--no-ablations",
-                    "--workers", str(args.workers), "--no-report", "--out", str(out)],
+                        "--workers", str(args.workers), "--no-report", "--out", str(out),
+                        "--summary-dir", str(args.summary_dir or out / "summary")],
                        check=True)
     rows: dict[tuple[str, str], dict[str, dict]] = {}
     for scenario in args.scenarios:

@@ -15,8 +15,9 @@ controller on the same keys). Each run is ``jaxauv train ... --evaluate`` in its
 directory under ``<out>/runs``), ``--workers`` at a time: XLA compiles on one core, so two
 processes use a 2-core machine fully. A killed ``make paper`` resumes: finished runs are skipped
 and an interrupted one continues from its last checkpoint (``--dry-run`` lists what would run).
-The report (figures, markdown tables
-beside the paper's numbers) is then written by :mod:`jaxauv.report` into ``<out>``.
+Each sweep writes its results summaries (:mod:`jaxauv.summary`) into ``--summary-dir``. The
+report (figures, markdown tables beside the paper's numbers) is then written by
+:mod:`jaxauv.report` into ``<out>``.
 """
 
 from __future__ import annotations
@@ -54,9 +55,9 @@ HSARL_VARIANTS = {
 #: algorithm's main run and the HSARL variants, current off
 RESILIENCE_SCENARIO = "12v4"
 
-#: XLA flags added for smoke-budget jobs. They are compile-bound (a minute of compiling for a
-#: second of training), and backend optimisation level 0 halves their CPU time (DSBM 12v4 with
-#: current, 2 seeds: 100 s -> 49 s user time) while the run itself gets 3x slower (0.9 -> 2.7 s).
+#: XLA flags added for smoke-budget jobs. They are compile-bound (most of their time is
+#: compiling), and backend optimisation level 0 cuts the compile time at the cost of a slower
+#: run, which a smoke job barely has.
 SMOKE_XLA_FLAGS = "--xla_backend_optimization_level=0"
 
 
@@ -91,15 +92,18 @@ class Job:
         return (self.scenario == RESILIENCE_SCENARIO and self.current == "off"
                 and self.ablation in ("", *HSARL_VARIANTS))
 
-    def resilience_command(self, out: Path) -> list[str]:
+    def resilience_command(self, out: Path, summary_dir: Path) -> list[str]:
         return [sys.executable, "-m", "jaxauv.cli", "evaluate", "--run",
-                str(out / "runs" / self.name), "--hsarl"]
+                str(out / "runs" / self.name), "--hsarl", "--summary-dir", str(summary_dir)]
 
-    def command(self, out: Path, budget: str, seeds: int) -> list[str]:
+    def command(self, out: Path, budget: str, seeds: int, summary_dir: Path) -> list[str]:
         run_dir = out / "runs" / self.name
         cmd = [sys.executable, "-m", "jaxauv.cli", "train", "--algo", self.algo, "--scenario",
                self.scenario, "--current", self.current, "--budget", budget, "--seeds",
-               str(seeds), "--out", str(run_dir), "--no-progress", "--evaluate"]
+               str(seeds), "--out", str(run_dir), "--no-progress", "--evaluate",
+               "--summary-dir", str(summary_dir)]
+        if self.ablation:
+            cmd += ["--label", self.ablation]
         if self.algo == "dsbm" and not self.ablation:
             cmd.append("--references")  # scripted and random controllers, same metrics
         if (run_dir / "config.json").exists():
@@ -126,18 +130,20 @@ def is_done(out: Path, job: Job) -> bool:
             and (not job.resilience or (run_dir / "resilience.json").exists()))
 
 
-def run_job(out: Path, job: Job, budget: str, seeds: int) -> tuple[Job, float, int]:
+def run_job(out: Path, job: Job, budget: str, seeds: int, summary_dir: Path
+            ) -> tuple[Job, float, int]:
     """Run one job in a subprocess; its output goes to ``<run dir>/log.txt``."""
     run_dir = out / "runs" / job.name
     run_dir.mkdir(parents=True, exist_ok=True)
     tick = time.perf_counter()
     with open(run_dir / "log.txt", "a") as log:
         trained = (run_dir / "evaluation.json").exists() and (run_dir / "episodes.json").exists()
-        code = 0 if trained else subprocess.call(job.command(out, budget, seeds), stdout=log,
+        code = 0 if trained else subprocess.call(job.command(out, budget, seeds, summary_dir),
+                                                 stdout=log,
                                                  stderr=subprocess.STDOUT,
                                                  env=job_environment(budget))
         if code == 0 and job.resilience:
-            code = subprocess.call(job.resilience_command(out), stdout=log,
+            code = subprocess.call(job.resilience_command(out, summary_dir), stdout=log,
                                    stderr=subprocess.STDOUT, env=job_environment(budget))
     return job, time.perf_counter() - tick, code
 
@@ -151,6 +157,9 @@ def main() -> None:
     parser.add_argument("--algos", nargs="+", default=list(ALGORITHMS), choices=ALGORITHMS)
     parser.add_argument("--currents", nargs="+", default=["off", "on"], choices=("off", "on"))
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--summary-dir", type=Path, default=None,
+                        help="where each sweep writes its results summaries (default "
+                             "<out>/summary; results/summary records them as the docs' data)")
     parser.add_argument("--no-ablations", action="store_true", help="skip the DSBM ablations")
     parser.add_argument("--no-report", action="store_true",
                         help="run the sweeps only (experiments/check_learning.py tabulates them)")
@@ -164,21 +173,23 @@ def main() -> None:
     from jaxauv import report
 
     out = args.out or Path("results") / "paper" / args.budget
+    summary_dir = args.summary_dir or out / "summary"
     jobs = plan(args.scenarios, args.algos, args.currents, not args.no_ablations)
     unfinished = [j for j in jobs if not is_done(out, j)]
     print(f"paper protocol, budget {args.budget}, {args.seeds} seeds: {len(jobs)} sweeps, "
           f"{len(jobs) - len(unfinished)} already done; results in {out}")
     if args.dry_run:
         for job in unfinished:
-            print(" ".join(job.command(out, args.budget, args.seeds)))
+            print(" ".join(job.command(out, args.budget, args.seeds, summary_dir)))
             if job.resilience:
-                print(" ".join(job.resilience_command(out)))
+                print(" ".join(job.resilience_command(out, summary_dir)))
         return
     todo = [] if args.report_only else unfinished
     failed = []
     with ThreadPoolExecutor(max_workers=args.workers) as pool, \
             tqdm(total=len(todo), unit="sweep") as bar:
-        futures = [pool.submit(run_job, out, j, args.budget, args.seeds) for j in todo]
+        futures = [pool.submit(run_job, out, j, args.budget, args.seeds, summary_dir)
+                   for j in todo]
         for future in as_completed(futures):
             job, seconds, code = future.result()
             status = "ok" if code == 0 else f"FAILED (exit {code}; see log.txt)"

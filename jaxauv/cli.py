@@ -1,4 +1,5 @@
-"""Command line: ``jaxauv train | evaluate | plot`` (generated from typed dataclasses by tyro).
+"""Command line: ``jaxauv train | evaluate | plot | summarise`` (generated from typed dataclasses
+by tyro).
 
 Examples::
 
@@ -9,19 +10,21 @@ Examples::
     jaxauv train --algo matd3 --seeds 8 --evaluate --references # then the paper's metrics
     jaxauv evaluate --run runs/x [--references]                 # episodes.json, record.npz
     jaxauv plot --run runs/x                                    # figures, GIF, CSV
+    jaxauv summarise --run runs/x                               # results/summary/<cell>.json
 """
 
 from __future__ import annotations
 
 import dataclasses
 import os
+import time
 from pathlib import Path
 from typing import Literal
 
 import tyro
 
 from jaxauv import distributed
-from jaxauv.config import TrainConfig, budget
+from jaxauv.config import SMOKE_NOTE, TrainConfig, budget
 
 
 @dataclasses.dataclass(frozen=True)
@@ -110,9 +113,14 @@ class TrainArgs:
     progress: bool = True
     """show a progress bar"""
     evaluate: bool = False
-    """after training, evaluate the policies with every metric (as `jaxauv evaluate`)"""
+    """after training, evaluate the policies with every metric (as `jaxauv evaluate`) and write
+    the run's results summary (one JSON per cell) into --summary-dir"""
     references: bool = False
     """with --evaluate: also the scripted controller and the random policy on the same keys"""
+    summary_dir: Path = Path("results/summary")
+    """with --evaluate: where the results summaries go (the data `make docs` reads)"""
+    label: str = ""
+    """with --evaluate: appended to the summary's name (e.g. an ablation's)"""
     cpu_devices: int = 1
     """CPU devices to shard the members over (one per core: training runs on all of them)"""
     distributed: bool = False
@@ -180,12 +188,37 @@ def train_command(args: TrainArgs) -> None:
           f"{len(results.members)} member(s), {cfg.total_steps * cfg.num_envs:,} transitions each; "
           f"final greedy evaluation ({cfg.eval_envs} episodes per member; mean ± 95% t-interval)")
     print(train.summary_table(results))
+    if args.budget == "smoke":
+        print(f"\nnote: {SMOKE_NOTE}")
     # the evaluation restores the trained carry from its checkpoint: let this one go first
-    # (8 seeds of 12v4 hold 13 GB of replay buffers; two copies do not fit in 24 GB)
+    # (a sweep's replay buffers are most of the memory; two copies may not fit)
     del results
     if args.evaluate:
         evaluate_command(EvaluateArgs(run=out, references=args.references))
+        summarise_command(SummariseArgs(run=out, out=args.summary_dir, label=args.label))
     print(f"results in {out}")
+
+
+@dataclasses.dataclass(frozen=True)
+class SummariseArgs:
+    """Write the results summaries of a finished run directory (one JSON per cell: the data
+    behind the docs' tables) from its config.json, metrics.npz, evaluation.json and
+    provenance.json."""
+
+    run: Path
+    """run directory (written by `jaxauv train`)"""
+    out: Path = Path("results/summary")
+    """directory of the summaries"""
+    label: str = ""
+    """appended to the summary's name (e.g. an ablation's)"""
+
+
+def summarise_command(args: SummariseArgs) -> None:
+    """Run ``jaxauv summarise``."""
+    from jaxauv import summary
+
+    for cell in summary.learning_summaries(args.run, args.label):
+        print(f"wrote {summary.write(cell, args.out)}")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -208,6 +241,8 @@ class EvaluateArgs:
     """with --hsarl: acoustic message loss probabilities to sweep"""
     failures: tuple[int, ...] = (0, 1, 2, 3)
     """with --hsarl: numbers of AUVs failing per episode (at random times) to sweep"""
+    summary_dir: Path | None = None
+    """with --hsarl: also write the resilience summary (the data `make docs` reads) there"""
 
 
 def evaluate_command(args: EvaluateArgs) -> None:
@@ -244,7 +279,15 @@ def resilience_command(args: EvaluateArgs) -> None:
     """Run ``jaxauv evaluate --hsarl``: print one row per (link loss, failures) setting."""
     from jaxauv import resilience
 
+    started = time.perf_counter()
     out = resilience.resilience_run(args.run, args.link_loss, args.failures, args.num_envs)
+    if args.summary_dir is not None:
+        from jaxauv import results, summary
+
+        run = results.load_run(args.run)
+        cell = summary.resilience_summary(out, run.config, run.members.seed,
+                                          summary.command_line(), time.perf_counter() - started)
+        print(f"wrote {summary.write(cell, args.summary_dir)}")
     print(f"\n{resilience.label_of(out)}, {out['scenario']} current="
           f"{'on' if out['current'] else 'off'}: {out['members']} seed(s) x {out['num_envs']} "
           f"episodes per setting; mean ± 95% t over seeds")
@@ -315,7 +358,8 @@ def use_cpu_devices(count: int) -> None:
 def main(argv: list[str] | None = None) -> None:
     """Entry point of the ``jaxauv`` console script."""
     args = tyro.extras.subcommand_cli_from_dict(
-        {"train": TrainArgs, "evaluate": EvaluateArgs, "plot": PlotArgs}, args=argv)
+        {"train": TrainArgs, "evaluate": EvaluateArgs, "plot": PlotArgs,
+         "summarise": SummariseArgs}, args=argv)
     enable_compilation_cache()
     if isinstance(args, TrainArgs):
         use_cpu_devices(args.cpu_devices)
@@ -331,7 +375,8 @@ def main(argv: list[str] | None = None) -> None:
                                          args.process_id)):
             raise SystemExit("jaxauv: error: --coordinator, --num-processes and --process-id "
                              "need --distributed")
-    commands = {TrainArgs: train_command, EvaluateArgs: evaluate_command, PlotArgs: plot_command}
+    commands = {TrainArgs: train_command, EvaluateArgs: evaluate_command, PlotArgs: plot_command,
+                SummariseArgs: summarise_command}
     try:
         commands[type(args)](args)
     except ValueError as error:  # bad configuration: a one-line message, exit status 2

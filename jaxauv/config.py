@@ -32,9 +32,8 @@ CRITIC_STATES = ("observations", "world")
 #: the baselines with one centralised critic per agent (MADDPG's layout), which
 #: ``AlgoConfig.share_critic`` can replace by one network for every agent
 PER_AGENT_CRITICS = ("maddpg", "matd3", "masac", "maddpg_sac")
-#: the layout of ``TrainConfig.to_dict``: 2 since the baselines read ``share_critic`` (before,
-#: the field was written for every algorithm but only DSBM read it)
-CONFIG_FORMAT = 2
+#: the layout version of ``TrainConfig.to_dict`` (``config.json``); a change of layout raises it
+CONFIG_FORMAT = 1
 
 
 def _fail(owner: str, field: str, value: Any, allowed: str) -> None:
@@ -82,7 +81,7 @@ class AlgoConfig:
         feature_map: DSBM: ``"shared"`` (default; one ``f`` for every critic, as Eq. 19 writes
             it without a critic index, like MAAC's shared embeddings: each AUV's features are
             computed once per sample) or ``"per_critic"`` (one ``f`` per critic ``Q_i``; N times
-            the feature cost, the layout before 2026-12-16).
+            the feature cost).
         batch_size: size n of the resampled set D1 (Table 2: 512); D2 holds the top half.
         buffer_size: replay capacity in transitions (Table 2: 100,000).
         min_buffer: transitions stored before updates start (Table 2: 4,000).
@@ -103,7 +102,7 @@ class AlgoConfig:
             2017; each update trains it on all N AUVs' samples); ``False`` one per AUV, as the
             papers write ``pi_i``. The egocentric observation is relative to the own vehicle
             and carries its limits, so one policy can serve every (exchangeable) AUV. Not the
-            papers' layout: chosen for what it measured (README, "Does it learn?").
+            papers' layout (see ``docs/algorithms.md``).
         share_critic: DSBM: ``True`` (default) one critic head ``Q(m1, m2)`` for every AUV
             (critic ``i`` still sees its own selection, own AUV first in ``m1``, and its own
             ``m2``); ``False`` one ``Q_i`` each, Eq. 20 as written. MADDPG, MATD3, MASAC and
@@ -142,7 +141,7 @@ class AlgoConfig:
         value_norm: MAPPO: normalise value targets with running statistics (ValueNorm).
         critic_state: MAPPO: the global part of the critic's input, ``"world"`` (its default:
             the environment's true world state) or ``"observations"`` (every agent's
-            observation, the default before 2026-12-16); see :mod:`jaxauv.algos.mappo`.
+            observation); see :mod:`jaxauv.algos.mappo`.
     """
 
     name: str = "dsbm"
@@ -484,36 +483,32 @@ class TrainConfig:
 
     @staticmethod
     def from_dict(data: dict) -> TrainConfig:
-        """Read :meth:`to_dict`'s data, or an older run's ``config.json``: fields added since
-        take the values that run trained with."""
+        """Read :meth:`to_dict`'s data (a run's ``config.json``). Raises ``ValueError`` for
+        another layout version than :data:`CONFIG_FORMAT` or an unknown field."""
         data = dict(data)
-        old_format = data.pop("format", 1) < CONFIG_FORMAT
+        version = data.pop("format", None)
+        if version != CONFIG_FORMAT:
+            raise ValueError(f"config format {version!r} is not supported: this version of "
+                             f"jaxauv reads format {CONFIG_FORMAT}")
         sweep = dict(data.pop("sweep"))
         sweep = SweepConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in sweep.items()})
         if data.get("start_distance") is not None:
             data["start_distance"] = tuple(data["start_distance"])
-        hsarl = dict(data.pop("hsarl", {}))  # configs before HSARL training: the plain task
+        hsarl = dict(data.pop("hsarl"))
         if hsarl.get("failure_window") is not None:
             hsarl["failure_window"] = tuple(hsarl["failure_window"])
-        data["hsarl"] = HierarchyConfig(**hsarl)
-        algo = dict(data.pop("algo"))
-        # configs written before these fields existed trained one map per critic and one
-        # actor and critic per AUV
-        for name, before in (("feature_map", "per_critic"), ("share_actor", False),
-                             ("share_critic", False), ("critic_state", "observations")):
-            algo.setdefault(name, before)
-        # before 2026-12-16 one field served MAAC's temperature and MAPPO's entropy bonus
-        old_entropy = algo.pop("entropy_coef", None)
-        if old_entropy is not None and algo["name"] in ("maac", "mappo"):
-            algo["maac_temperature" if algo["name"] == "maac" else "ppo_entropy_coef"] = \
-                old_entropy
-        # fields the algorithm never read (older configs set some for every algorithm)
-        for name, owners in ALGO_SPECIFIC.items():
-            if algo["name"] not in owners and name in algo:
-                algo[name] = _default(algo["name"], name)
-        if old_format and algo["name"] in PER_AGENT_CRITICS:
-            algo["share_critic"] = False  # written for them, never read: one critic per AUV
-        return TrainConfig(algo=AlgoConfig(**algo), sweep=sweep, **data)
+        try:
+            return TrainConfig(algo=AlgoConfig(**data.pop("algo")), sweep=sweep,
+                               hsarl=HierarchyConfig(**hsarl), **data)
+        except TypeError as error:  # a field this version does not know
+            raise ValueError(f"config has a field this version does not know: {error}") from None
+
+
+#: what a run at the ``smoke`` budget shows, printed beside its tables
+SMOKE_NOTE = ("The smoke budget checks the pipeline only: its 25-decision episodes end before "
+              "any AUV can reach a target about 1 km away, so every tracking accuracy, the "
+              "scripted controller's included, is 0 by construction. Use the small or paper "
+              "budget to measure learning.")
 
 
 def budget(name: str, algo: str = "dsbm", **overrides: Any) -> TrainConfig:
@@ -575,9 +570,7 @@ def budget(name: str, algo: str = "dsbm", **overrides: Any) -> TrainConfig:
 
 
 #: weight of the precision term in the budgets' reward (not the paper's; see
-#: jaxauv.env.reward.precision_reward). One DSBM seed on 4v2 (small budget, 96k transitions):
-#: steady-state accuracy 14% with 0 (the paper's reward), 52% with 1, 77% with 3; two seeds
-#: with 5: 80% and 93%.
+#: jaxauv.env.reward.precision_reward); ``precision_weight=0`` is the paper's reward.
 PRECISION_WEIGHT = 5.0
 
 #: rollout length (vectorised steps per PPO update) of each budget for on-policy algorithms;

@@ -1,6 +1,5 @@
 """The paper's Sec. VI from a results directory: figures (PNG) and markdown tables beside the
-paper's own numbers (``../shared/reference/paper_results.json``, copied into
-:data:`PAPER_NUMBERS`).
+paper's own numbers (:mod:`jaxauv.paper_numbers`).
 
 A results directory holds run directories under ``runs/`` (one sweep each, as
 ``experiments/paper.py`` lays them out: ``<algo>_<scenario>_current-<on|off>[_<ablation>]``),
@@ -16,33 +15,11 @@ from pathlib import Path
 import numpy as np
 
 from jaxauv import plots, resilience, results
+from jaxauv.config import SMOKE_NOTE
 from jaxauv.env.observation import POSITION_SCALE
+from jaxauv.metrics import format_interval
+from jaxauv.paper_numbers import paper_value
 from jaxauv.plots import ALGO_LABELS
-from jaxauv.train import format_interval
-
-#: the paper's reported numbers (Tables 3-5, 12v4; percent; columns in the order of ``algorithms``)
-PAPER_NUMBERS = {
-    "algorithms": ["dsbm", "maddpg_sac", "maac", "maddpg", "matd3", "mappo", "masac"],
-    "consistency": {  # Tables 3 (current off) and 4 (current on): all different / two / all alike
-        False: {"all_different": [41.15, 46.23, 46.12, 51.87, 43.12, 40.27, 44.63],
-                "two_alike": [25.34, 28.06, 33.52, 34.22, 30.97, 31.45, 36.61],
-                "all_alike": [33.51, 25.71, 20.36, 13.91, 25.91, 28.28, 18.76]},
-        True: {"all_different": [30.23, 48.79, 55.62, 53.1, 38.31, 50.12, 48.93],
-               "two_alike": [18.25, 17.94, 17.38, 15.12, 24.11, 19.37, 26.98],
-               "all_alike": [51.52, 33.27, 27.0, 31.78, 37.58, 30.51, 24.09]},
-    },
-    "accuracy": {False: [94.23, 49.83, 55.4, 50.3, 83.3, 88.4, 46.83],  # Table 5, percent
-                 True: [99.9, 28.77, 27.67, 26.77, 38.37, 41.97, 38.47]},
-}
-
-
-def paper_value(table: str, algo: str, current: bool, column: str | None = None) -> float | None:
-    """The paper's 12v4 number for ``algo`` (``None`` where it reports none)."""
-    if algo not in PAPER_NUMBERS["algorithms"]:
-        return None
-    k = PAPER_NUMBERS["algorithms"].index(algo)
-    values = PAPER_NUMBERS[table][current]
-    return (values[column] if column else values)[k]
 
 
 def load_runs(out: str | Path) -> list[results.Run]:
@@ -79,8 +56,8 @@ def _order(runs: list[results.Run]) -> list[results.Run]:
 def episodes_to_fraction(run: results.Run, fraction: float = 0.9) -> np.ndarray:
     """Per seed, the training episodes (all envs) until the episode return covered ``fraction``
     of its way from its first recorded value to its final one (the mean of the last tenth of
-    the run), counted from the first finished episode (:func:`jaxauv.evaluate.steps_to_fraction`)."""
-    from jaxauv.evaluate import steps_to_fraction
+    the run), counted from the first finished episode (:func:`jaxauv.metrics.steps_to_fraction`)."""
+    from jaxauv.metrics import steps_to_fraction
 
     started = run.metrics["episodes"].min(0) > 0
     returns, episodes = run.metrics["episode_return"][:, started], \
@@ -170,7 +147,7 @@ def aggregate_table(evaluated: list[tuple[results.Run, dict]], key: str = "track
                     ) -> str:
     """Markdown: per algorithm, the interquartile mean of ``key`` over seeds and scenarios with
     its stratified-bootstrap 95% interval (Agarwal et al. 2021), per current setting."""
-    from jaxauv.evaluate import stratified_bootstrap_ci
+    from jaxauv.metrics import stratified_bootstrap_ci
 
     lines = [f"| algorithm | current | tasks | IQM {key} [95% CI] | mean [95% CI] |",
              "|---|---|---|---|---|"]
@@ -240,6 +217,8 @@ def write_report(out: str | Path, paper_budget: str = "") -> Path:
     sections = [f"# jaxauv: the paper's evaluation (budget {paper_budget or 'unknown'})", "",
                 f"{len(runs)} finished sweeps in `runs/`. Means with 95% t-intervals over seeds "
                 "unless stated. Paper numbers (12v4, its Tables 3-5) in parentheses.", ""]
+    if paper_budget == "smoke":
+        sections += [f"**{SMOKE_NOTE}**", ""]
     if main:
         plots.training_curves(main, figures / "convergence_return.png")
         plots.training_curves(main, figures / "convergence_distance.png", "final_distance",

@@ -18,7 +18,6 @@ import dataclasses
 import functools
 import itertools
 import json
-import math
 import time
 from pathlib import Path
 from typing import Any, NamedTuple
@@ -31,19 +30,19 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec, SingleDeviceShardin
 
 from jaxauv import distributed
 from jaxauv.algos import REGISTRY, Algorithm, EnvSpec, HParams, Transition
-from jaxauv.config import TrainConfig
+from jaxauv.config import SMOKE_NOTE, TrainConfig
 from jaxauv.env import LogWrapper, VecEnv, world_state, world_state_dim
 from jaxauv.env.observation import POSITION_SCALE
 from jaxauv.env.scenarios import make as make_env
-from jaxauv.evaluate import evaluation_key, steady_state
 from jaxauv.hsarl import HSARLConfig, HSARLWrapper, LinkParams, tracking_state
+from jaxauv.metrics import evaluation_key, format_interval, steady_state
 from jaxauv.rollout import rollout, scripted_policy
 
 #: metrics the trainer records every iteration, each ``[members, iterations]`` in the results;
 #: the algorithm's own (the keys of its ``update`` metrics: losses, entropy, ...) follow them.
 METRICS = ("env_steps", "episodes", "episode_return", "final_distance", "final_energy")
 #: the final evaluation's scores (``Results.evaluation`` keys) and their
-#: :func:`jaxauv.evaluate.steady_state` names; ``return`` is added beside them
+#: :func:`jaxauv.metrics.steady_state` names; ``return`` is added beside them
 EVALUATION_SCORES = {"distance": "final_distance", "accuracy": "accuracy", "error": "error",
                      "arrival": "arrival"}
 
@@ -91,8 +90,8 @@ class Trainer(NamedTuple):
             uniform random policy (1) or the scripted controller (2;
             :func:`jaxauv.rollout.scripted_policy`): each AUV's distance to its target (m) and
             liveness at every step, and its episode return (environment reward units,
-            unscaled). :func:`run` scores them with :func:`jaxauv.evaluate.steady_state` on the
-            keys of :func:`jaxauv.evaluate.evaluation_key`.
+            unscaled). :func:`run` scores them with :func:`jaxauv.metrics.steady_state` on the
+            keys of :func:`jaxauv.metrics.evaluation_key`.
         hparams: the config's :class:`HParams` (one member).
     """
 
@@ -303,7 +302,7 @@ def jit_sweep(trainer: Trainer, sharding: NamedSharding | None = None) -> SweepF
     """Jit the member-vmapped functions of ``trainer``; sharded over ``sharding`` if given.
 
     ``chunk`` donates its carry: XLA writes the new carry into the old one's buffers (the
-    replay buffers are most of it: 1.6 GB per 12v4 member), so a chunk needs one copy of the
+    replay buffers are most of it), so a chunk needs one copy of the
     training state, not two. A carry passed to ``chunk`` is consumed; use the one it returns.
     """
     def members(fn):
@@ -346,7 +345,7 @@ class Results:
         metrics: ``{name: float32 [M, num_iterations]}``.
         evaluation: ``{"distance", "return", "accuracy", "error", "arrival": [M]}`` of the
             greedy policy (:attr:`Trainer.evaluate` episodes scored by
-            :func:`jaxauv.evaluate.steady_state`: final distance m, return per AUV, steady-state
+            :func:`jaxauv.metrics.steady_state`: final distance m, return per AUV, steady-state
             accuracy and mean ``|d - 80 m|`` over the second half, mean arrival step), the same
             with prefixes ``random_`` and ``scripted_`` for the references on the same keys.
         carry: the final :class:`Carry` (leaves ``[M, ...]``).
@@ -364,9 +363,8 @@ class Results:
 
 
 def check_resume(cfg: TrainConfig, out: Path) -> None:
-    """Raise ``ValueError`` naming the fields where ``out/config.json`` differs from ``cfg``.
-    The saved config is read as :meth:`TrainConfig.from_dict` reads it (fields added since it
-    was written take the values that run trained with), so an older run resumes."""
+    """Raise ``ValueError`` naming the fields where ``out/config.json`` differs from ``cfg``
+    (a config of another format version is compared as written, so the message names it)."""
     saved = json.loads((out / "config.json").read_text())
     try:
         saved = json.loads(json.dumps(TrainConfig.from_dict(saved).to_dict()))
@@ -404,6 +402,7 @@ def run(cfg: TrainConfig, out: str | Path | None = None, resume: bool = False,
 
     from jaxauv import checkpoint
 
+    started = time.perf_counter()
     cfg.validate()
     out = None if out is None else Path(out)
     if resume:
@@ -419,7 +418,7 @@ def run(cfg: TrainConfig, out: str | Path | None = None, resume: bool = False,
     keys, hp = jax.device_put(jax.device_get((keys, hp)), place)  # host values: any process
     m, per_chunk = len(members), cfg.iterations_per_chunk
     # the carry's shapes without building it: a resumed run holds only the restored copy
-    # (8 seeds of 12v4 are 13 GB of replay buffers; two copies did not fit in 24 GB)
+    # (a sweep's replay buffers are most of its memory; two copies may not fit)
     template = jax.tree.map(lambda x: jax.ShapeDtypeStruct(x.shape, x.dtype, sharding=place),
                             jax.eval_shape(fns.init, keys, hp))
     algo_names = set(jax.eval_shape(fns.chunk, template, hp)[1]) - set(METRICS)
@@ -486,31 +485,11 @@ def run(cfg: TrainConfig, out: str | Path | None = None, resume: bool = False,
             evaluation[prefix + "return"] = episodes["return"].mean((1, 2))
     results = Results(cfg, members, metrics, evaluation, carry, seconds, compile_seconds)
     if out is not None and evaluation and writer:
-        write_results(results, out)
+        write_results(results, out, wall_seconds=time.perf_counter() - started)
     return results
 
 
 # ------------------------------------------------------------------------------ outputs
-def t_interval(values: np.ndarray, confidence: float = 0.95) -> tuple[float, float]:
-    """Mean and half-width of the Student-t confidence interval; the half-width is NaN for a
-    single value (an interval needs a spread), so callers print it as undefined, not as 0."""
-    from scipy import stats
-
-    values = np.asarray(values, np.float64)
-    mean = float(values.mean())
-    if len(values) < 2:
-        return mean, math.nan
-    half = stats.t.ppf(0.5 + confidence / 2, len(values) - 1) * values.std(ddof=1) / math.sqrt(
-        len(values))
-    return mean, float(half)
-
-
-def format_interval(values: np.ndarray, fmt: str, sep: str = " ± ") -> str:
-    """``mean ± half`` of :func:`t_interval`, or ``mean (1 value)`` where no interval exists."""
-    mean, half = t_interval(values)
-    return f"{mean:{fmt}} (1 value)" if math.isnan(half) else f"{mean:{fmt}}{sep}{half:{fmt}}"
-
-
 def summary_table(results: Results) -> str:
     """Per-member final greedy evaluation, then the mean (95% t-interval over members) of the
     learned policy, the scripted controller and the random policy on the same keys: steady-state
@@ -541,10 +520,12 @@ def summary_table(results: Results) -> str:
     return "\n".join(lines)
 
 
-def write_results(results: Results, out: Path) -> None:
+def write_results(results: Results, out: Path, wall_seconds: float | None = None) -> None:
     """metrics.npz ([M, iterations] arrays + member columns), metrics.csv (long format),
-    evaluation.json, summary.txt, timing.json and learning_curve.png in ``out``."""
-    from jaxauv import plots
+    evaluation.json, summary.txt, timing.json, provenance.json (the command, commit, machine,
+    date, this process's wall time and peak memory: what :mod:`jaxauv.summary` records) and
+    learning_curve.png in ``out``."""
+    from jaxauv import plots, summary
 
     mem, metrics = results.members, results.metrics
     np.savez(out / "metrics.npz", seed=mem.seed, lr=mem.lr, tau=mem.tau,
@@ -562,11 +543,14 @@ def write_results(results: Results, out: Path) -> None:
     evaluation["distance_normalised"] = (np.asarray(results.evaluation["distance"])
                                          / POSITION_SCALE).tolist()
     (out / "evaluation.json").write_text(json.dumps(evaluation, indent=2))
-    (out / "summary.txt").write_text(summary_table(results) + "\n")
+    note = f"\n{SMOKE_NOTE}\n" if summary.budget_of(results.config) == "smoke" else ""
+    (out / "summary.txt").write_text(summary_table(results) + "\n" + note)
     (out / "timing.json").write_text(json.dumps({  # this process's chunks (a resume: the rest)
         "train_seconds_after_first_chunk": results.seconds,
         "first_chunk_seconds_with_compile": results.compile_seconds,
         "transitions_per_member": results.config.total_steps * results.config.num_envs}))
+    (out / "provenance.json").write_text(json.dumps(
+        summary.provenance(summary.command_line(), wall_seconds), indent=1))
     plots.learning_curves(metrics, mem, out / "learning_curve.png",
                           title=f"{results.config.algo.name} {results.config.scenario} "
                                 f"current={'on' if results.config.current else 'off'}")

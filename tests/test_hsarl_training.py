@@ -146,8 +146,11 @@ def test_paper_plans_the_resilience_comparison():
     swept = {job.name for job in jobs if job.resilience}
     assert swept == {"dsbm_12v4_current-off", "mappo_12v4_current-off",
                      "dsbm_12v4_current-off_hsarl-global", "dsbm_12v4_current-off_hsarl-local"}
-    local = next(j for j in jobs if j.ablation == "hsarl-local").command(Path("x"), "smoke", 2)
+    local = next(j for j in jobs if j.ablation == "hsarl-local").command(Path("x"), "smoke", 2,
+                                                                         Path("s"))
     assert "--hsarl" in local and local[local.index("--critic-scope") + 1] == "local"
+    assert local[local.index("--summary-dir") + 1] == "s"
+    assert local[local.index("--label") + 1] == "hsarl-local"
 
 
 def test_policy_only_restore_reads_no_experience(hsarl_run):

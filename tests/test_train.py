@@ -21,9 +21,10 @@ CFG = budget("smoke", sweep=SweepConfig(seeds=2))
 
 
 @pytest.fixture(scope="module")
-def smoke_run(tmp_path_factory):
-    out = tmp_path_factory.mktemp("run")
-    return out, train.run(CFG, out=out, progress=False)
+def smoke_run(trained):
+    out, res = trained("dsbm")
+    assert res.config == CFG
+    return out, res
 
 
 def _leaves(carry):
@@ -53,6 +54,27 @@ def test_smoke_run_is_finite_and_writes_results(smoke_run):
     assert (out / "learning_curve.png").stat().st_size > 1000
     summary = (out / "summary.txt").read_text()
     assert all(word in summary for word in ("learned", "scripted", "random", "accuracy %"))
+
+
+def test_run_directory_gives_its_results_summary(smoke_run, tmp_path):
+    """`jaxauv summarise` turns a finished run into its cell: the trainer's per-seed scores of
+    the learned, scripted and random policies, and the process's provenance."""
+    from jaxauv import cli, summary
+
+    out, res = smoke_run
+    provenance = json.loads((out / "provenance.json").read_text())
+    assert provenance["peak_rss_bytes"] > 2**20 and provenance["machine"]["device_count"] >= 1
+    assert provenance["wall_seconds"] > 0 and provenance["command"]
+    cli.main(["summarise", "--run", str(out), "--out", str(tmp_path)])
+    [cell] = summary.load_all(tmp_path)
+    assert cell["name"] == "learning_dsbm_4v2_current-off_shaped_smoke"
+    assert cell["seeds"] == [0, 1] and cell["scripted"]["seeds"] == [0, 1]
+    np.testing.assert_allclose(cell["accuracy"], res.evaluation["accuracy"], atol=1e-6)
+    np.testing.assert_allclose(cell["scripted"]["distance_error_m"],
+                               res.evaluation["scripted_error"], rtol=1e-6)
+    assert (cell["budget"], cell["reward"], cell["layout"]["share_actor"]) == (
+        "smoke", "shaped", True)
+    assert "checks the pipeline only" in (out / "summary.txt").read_text()
 
 
 def test_same_key_same_result(smoke_run):
@@ -180,76 +202,32 @@ def test_checkpoint_of_another_structure_raises_a_clear_error(tmp_path):
         checkpoint.restore(tmp_path, newer, metrics)
 
 
-def test_checkpoint_written_before_an_optional_none_field_restores_leaf_by_leaf(tmp_path):
-    # Transition gained world-state fields that are None for most algorithms: a checkpoint
-    # written before them holds the same leaves and must still resume, bit for bit.
-    from typing import NamedTuple
-
-    from jaxauv import checkpoint
-    from jaxauv.algos.common import Transition, example_transition
-
-    old_fields = Transition._fields[:8]
-    OldTransition = NamedTuple("Transition", [(f, object) for f in old_fields])  # noqa: UP014
-    rng = np.random.default_rng(0)
-    values = [rng.normal(size=np.shape(x)).astype(np.float32)
-              for x in example_transition(2, 3)[:8]]
-    metrics = {"m": np.arange(2, dtype=np.float32)}
-    checkpoint.save(tmp_path, 3, {"buffer": OldTransition(*values), "step": np.int32(7)},
-                    metrics)
-    template = {"buffer": Transition(*[np.zeros_like(v) for v in values]), "step": np.int32(0)}
-    assert template["buffer"].state is None
-    step, carry, got = checkpoint.restore(tmp_path, template, {"m": np.zeros(2, np.float32)})
-    assert step == 3 and int(carry["step"]) == 7 and carry["buffer"].state is None
-    for name, value in zip(old_fields, values, strict=True):
-        np.testing.assert_array_equal(np.asarray(getattr(carry["buffer"], name)), value)
-    np.testing.assert_array_equal(got["m"], metrics["m"])
-
-
-def test_config_round_trip_and_configs_older_than_the_feature_map():
-    from jaxauv.config import TrainConfig
-    cfg = budget("smoke", algo="dsbm")
-    assert TrainConfig.from_dict(json.loads(json.dumps(cfg.to_dict()))) == cfg
-    old = cfg.to_dict()
-    for name in ("feature_map", "share_actor", "share_critic"):
-        del old["algo"][name]  # written before the fields existed: per critic, per AUV
-    restored = TrainConfig.from_dict(old).algo
-    assert (restored.feature_map, restored.share_actor, restored.share_critic) == (
-        "per_critic", False, False)
-    assert (cfg.algo.feature_map, cfg.algo.share_actor, cfg.algo.share_critic) == (
-        "shared", True, True)
-
-
-def test_baseline_configs_written_before_they_read_share_critic_restore_per_agent_critics():
-    """Format-1 configs wrote ``share_critic: true`` for every algorithm, though only DSBM read
-    it: a baseline's such run trained one critic per AUV and must restore as one."""
-    from jaxauv.config import TrainConfig
-    for algo in ("maddpg", "matd3", "masac", "maddpg_sac", "dsbm"):
+def test_config_round_trip_and_format_version():
+    from jaxauv.config import CONFIG_FORMAT, TrainConfig
+    for algo in ("dsbm", "matd3", "mappo"):
         cfg = budget("smoke", algo=algo)
-        shared = dataclasses.replace(cfg, algo=dataclasses.replace(cfg.algo, share_critic=True))
-        assert TrainConfig.from_dict(json.loads(json.dumps(shared.to_dict()))) == shared
-        old = shared.to_dict()
-        del old["format"]
-        assert TrainConfig.from_dict(old).algo.share_critic == (algo == "dsbm")
-    assert budget("smoke", algo="matd3").algo.share_critic is False
+        data = json.loads(json.dumps(cfg.to_dict()))
+        assert data["format"] == CONFIG_FORMAT == 1
+        assert TrainConfig.from_dict(data) == cfg
+    for version in (None, 2):
+        other = {**budget("smoke").to_dict(), "format": version}
+        with pytest.raises(ValueError, match="config format"):
+            TrainConfig.from_dict(other)
+    unknown = budget("smoke").to_dict()
+    unknown["algo"]["entropy_coef"] = 0.1  # a field this version does not have
+    with pytest.raises(ValueError, match="does not know"):
+        TrainConfig.from_dict(unknown)
 
 
-def test_algorithm_specific_fields_and_configs_before_they_were_split():
-    """A field another algorithm owns is refused (it would do nothing); the old shared
-    ``entropy_coef`` restores into MAAC's temperature or MAPPO's bonus, and fields an old
-    config set for an algorithm that never read them are dropped."""
-    from jaxauv.config import TrainConfig, algo_config
+def test_algorithm_specific_fields_are_refused_for_other_algorithms():
+    """A field another algorithm owns is refused (it would do nothing)."""
+    from jaxauv.config import algo_config
     for name, field, value in (("maddpg", "policy_delay", 3), ("mappo", "feature_dim", 8),
                                ("dsbm", "ppo_epochs", 4), ("matd3", "maac_temperature", 0.1),
                                ("maac", "critic_scope", "local")):
         with pytest.raises(ValueError, match=f"AlgoConfig.{field}=.*{name} would ignore it"):
             algo_config(name, **{field: value}).validate()
     assert algo_config("matd3", policy_delay=3).validate().policy_delay == 3
-    for algo, field in (("maac", "maac_temperature"), ("mappo", "ppo_entropy_coef")):
-        old = budget("smoke", algo=algo).to_dict()
-        del old["algo"]["maac_temperature"], old["algo"]["ppo_entropy_coef"]
-        old["algo"].update(entropy_coef=0.123, feature_dim=32)  # the old smoke budget's
-        restored = TrainConfig.from_dict(old).validate().algo
-        assert getattr(restored, field) == 0.123 and restored.feature_dim == 64
 
 
 def test_unknown_budget_raises():

@@ -1,0 +1,319 @@
+"""Results as data: one small JSON file per measured cell, the source of every number in the docs.
+
+A *summary* records what a command measured and how: its ``kind`` (:data:`KINDS`), the
+``command`` that made it, the ``commit``, the ``machine``, the ``date``, the ``wall_seconds``
+and the ``peak_rss_bytes`` of the process, the cell's coordinates (``algo``, ``scenario``,
+``current``, ``reward``, ``budget``, ``layout``, ``config``) and its values, per seed.
+
+* ``learning``: ``seeds`` and, one value per seed, ``accuracy`` (steady-state tracking
+  accuracy, 0-1), ``distance_error_m`` (mean ``|d - 80 m|`` over the steady-state window) and
+  ``arrival_step`` (mean first step within 100 m); ``scripted`` and ``random`` hold the same
+  fields for the reference policies on the same keys (:func:`learning_summary`).
+* ``resilience``: per (link loss, failed AUVs) setting, per-seed values of the learned policy
+  and the scripted controller (:func:`resilience_summary`).
+* ``benchmark``: rows of measured throughputs, each value a list of repeats
+  (:func:`benchmark_summary`).
+* ``tuning``: a grid of configurations, each with its per-seed scores.
+
+Summaries live in ``results/summary/<name>.json`` (committed); ``make docs``
+(:mod:`jaxauv.docs`) generates the results pages from them, with the 95% intervals computed from
+the per-seed values. Missing values (an AUV that never arrives) are ``null``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import datetime
+import json
+import math
+import platform
+import resource
+import subprocess
+import sys
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from jaxauv.config import BUDGETS, TrainConfig, budget
+
+#: the kinds of summary
+KINDS = ("learning", "resilience", "benchmark", "tuning")
+#: where summaries are committed, relative to the repository root
+SUMMARY_DIR = Path("results") / "summary"
+#: the fields every summary holds
+COMMON_FIELDS = ("kind", "name", "command", "commit", "machine", "date", "wall_seconds",
+                 "peak_rss_bytes")
+#: the coordinates of a learning (and resilience) cell
+COORDINATES = ("algo", "scenario", "current", "reward", "budget", "layout", "config")
+#: the per-seed values of one policy in a learning cell
+POLICY_FIELDS = ("seeds", "accuracy", "distance_error_m", "arrival_step")
+#: the reference policies every learning cell carries beside the learned one
+REFERENCES = ("scripted", "random")
+
+
+# ------------------------------------------------------------------------------ provenance
+def git_commit(cwd: str | Path | None = None) -> str | None:
+    """The checked-out commit (with ``-dirty`` when the work tree has changes), or ``None``
+    outside a git work tree."""
+    try:
+        commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=cwd, capture_output=True,
+                                text=True, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"],
+                               cwd=cwd, capture_output=True, text=True, check=True).stdout
+    except (OSError, subprocess.CalledProcessError):
+        return None
+    return commit + ("-dirty" if dirty.strip() else "")
+
+
+def cpu_model() -> str:
+    """The CPU's model name (``/proc/cpuinfo`` on Linux, else :func:`platform.processor`)."""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
+def machine() -> dict[str, Any]:
+    """What ran the command: CPU model and core count, JAX's platform, device kind and count."""
+    import os
+
+    import jax
+
+    devices = jax.devices()
+    return {"cpu": cpu_model(), "cpu_cores": os.cpu_count(), "platform": devices[0].platform,
+            "device_kind": devices[0].device_kind, "device_count": len(devices)}
+
+
+def peak_rss_bytes() -> int:
+    """Peak resident memory of this process so far, in bytes (``getrusage``; kB on Linux)."""
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    return int(peak if sys.platform == "darwin" else peak * 1024)
+
+
+def command_line(argv: Sequence[str] | None = None) -> str:
+    """The command as typed: ``jaxauv train ...`` for the console script, else the script."""
+    argv = list(sys.argv if argv is None else argv)
+    program = Path(argv[0]).name if argv else "python"
+    if program in ("jaxauv", "cli.py", "__main__.py"):
+        program = "jaxauv"
+    elif argv and argv[0].endswith(".py"):
+        program = f"python {argv[0]}"
+    return " ".join([program, *argv[1:]])
+
+
+def provenance(command: str, wall_seconds: float | None) -> dict[str, Any]:
+    """The common fields of a summary measured by this process (but ``kind`` and ``name``)."""
+    return {"command": command, "commit": git_commit(), "machine": machine(),
+            "date": datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d"),
+            "wall_seconds": None if wall_seconds is None else round(float(wall_seconds), 1),
+            "peak_rss_bytes": peak_rss_bytes()}
+
+
+# ------------------------------------------------------------------------------ coordinates
+def budget_of(cfg: TrainConfig) -> str:
+    """The named budget whose length and shape ``cfg`` has (``"custom"`` if none)."""
+    shape = ("total_steps", "num_envs", "episode_length", "update_every")
+    for name in BUDGETS:
+        named = budget(name, algo=cfg.algo.name)
+        if all(getattr(cfg, f) == getattr(named, f) for f in shape):
+            return name
+    return "custom"
+
+
+def reward_of(cfg: TrainConfig) -> str:
+    """``"paper"`` (Eq. 24-30 as written) or ``"shaped"`` (with the precision term)."""
+    return "shaped" if cfg.precision_weight > 0 else "paper"
+
+
+def layout_of(cfg: TrainConfig) -> dict[str, Any]:
+    """Parameter sharing and the centralised critic's input of ``cfg``'s algorithm."""
+    algo = cfg.algo
+    return {"share_actor": bool(algo.share_actor or algo.on_policy),
+            "share_critic": bool(algo.share_critic),
+            "critic_state": algo.critic_state if algo.name == "mappo" else None}
+
+
+def config_of(cfg: TrainConfig, lr: float, tau: float) -> dict[str, Any]:
+    """The member's learning rate and tau, and every field where ``cfg`` departs from its
+    budget's defaults for its algorithm (top-level and ``algo.`` fields; ``sweep`` left out)."""
+    out: dict[str, Any] = {"lr": float(lr), "tau": float(tau)}
+    name = budget_of(cfg)
+    if name == "custom":
+        return out
+    base = budget(name, algo=cfg.algo.name, scenario=cfg.scenario, current=cfg.current)
+    for f in dataclasses.fields(TrainConfig):
+        if f.name in ("sweep", "algo", "hsarl", "scenario", "current"):
+            continue
+        if getattr(cfg, f.name) != getattr(base, f.name):
+            out[f.name] = _plain(getattr(cfg, f.name))
+    for f in dataclasses.fields(type(cfg.algo)):
+        if f.name not in ("lr", "tau") and getattr(cfg.algo, f.name) != getattr(base.algo, f.name):
+            out[f"algo.{f.name}"] = _plain(getattr(cfg.algo, f.name))
+    if cfg.hsarl != base.hsarl:
+        out["hsarl"] = _plain(dataclasses.asdict(cfg.hsarl))
+    return out
+
+
+def _plain(value: Any) -> Any:
+    return list(value) if isinstance(value, tuple) else value
+
+
+def cell_name(kind: str, algo: str, scenario: str, current: bool, reward: str, budget_name: str,
+              suffix: str = "") -> str:
+    """The file name (without ``.json``) of a cell, e.g.
+    ``learning_dsbm_4v2_current-off_shaped_small``."""
+    parts = [kind, algo, scenario, f"current-{'on' if current else 'off'}", reward, budget_name]
+    return "_".join(parts) + (f"_{suffix}" if suffix else "")
+
+
+# ------------------------------------------------------------------------------ values
+def _values(values: Sequence[float]) -> list[float | None]:
+    return [None if v is None or not math.isfinite(float(v)) else float(v) for v in values]
+
+
+def policy_values(seeds: Sequence[int], accuracy: Sequence[float],
+                  distance_error_m: Sequence[float], arrival_step: Sequence[float]
+                  ) -> dict[str, list]:
+    """One policy's per-seed values, checked to have one value per seed."""
+    out = {"seeds": [int(s) for s in seeds], "accuracy": _values(accuracy),
+           "distance_error_m": _values(distance_error_m), "arrival_step": _values(arrival_step)}
+    for name in POLICY_FIELDS[1:]:
+        if len(out[name]) != len(out["seeds"]):
+            raise ValueError(f"{name} has {len(out[name])} values for {len(out['seeds'])} seeds")
+    return out
+
+
+def learning_summaries(run_dir: str | Path, label: str = "") -> list[dict[str, Any]]:
+    """The learning summaries of a finished run directory, one per (lr, tau) of its sweep.
+
+    Read from the run's own files: ``config.json``, ``metrics.npz`` (the members' seeds, lr and
+    tau), ``evaluation.json`` (the trainer's final evaluation of the learned, scripted and
+    random policies on the same keys) and ``provenance.json`` (command, commit, machine, date,
+    wall time, peak memory of the training process; ``None`` fields where it is missing).
+    ``label`` is appended to the names (e.g. an ablation).
+    """
+    run_dir = Path(run_dir)
+    if not (run_dir / "evaluation.json").exists():
+        raise ValueError(f"{run_dir} has no evaluation.json: the run has not finished")
+    cfg = TrainConfig.from_dict(json.loads((run_dir / "config.json").read_text()))
+    evaluation = json.loads((run_dir / "evaluation.json").read_text())
+    with np.load(run_dir / "metrics.npz") as data:
+        seeds, lrs, taus = data["seed"], data["lr"], data["tau"]
+    prov_path = run_dir / "provenance.json"
+    prov = json.loads(prov_path.read_text()) if prov_path.exists() else \
+        {name: None for name in COMMON_FIELDS[2:]}
+    groups: dict[tuple[float, float], list[int]] = {}
+    for member, key in enumerate(zip(lrs.tolist(), taus.tolist(), strict=True)):
+        groups.setdefault(key, []).append(member)
+    reward, budget_name = reward_of(cfg), budget_of(cfg)
+    out = []
+    for (lr, tau), members in groups.items():
+        suffix = "_".join(p for p in (label, f"lr{lr:g}_tau{tau:g}" if len(groups) > 1 else "")
+                          if p)
+        cell = {"kind": "learning",
+                "name": cell_name("learning", cfg.algo.name, cfg.scenario, cfg.current, reward,
+                                  budget_name, suffix),
+                **{k: prov.get(k) for k in COMMON_FIELDS[2:]},
+                "algo": cfg.algo.name, "scenario": cfg.scenario, "current": cfg.current,
+                "reward": reward, "budget": budget_name, "layout": layout_of(cfg),
+                "config": config_of(cfg, lr, tau), "eval_episodes": cfg.eval_envs,
+                "episode_length": cfg.episode_length}
+        for prefix, name in (("", None), ("scripted_", "scripted"), ("random_", "random")):
+            values = policy_values(seeds[members],
+                                   [evaluation[prefix + "accuracy"][m] for m in members],
+                                   [evaluation[prefix + "error"][m] for m in members],
+                                   [evaluation[prefix + "arrival"][m] for m in members])
+            if name is None:
+                cell.update(values)
+            else:
+                cell[name] = values
+        out.append(validate(cell))
+    return out
+
+
+def resilience_summary(result: Mapping[str, Any], cfg: TrainConfig, seeds: Sequence[int],
+                       command: str, wall_seconds: float | None) -> dict[str, Any]:
+    """The resilience summary of :func:`jaxauv.resilience.resilience_run`'s result: per
+    setting, the per-seed ``accuracy`` and ``tracked`` values of the learned policy and the
+    scripted controller."""
+    reward, budget_name = reward_of(cfg), budget_of(cfg)
+    suffix = ("hsarl_" + result["critic_scope"]) if result["trained_under_hsarl"] else "plain"
+    settings = []
+    for setting in result["settings"]:
+        entry: dict[str, Any] = {"link_loss": setting["link_loss"],
+                                 "failures": setting["failures"]}
+        for policy in ("learned", "scripted"):
+            entry[policy] = {"seeds": [int(s) for s in seeds],
+                             **{score: _values([math.nan if v is None else v for v in
+                                                setting[policy][score]["members"]])
+                                for score in ("accuracy", "tracked")}}
+        settings.append(entry)
+    lrs = sorted(set(cfg.sweep.lr)) or [cfg.algo.lr]
+    taus = sorted(set(cfg.sweep.tau)) or [cfg.algo.tau]
+    cell = {"kind": "resilience",
+            "name": cell_name("resilience", cfg.algo.name, cfg.scenario, cfg.current, reward,
+                              budget_name, suffix),
+            **provenance(command, wall_seconds),
+            "algo": cfg.algo.name, "scenario": cfg.scenario, "current": cfg.current,
+            "reward": reward, "budget": budget_name, "layout": layout_of(cfg),
+            "config": config_of(cfg, lrs[0], taus[0]),
+            "trained_under_hsarl": bool(result["trained_under_hsarl"]),
+            "critic_scope": result["critic_scope"], "eval_episodes": result["num_envs"],
+            "settings": settings}
+    return validate(cell)
+
+
+def benchmark_summary(name: str, command: str, wall_seconds: float | None,
+                      rows: Sequence[Mapping[str, Any]], metric: str, unit: str,
+                      **coordinates: Any) -> dict[str, Any]:
+    """A benchmark summary: ``rows``, each a dict of its coordinates (e.g. ``scenario``,
+    ``batch``) and ``values`` (the measured ``metric`` in ``unit`` of every repeat)."""
+    cell = {"kind": "benchmark", "name": name, **provenance(command, wall_seconds),
+            "metric": metric, "unit": unit, **coordinates,
+            "rows": [{**row, "values": _values(row["values"])} for row in rows]}
+    return validate(cell)
+
+
+# ------------------------------------------------------------------------------ files
+def validate(cell: Mapping[str, Any]) -> dict[str, Any]:
+    """Check that ``cell`` holds the fields of its kind; return it as a dict."""
+    cell = dict(cell)
+    missing = [f for f in COMMON_FIELDS if f not in cell]
+    if cell.get("kind") not in KINDS:
+        raise ValueError(f"summary kind={cell.get('kind')!r} is invalid: must be one of {KINDS}")
+    if cell["kind"] in ("learning", "resilience"):
+        missing += [f for f in COORDINATES if f not in cell]
+    if cell["kind"] == "learning":
+        missing += [f for f in POLICY_FIELDS if f not in cell]
+        for ref in REFERENCES:
+            missing += [f"{ref}.{f}" for f in POLICY_FIELDS if f not in cell.get(ref, {})]
+        for ref in REFERENCES:
+            if ref in cell and cell[ref].get("seeds") != cell.get("seeds"):
+                raise ValueError(f"summary {cell.get('name')}: the {ref} row is not on the "
+                                 f"learned policy's seeds")
+    if cell["kind"] == "resilience":
+        missing += [] if "settings" in cell else ["settings"]
+    if cell["kind"] == "benchmark":
+        missing += [f for f in ("metric", "unit", "rows") if f not in cell]
+    if missing:
+        raise ValueError(f"summary {cell.get('name')!r} lacks {', '.join(missing)}")
+    return cell
+
+
+def write(cell: Mapping[str, Any], directory: str | Path = SUMMARY_DIR) -> Path:
+    """Write ``cell`` (validated) to ``directory/<name>.json``; return the path."""
+    cell = validate(cell)
+    path = Path(directory) / f"{cell['name']}.json"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(cell, indent=1, allow_nan=False) + "\n")
+    return path
+
+
+def load_all(directory: str | Path = SUMMARY_DIR) -> list[dict[str, Any]]:
+    """Every summary in ``directory``, validated, in file-name order."""
+    return [validate(json.loads(p.read_text())) for p in sorted(Path(directory).glob("*.json"))]

@@ -1,0 +1,121 @@
+"""Results as data: summaries, the generated pages, the paper's numbers."""
+
+import json
+
+import numpy as np
+import pytest
+
+from jaxauv import docs, paper_numbers, summary
+from jaxauv.config import SweepConfig, budget
+
+
+def test_generated_pages_match_their_data():
+    """The committed docs pages and the README's table are what the committed summaries give
+    (run `make docs` after changing either)."""
+    assert docs.stale() == []
+
+
+def test_interval_matches_a_hand_computation():
+    # [0.8, 0.9]: mean 0.85, sd 0.0707, se 0.05, t(0.975, 1) = 12.706 -> half 0.635
+    assert docs.interval([0.8, 0.9], 100) == "85.0 ± 63.5"
+    assert docs.interval([0.5, None, float("nan")], 100) == "50.0 (1 value)"
+    assert docs.interval([None]) == "n/a"
+
+
+def test_paper_numbers_are_the_papers_table5_and_table3():
+    assert paper_numbers.paper_value("accuracy", "dsbm", current=False) == 94.23
+    assert paper_numbers.paper_value("accuracy", "maddpg_sac", current=True) == 28.77
+    assert paper_numbers.paper_value("consistency", "mappo", False, "all_alike") == 28.28
+    assert paper_numbers.paper_value("accuracy", "scripted", current=False) is None
+    with pytest.raises(ValueError, match="table"):
+        paper_numbers.paper_value("energy", "dsbm", current=False)
+
+
+def _cell(algo: str, accuracy: list[float], seeds=(0, 1, 2), **overrides) -> dict:
+    values = {"seeds": list(seeds), "accuracy": accuracy, "distance_error_m": [10.0] * len(seeds),
+              "arrival_step": [300.0] * len(seeds)}
+    cell = {"kind": "learning", "name": f"learning_{algo}_test", "command": "jaxauv train",
+            "commit": "abc", "machine": {"cpu": "test", "device_count": 1, "platform": "cpu"},
+            "date": "2000-01-01", "wall_seconds": 60.0, "peak_rss_bytes": 2**30,
+            "algo": algo, "scenario": "12v4", "current": False, "reward": "shaped",
+            "budget": "small", "layout": {"share_actor": True, "share_critic": False,
+                                          "critic_state": None},
+            "config": {"lr": 0.003, "tau": 0.01}, **values,
+            "scripted": {**values, "accuracy": [0.9] * len(seeds)},
+            "random": {**values, "accuracy": [0.0] * len(seeds)}}
+    return {**cell, **overrides}
+
+
+def test_validate_names_what_a_summary_lacks():
+    cell = _cell("dsbm", [0.5, 0.6, 0.7])
+    assert summary.validate(cell) == cell
+    del cell["commit"]
+    with pytest.raises(ValueError, match="lacks commit"):
+        summary.validate(cell)
+    other_seeds = _cell("dsbm", [0.5, 0.6, 0.7])
+    other_seeds["scripted"] = {**other_seeds["scripted"], "seeds": [7, 8, 9]}
+    with pytest.raises(ValueError, match="not on the learned policy's seeds"):
+        summary.validate(other_seeds)
+    with pytest.raises(ValueError, match="kind"):
+        summary.validate({**_cell("dsbm", [0.5] * 3), "kind": "anecdote"})
+
+
+def test_results_page_and_readme_block_from_summaries(tmp_path):
+    cells = [_cell("maddpg", [0.1, 0.2, 0.3]), _cell("dsbm", [0.8, 0.9, 1.0])]
+    page = docs.results_page(cells)
+    # ranked as measured, with the paper's Table 5 beside the 12v4 rows
+    assert page.index("| DSBM |") < page.index("| MADDPG |")
+    assert "| 90.0 ± 24.8 |" in page  # [80, 90, 100]: sd 10, se 5.77, t(0.975, 2) = 4.303
+    assert "| 94.23 |" in page and "| 50.30 |" in page
+    assert page.count("| scripted controller |") == 1  # the same seeds: one reference row
+    assert "DSBM (90.0) > MADDPG (20.0)" in page
+    root = tmp_path
+    (root / "docs").mkdir()
+    (root / "README.md").write_text(f"intro\n{docs.GLANCE_BEGIN}\nold\n{docs.GLANCE_END}\nend\n")
+    out = docs.pages(cells, root)
+    readme = out[root / "README.md"]
+    assert readme.startswith("intro\n") and readme.endswith("end\n") and "old" not in readme
+    assert "| 12v4, current off, shaped reward, budget small | DSBM | 3 | 90.0 ± 24.8 | " \
+           "90.0 ± 0.0 | 0.0 ± 0.0 |" in readme
+    smoke = docs.results_page([_cell("dsbm", [0.0] * 3, budget="smoke")])
+    assert "checks the pipeline only" in smoke
+
+
+def test_learning_summaries_read_a_run_directory(tmp_path):
+    """One cell per (lr, tau) of the sweep, each with its members' per-seed values."""
+    cfg = budget("smoke", sweep=SweepConfig(seeds=2, lr=(1e-3, 3e-3)))
+    (tmp_path / "config.json").write_text(json.dumps(cfg.to_dict()))
+    np.savez(tmp_path / "metrics.npz", seed=np.array([0, 1, 0, 1]),
+             lr=np.array([1e-3, 1e-3, 3e-3, 3e-3]), tau=np.full(4, 0.01))
+    evaluation = {}
+    for prefix, base in (("", 0.1), ("scripted_", 0.5), ("random_", 0.0)):
+        evaluation[prefix + "accuracy"] = [base, base + 0.1, base + 0.2, base + 0.3]
+        evaluation[prefix + "error"] = [1.0, 2.0, 3.0, 4.0]
+        evaluation[prefix + "arrival"] = [float("nan"), 10.0, 11.0, 12.0]
+    (tmp_path / "evaluation.json").write_text(json.dumps(evaluation))
+    cells = summary.learning_summaries(tmp_path, label="abl")
+    assert [c["name"] for c in cells] == [
+        "learning_dsbm_4v2_current-off_shaped_smoke_abl_lr0.001_tau0.01",
+        "learning_dsbm_4v2_current-off_shaped_smoke_abl_lr0.003_tau0.01"]
+    first, second = cells
+    assert first["seeds"] == [0, 1] and first["config"]["lr"] == 1e-3
+    assert first["accuracy"] == pytest.approx([0.1, 0.2])
+    assert second["accuracy"] == pytest.approx([0.3, 0.4])
+    assert second["scripted"]["accuracy"] == pytest.approx([0.7, 0.8])
+    assert first["arrival_step"][0] is None  # never arrived: null, not NaN
+    assert first["commit"] is None  # no provenance.json: the fields are there, unknown
+    assert (first["budget"], first["reward"]) == ("smoke", "shaped")
+    path = summary.write(first, tmp_path / "summary")
+    assert summary.load_all(tmp_path / "summary") == [json.loads(path.read_text())]
+
+
+def test_budget_reward_and_config_coordinates():
+    import dataclasses
+    cfg = budget("small", algo="maddpg", precision_weight=0.0)
+    assert summary.budget_of(cfg) == "small" and summary.reward_of(cfg) == "paper"
+    assert summary.config_of(cfg, 1e-3, 0.01) == {"lr": 1e-3, "tau": 0.01,
+                                                  "precision_weight": 0.0}
+    custom = dataclasses.replace(cfg, total_steps=1234)
+    assert summary.budget_of(custom) == "custom"
+    tuned = dataclasses.replace(cfg, algo=dataclasses.replace(cfg.algo, batch_size=64))
+    assert summary.config_of(tuned, 1e-3, 0.01)["algo.batch_size"] == 64
