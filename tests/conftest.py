@@ -43,3 +43,46 @@ def env4():
 def env4_short():
     """4v2 with analytic current and 5-step episodes (auto-reset tests)."""
     return Compiled("4v2", "analytic", episode_length=5)
+
+
+def load_results(out: Path):
+    """A finished run directory as the :class:`jaxauv.train.Results` that trained it (the carry
+    from its checkpoint, bit for bit; no timing)."""
+    import numpy as np
+
+    from jaxauv import results, train
+
+    run = results.load_run(out)
+    evaluation = {k: np.asarray(v, np.float32) for k, v in run.evaluation.items()}
+    return train.Results(run.config, run.members, run.metrics, evaluation,
+                         results.restore_carry(run), 0.0, 0.0)
+
+
+@pytest.fixture(scope="session")
+def trained(tmp_path_factory, worker_id):
+    """``trained(algo) -> (run_dir, Results)``: the smoke budget's 2-seed run of ``algo``,
+    trained once per test run and shared by every test and every xdist worker (the first worker
+    to ask trains it under a file lock; the others load its run directory)."""
+    import fcntl
+
+    from jaxauv import train
+    from jaxauv.config import SweepConfig, budget
+
+    root = tmp_path_factory.getbasetemp()
+    if worker_id != "master":  # each worker has its own base temp; their parent is shared
+        root = root.parent
+    cache: dict[str, tuple[Path, object]] = {}
+
+    def get(algo: str):
+        if algo not in cache:
+            out = root / "trained" / algo
+            with open(root / f"trained-{algo}.lock", "w") as lock:
+                fcntl.flock(lock, fcntl.LOCK_EX)
+                if (out / "evaluation.json").exists():
+                    cache[algo] = out, load_results(out)
+                else:
+                    cfg = budget("smoke", algo=algo, sweep=SweepConfig(seeds=2))
+                    cache[algo] = out, train.run(cfg, out=out, progress=False)
+        return cache[algo]
+
+    return get

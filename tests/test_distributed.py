@@ -41,11 +41,12 @@ def two_process_run(tmp_path_factory):
     return out, logs
 
 
-def test_two_processes_equal_one(two_process_run, tmp_path):
+def test_two_processes_equal_one(two_process_run, trained, tmp_path):
     out, logs = two_process_run
     assert "results in" in logs[0] and "results in" not in logs[1], "process 0 reports"
     assert json.loads((out / "config.json").read_text()) == json.loads(json.dumps(CFG.to_dict()))
-    single = train.run(CFG, progress=False)
+    _, single = trained("dsbm")  # the same config in one process
+    assert single.config == CFG
     with np.load(out / "metrics.npz") as saved:  # every member's rows, from both processes
         for name, values in single.metrics.items():
             # the same program per member; XLA's fusion may differ: float32 round-off

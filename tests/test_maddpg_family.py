@@ -7,10 +7,9 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxauv import train
 from jaxauv.algos import common, maddpg, maddpg_sac, matd3
 from jaxauv.algos.common import EnvSpec, HParams, Transition
-from jaxauv.config import AlgoConfig, SweepConfig, algo_config, budget
+from jaxauv.config import AlgoConfig, algo_config
 
 SPEC = EnvSpec(num_agents=3, obs_dim=4, num_actions=7)
 # per-agent actors (stacked [N]): several tests give each agent its own constant output
@@ -200,9 +199,8 @@ def test_one_jitted_update_learns_and_skips_until_min_buffer(tiny, name):
 
 
 @pytest.mark.parametrize("name", sorted(BUILDERS))
-def test_smoke_training_run(name):
-    # two seeds: the program experiments/paper.py compiles in test_pipeline (XLA cache)
-    res = train.run(budget("smoke", algo=name, sweep=SweepConfig(seeds=2)), progress=False)
+def test_smoke_training_run(name, trained):
+    _, res = trained(name)
     for key, values in res.metrics.items():
         assert np.isfinite(values).all(), key
     assert res.metrics["critic_loss"][:, -1].min() > 0, "updates ran"

@@ -8,10 +8,9 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxauv import train
 from jaxauv.algos import mappo
 from jaxauv.algos.common import EnvSpec, HParams, Transition
-from jaxauv.config import SweepConfig, algo_config, budget
+from jaxauv.config import algo_config
 from jaxauv.env import world_state_dim
 
 EPS = 0.2
@@ -231,9 +230,9 @@ def test_rollout_must_split_into_minibatches():
                          num_envs=3, rollout_length=5)
 
 
-def test_smoke_training_run():
-    cfg = budget("smoke", algo="mappo", sweep=SweepConfig(seeds=1))
-    res = train.run(cfg, progress=False)
+def test_smoke_training_run(trained):
+    _, res = trained("mappo")
+    cfg = res.config
     for name, values in res.metrics.items():
         assert np.isfinite(values).all(), name
     assert res.metrics["critic_loss"][:, -1].min() > 0, "updates ran"
@@ -244,15 +243,15 @@ def test_smoke_training_run():
     assert int(res.carry.algo.updates[0]) == cfg.num_iterations
 
 
-def test_world_state_critic_trains_on_the_true_states_of_its_rollout():
+def test_world_state_critic_trains_on_the_true_states_of_its_rollout(trained):
     """critic_state="world" (the default): the trainer stores each step's world state before
     and after the step (the final, pre-reset one at an episode end) in MAPPO's rollout, and
     training runs; without a world-state size the algorithm refuses to build."""
-    cfg = budget("smoke", algo="mappo", sweep=SweepConfig(seeds=1))
+    _, res = trained("mappo")
+    cfg = res.config
     assert cfg.algo.critic_state == "world"
     with pytest.raises(ValueError, match="state_dim"):
         mappo.make_mappo(cfg.algo, EnvSpec(4, 10, 7), 100, num_envs=2, rollout_length=4)
-    res = train.run(cfg, progress=False)
     assert np.isfinite(res.metrics["critic_loss"]).all()
     assert res.metrics["critic_loss"][:, -1].min() > 0, "updates ran"
     roll = res.carry.algo.rollout  # [1 member, T, E, ...]

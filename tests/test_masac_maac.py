@@ -9,10 +9,9 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxauv import train
 from jaxauv.algos import common, maac, masac
 from jaxauv.algos.common import EnvSpec, HParams, Transition
-from jaxauv.config import SweepConfig, algo_config, budget
+from jaxauv.config import algo_config, budget
 
 SPEC = EnvSpec(num_agents=3, obs_dim=5, num_actions=7)
 
@@ -182,8 +181,8 @@ def test_update_changes_parameters_with_finite_metrics(updated):
 
 # ------------------------------------------------------------------------------ smoke run
 @pytest.mark.parametrize("name", ["masac", "maac"])
-def test_smoke_training_run(name):
-    results = train.run(budget("smoke", algo=name, sweep=SweepConfig(seeds=1)), progress=False)
+def test_smoke_training_run(name, trained):
+    _, results = trained(name)
     metrics = results.metrics
     assert all(np.isfinite(v).all() for v in metrics.values())
     assert metrics["critic_loss"][:, -1].min() > 0, "updates ran"
@@ -194,7 +193,6 @@ def test_smoke_training_run(name):
 def test_maac_temperature_is_maacs_on_the_trainers_reward_scale():
     # MAAC's code: target -= log_pi / reward_scale with reward_scale = 100, i.e. alpha = 0.01
     # against unscaled rewards; the trainer scales rewards by reward_scale before learning
-    from jaxauv.config import budget
 
     for name in ("smoke", "small", "paper"):
         cfg = budget(name, algo="maac")

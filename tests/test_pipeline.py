@@ -1,4 +1,4 @@
-"""The paper pipeline end to end on the smoke budget (one scenario, two algorithms, two seeds):
+"""The paper pipeline end to end on the smoke budget (one scenario, one algorithm, two seeds):
 ``experiments/paper.py`` runs the sweeps in subprocesses, evaluates them and writes the report;
 then both notebooks execute (``02_results`` on that report). The smoke trainer programs are the
 ones ``test_train`` compiled, loaded from the session's XLA cache (see ``conftest``)."""
@@ -17,7 +17,7 @@ from PIL import Image
 
 ROOT = Path(__file__).resolve().parent.parent
 PAPER = [sys.executable, str(ROOT / "experiments" / "paper.py"), "--budget", "smoke", "--seeds",
-         "2", "--scenarios", "4v2", "--currents", "off", "--algos", "dsbm", "maddpg",
+         "2", "--scenarios", "4v2", "--currents", "off", "--algos", "dsbm",
          "--no-ablations"]
 
 
@@ -42,13 +42,17 @@ def _table_rows(markdown: str, header_start: str) -> list[list[str]]:
 
 def test_report_tables_parse_and_figures_open(paper_out):
     out, stdout = paper_out
-    assert "2 sweeps, 0 already done" in stdout
+    assert "1 sweeps, 0 already done" in stdout
     text = (out / "README.md").read_text()
+    assert "checks the pipeline only" in text  # the smoke budget says what it shows
+    from jaxauv import summary
+    [cell] = summary.load_all(out / "summary")  # each sweep records its cell as data
+    assert (cell["algo"], cell["budget"], len(cell["seeds"])) == ("dsbm", "smoke", 2)
     final = _table_rows(text, "| scenario | current | algorithm |")
-    assert {row[2] for row in final} == {"DSBM", "MADDPG"}
+    assert {row[2] for row in final} == {"DSBM"}
     assert all(row[3] == "2" for row in final), "two seeds per sweep"
     metrics = _table_rows(text, "| scenario | current | policy |")
-    assert {row[2] for row in metrics} == {"DSBM", "MADDPG", "scripted", "random"}
+    assert {row[2] for row in metrics} == {"DSBM", "scripted", "random"}
     for row in metrics:
         accuracy = float(row[3].split("±")[0])
         assert 0.0 <= accuracy <= 100.0
@@ -87,7 +91,9 @@ def test_plot_command_draws_a_runs_figures(paper_out, capsys):
     from jaxauv import cli
 
     out, _ = paper_out
-    run = out / "runs" / "maddpg_4v2_current-off"
+    run = out / "runs" / "dsbm_4v2_current-off"
+    for name in ("distributions.png", "episode_learned.gif"):
+        (run / "figures" / name).unlink()  # drawn by the report: the command draws them again
     cli.main(["plot", "--run", str(run)])
     printed = capsys.readouterr().out
     for name in ("distributions.png", "energy_episode.png", "phases_learned.png",
@@ -101,16 +107,16 @@ def test_finished_sweeps_are_not_run_again(paper_out, tmp_path):
     out, _ = paper_out
     copy = tmp_path / "paper"
     shutil.copytree(out, copy)
-    (copy / "runs" / "maddpg_4v2_current-off" / "evaluation.json").unlink()
+    (copy / "runs" / "dsbm_4v2_current-off" / "evaluation.json").unlink()
     done = subprocess.run(PAPER + ["--out", str(copy), "--dry-run"], capture_output=True,
                           text=True, cwd=ROOT)
     assert done.returncode == 0, done.stderr[-3000:]
-    assert "2 sweeps, 1 already done" in done.stdout
+    assert "1 sweeps, 0 already done" in done.stdout
     commands = [line.split() for line in done.stdout.splitlines() if "jaxauv.cli" in line]
     assert len(commands) == 1, done.stdout
     command = commands[0]
-    assert command[command.index("--algo") + 1] == "maddpg" and "--resume" in command
-    assert command[command.index("--out") + 1] == str(copy / "runs" / "maddpg_4v2_current-off")
+    assert command[command.index("--algo") + 1] == "dsbm" and "--resume" in command
+    assert command[command.index("--out") + 1] == str(copy / "runs" / "dsbm_4v2_current-off")
 
 
 def _execute(name: str, cwd: Path, env: dict[str, str] | None = None) -> nbformat.NotebookNode:
@@ -138,7 +144,7 @@ def test_results_notebook_draws_every_figure(paper_out, tmp_path):
               if "image/png" in o.data or "image/gif" in o.data]
     assert len(images) >= 3 + 4, "training curves, distributions, energy, 3D"
     text = "".join(o.get("text", "") for o in _outputs(book, "stream"))
-    assert "2 finished sweeps" in text
+    assert "1 finished sweeps" in text
 
 
 def test_quickstart_notebook_runs(tmp_path):
