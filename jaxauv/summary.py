@@ -141,7 +141,8 @@ def layout_of(cfg: TrainConfig) -> dict[str, Any]:
 def config_of(cfg: TrainConfig, lr: float, tau: float) -> dict[str, Any]:
     """The member's learning rate and tau, and every field where ``cfg`` departs from its
     budget's defaults for its algorithm (top-level and ``algo.`` fields; ``sweep`` left out)."""
-    out: dict[str, Any] = {"lr": float(lr), "tau": float(tau)}
+    # the members' values are float32 leaves: record them as the decimals they were given as
+    out: dict[str, Any] = {"lr": float(f"{float(lr):.6g}"), "tau": float(f"{float(tau):.6g}")}
     name = budget_of(cfg)
     if name == "custom":
         return out

@@ -16,7 +16,8 @@ import pytest
 from jaxauv import distributed, train
 from jaxauv.config import SweepConfig, budget
 
-CFG = budget("smoke", sweep=SweepConfig(seeds=2))
+# the smallest shapes: MADDPG on one AUV and one target, the smoke budget
+CFG = budget("smoke", algo="maddpg", scenario="1v1", sweep=SweepConfig(seeds=2))
 
 
 def _free_port() -> int:
@@ -31,7 +32,8 @@ def two_process_run(tmp_path_factory):
     port = _free_port()
     env = {**os.environ, "JAX_PLATFORMS": "cpu"}
     procs = [subprocess.Popen(
-        [sys.executable, "-m", "jaxauv.cli", "train", "--budget", "smoke", "--seeds", "2",
+        [sys.executable, "-m", "jaxauv.cli", "train", "--budget", "smoke", "--algo", "maddpg",
+         "--scenario", "1v1", "--seeds", "2",
          "--out", str(out), "--no-progress", "--distributed", "--coordinator",
          f"localhost:{port}", "--num-processes", "2", "--process-id", str(k)],
         env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True) for k in range(2)]
@@ -41,12 +43,11 @@ def two_process_run(tmp_path_factory):
     return out, logs
 
 
-def test_two_processes_equal_one(two_process_run, trained, tmp_path):
+def test_two_processes_equal_one(two_process_run, tmp_path):
     out, logs = two_process_run
     assert "results in" in logs[0] and "results in" not in logs[1], "process 0 reports"
     assert json.loads((out / "config.json").read_text()) == json.loads(json.dumps(CFG.to_dict()))
-    _, single = trained("dsbm")  # the same config in one process
-    assert single.config == CFG
+    single = train.run(CFG, progress=False)  # the same members in one process
     with np.load(out / "metrics.npz") as saved:  # every member's rows, from both processes
         for name, values in single.metrics.items():
             # the same program per member; XLA's fusion may differ: float32 round-off
