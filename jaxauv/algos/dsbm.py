@@ -53,6 +53,7 @@ Adam with global-norm clipping; the learning rate and tau are traced :class:`HPa
 from __future__ import annotations
 
 from functools import partial
+from typing import NamedTuple
 
 import flax.linen as nn
 import jax
@@ -221,11 +222,14 @@ class FeatureMap(nn.Module):
 
 
 class CriticHead(nn.Module):
-    """``Q_i(m1, m2)`` of Eq. 18-20 for one AUV ``i``.
+    """``Q_i(m1, m2)`` of Eq. 18-20 for one AUV ``i``, as the paper writes it: this module
+    defines the head's parameters (and their initialisation); training evaluates them with
+    :func:`critic_values`, which never builds ``m1``.
 
     ``__call__(m1 [B, 3 (D + A) + 4], others [B, N, .], weights [B, N]) -> Q [B]``: ``others``
     are the AUVs' features ``f(o_k, a_k)`` ``[B, N, F]`` (a shared feature map), or, with
     ``own_features``, their raw ``(o_k, a_k)`` ``[B, N, D + A]`` mapped by this critic's own ``f``.
+    ``m1`` is laid out as :class:`FirstLayer` reads the first kernel.
     """
 
     hidden: int
@@ -241,34 +245,113 @@ class CriticHead(nn.Module):
         return q[..., 0]
 
 
-def selected_inputs(x: jax.Array, own: jax.Array, sel: Selection) -> jax.Array:
-    """``m1`` of Eq. 18 for one critic over a batch: the selected ``(o_k, a_k)`` (slot 0 from
-    ``own``, the critic's own AUV's row, which the actor step fills with its relaxed action),
-    zeroed where a slot is empty, then the ``i is best`` and slot-valid flags.
-
-    Args:
-        x: ``[B, N, D + A]`` every AUV's ``(o_k, a_k)``; own: ``[B, D + A]``; ``sel`` batched ``[B]``.
-    Returns:
-        float32 ``[B, 3 (D + A) + 4]``.
-    """
-    picked = jnp.take_along_axis(x, sel.slots[..., None], axis=1)  # [B, 3, D + A]
-    picked = picked.at[:, 0].set(own) * sel.valid[..., None]
-    return jnp.concatenate([picked.reshape(x.shape[0], -1), sel.is_best[:, None],
-                            sel.valid], -1).astype(jnp.float32)
-
-
 def critic_head(cfg: AlgoConfig) -> tuple[CriticHead, bool]:
     """The per-critic head of ``cfg`` and whether the feature map is shared by the critics."""
     shared = cfg.feature_map == "shared"
     return CriticHead(cfg.hidden, cfg.feature_dim, own_features=not shared), shared
 
 
+class FirstLayer(NamedTuple):
+    """The first Dense kernel of :class:`CriticHead`'s ``q`` split by input block.
+
+    ``m1 = [o_i, a_i, o_s1, a_s1, o_s2, a_s2, is_best, valid_0..2]`` then ``m2``; each field is
+    the rows of the kernel that multiply one block, ``[..., rows, H]`` (a leading ``[N]`` axis
+    when the heads are stacked). Observation and action rows are apart so that a product whose
+    observation part needs no derivative (the actor step, Eq. 23) differentiates through the
+    ``A`` action inputs only.
+    """
+
+    obs: tuple[jax.Array, jax.Array, jax.Array]  # per slot, [..., D, H]
+    act: tuple[jax.Array, jax.Array, jax.Array]  # per slot, [..., A, H]
+    flags: jax.Array  # [..., 1 + SELECTED, H]
+    m2: jax.Array  # [..., F, H]
+
+    @classmethod
+    def split(cls, kernel: jax.Array, obs_dim: int, num_actions: int) -> FirstLayer:
+        """Split ``kernel [..., 3 (D + A) + 4 + F, H]`` (:class:`CriticHead`'s layout)."""
+        width = obs_dim + num_actions
+        rows = [kernel[..., s * width:(s + 1) * width, :] for s in range(SELECTED)]
+        flags_end = SELECTED * width + 1 + SELECTED
+        return cls(tuple(r[..., :obs_dim, :] for r in rows),
+                   tuple(r[..., obs_dim:, :] for r in rows),
+                   kernel[..., SELECTED * width:flags_end, :], kernel[..., flags_end:, :])
+
+
+def _matmul(x: jax.Array, kernel: jax.Array, stacked: bool) -> jax.Array:
+    """``x [B, N, in] @ kernel``; with ``stacked`` kernels ``[N, in, out]``, critic ``i``'s on
+    row ``i``."""
+    return jnp.einsum("bni,nio->bno", x, kernel) if stacked else x @ kernel
+
+
+def _dense(layer: dict, x: jax.Array, stacked: bool) -> jax.Array:
+    """A flax ``nn.Dense``'s parameters ``{"kernel", "bias"}`` applied as :func:`_matmul`."""
+    return _matmul(x, layer["kernel"], stacked) + layer["bias"]
+
+
+@jax.custom_batching.custom_vmap
+def _every_member(ok: jax.Array) -> jax.Array:
+    """``all(ok)`` as a scalar that stays unbatched under ``jax.vmap``: a ``lax.cond`` on a
+    batched predicate runs both branches, so under a sweep's vmap over members the predicate
+    is reduced over the members too (the branch runs when it holds for every one)."""
+    return jnp.all(ok)
+
+
+@_every_member.def_vmap
+def _every_member_vmap(axis_size, in_batched, ok):
+    """The batching rule of :func:`_every_member`: reduce over the mapped axis as well."""
+    del axis_size, in_batched
+    return jnp.all(ok), False
+
+
+def _first_where(mask: jax.Array, values: jax.Array) -> jax.Array:
+    """``values[b, j]`` at the first ``j`` with ``mask[b, j]`` (0 where there is none), ``[B]``."""
+    first = mask & (jnp.cumsum(mask, axis=1) == 1)
+    return jnp.sum(jnp.where(first, values, 0), axis=1)
+
+
+def _slot1_shared(obs: jax.Array, actions: jax.Array, picks: jax.Array, sel: Selection,
+                  layer: FirstLayer) -> jax.Array:
+    """Slot 1's term of the first layer for a head shared by every critic, ``[B, N, H]``.
+
+    Slot 1 holds the sample's best AUV for every critic except the best one (whose slot 1 is a
+    random pick): when that holds for the whole batch, the term needs two projected rows per
+    sample (the best AUV's and the best critic's pick) instead of N. It does not hold where
+    several critics are their own best: a failed AUV's critic (its scope is itself and the alive
+    AUVs, and its zero reward often ranks first) or the local scope (one best per formation).
+    Such batches project every AUV and select with ``picks [B, N, N]`` (one-hot).
+    """
+    n = obs.shape[1]
+    slot, valid, is_best = sel.slots[..., 1], sel.valid[..., 1], sel.is_best
+    common = _first_where(valid & ~is_best, slot)
+    alt = _first_where(valid & is_best, slot)
+    holds = ~valid | (slot == jnp.where(is_best, alt[:, None], common[:, None]))
+
+    def two_rows():
+        rows = (jnp.stack([common, alt], 1)[..., None] == jnp.arange(n)).astype(jnp.float32)
+        proj = (rows @ obs) @ layer.obs[1] + (rows @ actions) @ layer.act[1]  # [B, 2, H]
+        return jnp.where(is_best[..., None], proj[:, 1:], proj[:, :1]) * valid[..., None]
+
+    def every_auv():
+        return picks @ (obs @ layer.obs[1] + actions @ layer.act[1])
+
+    return jax.lax.cond(_every_member(holds), two_rows, every_auv)
+
+
 def critic_values(cfg: AlgoConfig, params: dict, obs: jax.Array, actions: jax.Array,
                   sel: Selection, own_actions: jax.Array | None = None) -> jax.Array:
-    """``Q_i`` of every critic on a batch, ``[B, N]``.
+    """``Q_i`` of every critic on a batch, ``[B, N]``: :class:`CriticHead` on ``(m1, m2)``
+    without building ``m1``.
+
+    The first layer is a sum over the blocks of ``m1`` (:class:`FirstLayer`). A slot's term is
+    the selected AUV's ``(o_k, a_k)`` times that slot's kernel rows: with one head for every
+    critic, every AUV is projected once and the critics' rows are picked from the small
+    projected array by a one-hot contraction (slot 1 as :func:`_slot1_shared`); with stacked
+    heads, the rows are picked first (one-hot) and each projected by its critic's own kernel.
+    No gather is involved: XLA:CPU turns gathers of the selected rows into slow element-wise
+    loops, and their gradients into scatters.
 
     Args:
-        cfg: DSBM's config (``hidden``, ``feature_dim``, ``feature_map``).
+        cfg: DSBM's config (``hidden``, ``feature_dim``, ``feature_map``, ``share_critic``).
         params: ``{"heads": stacked [N] CriticHead (one, unstacked, with
             ``cfg.share_critic``), "f": FeatureMap}`` (``"f"`` only with a shared feature map).
         obs: ``[B, N, D]``; actions: ``[B, N, A]`` every AUV's action (one-hot).
@@ -278,19 +361,45 @@ def critic_values(cfg: AlgoConfig, params: dict, obs: jax.Array, actions: jax.Ar
             ``actions[:, i]``. No other input of ``Q_i`` holds ``a_i``: slots 1-2 and
             ``AUV_ord`` never contain ``i``.
     """
-    head_net, shared_features = critic_head(cfg)
-    x = jnp.concatenate([obs, actions], -1)  # [B, N, D + A]
-    x_own = x if own_actions is None else jnp.concatenate([obs, own_actions], -1)
-    # each AUV's f(o_k, a_k) once per sample when the map is shared (N times less work)
-    others = FeatureMap(cfg.feature_dim).apply(params["f"], x) if shared_features else x
+    n, d = obs.shape[1:]
+    stacked = not cfg.share_critic
+    layers = params["heads"]["params"]["q"]
+    layer = FirstLayer.split(layers["Dense_0"]["kernel"], d, actions.shape[-1])
+    own = actions if own_actions is None else own_actions
+    h = (_matmul(obs, layer.obs[0], stacked) + _matmul(own, layer.act[0], stacked)) \
+        * sel.valid[..., :1]
+    # picks[b, i, s, k]: AUV k fills critic i's slot s (zero where the slot is empty)
+    picks = ((sel.slots[..., None] == jnp.arange(n)) & sel.valid[..., None]).astype(jnp.float32)
+    for s in range(1, SELECTED):
+        if stacked:
+            h = h + _matmul(picks[:, :, s] @ obs, layer.obs[s], True) \
+                + _matmul(picks[:, :, s] @ actions, layer.act[s], True)
+        elif s == 1:
+            h = h + _slot1_shared(obs, actions, picks[:, :, 1], sel, layer)
+        else:
+            h = h + picks[:, :, s] @ (obs @ layer.obs[s] + actions @ layer.act[s])
+    flags = jnp.concatenate([sel.is_best[..., None], sel.valid], -1).astype(jnp.float32)
+    h = h + _matmul(flags, layer.flags, stacked) + _matmul(_m2(cfg, params, obs, actions, sel),
+                                                           layer.m2, stacked)
+    h = _dense(layers["Dense_1"], jax.nn.relu(h + layers["Dense_0"]["bias"]), stacked)
+    return _dense(layers["Dense_2"], jax.nn.relu(h), stacked)[..., 0]
 
-    def one(head, i, s):
-        return head_net.apply(head, selected_inputs(x, x_own[:, i], s), others, s.weights)
 
-    per_sel = jax.tree.map(lambda leaf: jnp.moveaxis(leaf, 1, 0), sel)  # [N, B, ...]
-    heads_axis = None if cfg.share_critic else 0  # one head for every i, or stacked [N]
-    return jax.vmap(one, in_axes=(heads_axis, 0, 0))(params["heads"], jnp.arange(obs.shape[1]),
-                                                     per_sel).T
+def _m2(cfg: AlgoConfig, params: dict, obs: jax.Array, actions: jax.Array,
+        sel: Selection) -> jax.Array:
+    """``m2`` of Eq. 19 for every critic, ``[B, N, F]``: the Eq. 50 weighted sum of the AUVs'
+    ``f(o_k, a_k)`` (buffer actions: ``AUV_ord`` never holds the critic's own AUV)."""
+    d = obs.shape[-1]
+    own_f = cfg.feature_map == "per_critic"
+    f = (params["heads"]["params"]["f"] if own_f else params["f"]["params"])["Dense_0"]
+    if own_f and not cfg.share_critic:  # stacked [N]: critic i's own f on every AUV
+        features = jax.nn.relu(jnp.einsum("bkd,idf->bikf", obs, f["kernel"][:, :d])
+                               + jnp.einsum("bka,iaf->bikf", actions, f["kernel"][:, d:])
+                               + f["bias"][:, None])
+        return jnp.einsum("bik,bikf->bif", sel.weights, features)
+    # one f for every critic: each AUV's features once per sample
+    features = jax.nn.relu(obs @ f["kernel"][:d] + actions @ f["kernel"][d:] + f["bias"])
+    return sel.weights @ features
 
 
 # ------------------------------------------------------------------------------ state
