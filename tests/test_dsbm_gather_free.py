@@ -43,9 +43,9 @@ def reference_values(cfg, params, obs, actions, sel, own_actions=None):
 
 
 def selections(kind, key):
-    """A batch's selections ``[B, N, ...]``: every AUV alive (slot 1 is the best AUV for every
-    critic but one, the shortcut of ``dsbm._slot1_shared``), failed AUVs (their critics are their
-    own best, so it is not), the local scope, or the ablation without attention."""
+    """A batch's selections ``[B, N, ...]``: every AUV alive, failed AUVs (their critics are
+    their own best), the local scope (one best per formation), or the ablation without
+    attention."""
     k = jax.random.split(key, 4)
     rewards = -jax.random.uniform(k[0], (B, N))
     formation = jax.random.randint(k[1], (B, N), 0, 2)
@@ -59,14 +59,6 @@ def selections(kind, key):
     per_critic = jax.vmap(dsbm.select_auvs, in_axes=(0, None, 0, 0))
     return jax.vmap(per_critic, in_axes=(0, 0, None, 0))(
         jax.random.uniform(k[3], (B, N, N)), rewards, jnp.arange(N), scopes)
-
-
-def slot1_is_shared(sel):
-    """Whether, in every sample, slot 1 holds one AUV for all the critics that are not the best
-    and one for all that are (where it is filled)."""
-    slot, valid, best = (np.asarray(v) for v in (sel.slots[..., 1], sel.valid[..., 1], sel.is_best))
-    return all(len(set(slot[b][valid[b] & ~best[b]])) <= 1
-               and len(set(slot[b][valid[b] & best[b]])) <= 1 for b in range(slot.shape[0]))
 
 
 def values_and_grads(critic_fn, cfg):
@@ -101,29 +93,22 @@ def test_values_and_gradients_equal_the_indexed_form(feature_map, share_critic):
     own = jax.nn.softmax(jax.random.normal(k[2], (B, N, A)))  # a relaxed action, not one-hot
     for kind in ("alive", "failed", "local", "static"):
         sel = selections(kind, jax.random.PRNGKey(len(kind)))
-        assert slot1_is_shared(sel) == (kind in ("alive", "static")), kind
         assert_close(new(params, obs, actions, sel, own), old(params, obs, actions, sel, own),
                      1e-5)
 
 
-def test_vmapped_members_keep_one_branch_and_stay_exact():
-    """Under a vmap over members the slot-1 shortcut is taken only when it holds for every
-    member (the predicate is not batched, so ``lax.cond`` stays a branch), and each member's Q
-    equals the reference either way."""
+def test_vmapped_members_stay_exact():
+    """Under a vmap over members (a sweep) each member's Q equals the reference."""
     cfg = SMOKE
     params = dsbm.make_dsbm(cfg, EnvSpec(N, D, A), 10).init(jax.random.PRNGKey(0), None).critic
     obs = jax.random.normal(jax.random.PRNGKey(1), (2, B, N, D))
     actions = jax.nn.one_hot(jax.random.randint(jax.random.PRNGKey(2), (2, B, N), 0, A), A)
     q = jax.jit(jax.vmap(lambda o, a, s: dsbm.critic_values(cfg, params, o, a, s)))
     reference = jax.jit(jax.vmap(lambda o, a, s: reference_values(cfg, params, o, a, s)))
-    for kinds in (("alive", "alive"), ("alive", "failed")):
-        sels = [selections(kind, jax.random.PRNGKey(m)) for m, kind in enumerate(kinds)]
-        sel = jax.tree.map(lambda *leaves: jnp.stack(leaves), *sels)
-        jaxpr = str(jax.make_jaxpr(jax.vmap(
-            lambda o, a, s: dsbm.critic_values(cfg, params, o, a, s)))(obs, actions, sel))
-        assert "cond[" in jaxpr
-        np.testing.assert_allclose(q(obs, actions, sel), reference(obs, actions, sel),
-                                   rtol=1e-5, atol=1e-5)
+    sels = [selections(kind, jax.random.PRNGKey(m)) for m, kind in enumerate(("alive", "failed"))]
+    sel = jax.tree.map(lambda *leaves: jnp.stack(leaves), *sels)
+    np.testing.assert_allclose(q(obs, actions, sel), reference(obs, actions, sel),
+                               rtol=1e-5, atol=1e-5)
 
 
 def buffer_items(key, size, n, d, failed):

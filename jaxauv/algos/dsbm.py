@@ -135,8 +135,8 @@ def attention_weights(rewards: jax.Array, remaining: jax.Array, mode: str,
 def _largest(values: jax.Array, count: int) -> jax.Array:
     """Indices of the ``count`` largest of ``values [N]``, largest first, ties to the lower index
     (as ``argmax``). Ranked by pairwise comparison: batched over samples and critics this is a
-    few vectorised ops, several times faster on XLA:CPU than ``argmax`` / ``top_k`` on rows of
-    N <= 12 (measured in ``experiments/profile_train.py``'s selection row)."""
+    few vectorised ops, which XLA:CPU runs faster than ``argmax`` / ``top_k`` on rows of
+    N <= 12 (``experiments/profile_train.py`` times the selection)."""
     ids = jnp.arange(values.shape[0])
     ahead = (values[None, :] > values[:, None]) | (
         (values[None, :] == values[:, None]) & (ids[None, :] < ids[:, None]))
@@ -288,55 +288,6 @@ def _dense(layer: dict, x: jax.Array, stacked: bool) -> jax.Array:
     return _matmul(x, layer["kernel"], stacked) + layer["bias"]
 
 
-@jax.custom_batching.custom_vmap
-def _every_member(ok: jax.Array) -> jax.Array:
-    """``all(ok)`` as a scalar that stays unbatched under ``jax.vmap``: a ``lax.cond`` on a
-    batched predicate runs both branches, so under a sweep's vmap over members the predicate
-    is reduced over the members too (the branch runs when it holds for every one)."""
-    return jnp.all(ok)
-
-
-@_every_member.def_vmap
-def _every_member_vmap(axis_size, in_batched, ok):
-    """The batching rule of :func:`_every_member`: reduce over the mapped axis as well."""
-    del axis_size, in_batched
-    return jnp.all(ok), False
-
-
-def _first_where(mask: jax.Array, values: jax.Array) -> jax.Array:
-    """``values[b, j]`` at the first ``j`` with ``mask[b, j]`` (0 where there is none), ``[B]``."""
-    first = mask & (jnp.cumsum(mask, axis=1) == 1)
-    return jnp.sum(jnp.where(first, values, 0), axis=1)
-
-
-def _slot1_shared(obs: jax.Array, actions: jax.Array, picks: jax.Array, sel: Selection,
-                  layer: FirstLayer) -> jax.Array:
-    """Slot 1's term of the first layer for a head shared by every critic, ``[B, N, H]``.
-
-    Slot 1 holds the sample's best AUV for every critic except the best one (whose slot 1 is a
-    random pick): when that holds for the whole batch, the term needs two projected rows per
-    sample (the best AUV's and the best critic's pick) instead of N. It does not hold where
-    several critics are their own best: a failed AUV's critic (its scope is itself and the alive
-    AUVs, and its zero reward often ranks first) or the local scope (one best per formation).
-    Such batches project every AUV and select with ``picks [B, N, N]`` (one-hot).
-    """
-    n = obs.shape[1]
-    slot, valid, is_best = sel.slots[..., 1], sel.valid[..., 1], sel.is_best
-    common = _first_where(valid & ~is_best, slot)
-    alt = _first_where(valid & is_best, slot)
-    holds = ~valid | (slot == jnp.where(is_best, alt[:, None], common[:, None]))
-
-    def two_rows():
-        rows = (jnp.stack([common, alt], 1)[..., None] == jnp.arange(n)).astype(jnp.float32)
-        proj = (rows @ obs) @ layer.obs[1] + (rows @ actions) @ layer.act[1]  # [B, 2, H]
-        return jnp.where(is_best[..., None], proj[:, 1:], proj[:, :1]) * valid[..., None]
-
-    def every_auv():
-        return picks @ (obs @ layer.obs[1] + actions @ layer.act[1])
-
-    return jax.lax.cond(_every_member(holds), two_rows, every_auv)
-
-
 def critic_values(cfg: AlgoConfig, params: dict, obs: jax.Array, actions: jax.Array,
                   sel: Selection, own_actions: jax.Array | None = None) -> jax.Array:
     """``Q_i`` of every critic on a batch, ``[B, N]``: :class:`CriticHead` on ``(m1, m2)``
@@ -345,7 +296,7 @@ def critic_values(cfg: AlgoConfig, params: dict, obs: jax.Array, actions: jax.Ar
     The first layer is a sum over the blocks of ``m1`` (:class:`FirstLayer`). A slot's term is
     the selected AUV's ``(o_k, a_k)`` times that slot's kernel rows: with one head for every
     critic, every AUV is projected once and the critics' rows are picked from the small
-    projected array by a one-hot contraction (slot 1 as :func:`_slot1_shared`); with stacked
+    projected array by a one-hot contraction; with stacked
     heads, the rows are picked first (one-hot) and each projected by its critic's own kernel.
     No gather is involved: XLA:CPU turns gathers of the selected rows into slow element-wise
     loops, and their gradients into scatters.
@@ -374,8 +325,6 @@ def critic_values(cfg: AlgoConfig, params: dict, obs: jax.Array, actions: jax.Ar
         if stacked:
             h = h + _matmul(picks[:, :, s] @ obs, layer.obs[s], True) \
                 + _matmul(picks[:, :, s] @ actions, layer.act[s], True)
-        elif s == 1:
-            h = h + _slot1_shared(obs, actions, picks[:, :, 1], sel, layer)
         else:
             h = h + picks[:, :, s] @ (obs @ layer.obs[s] + actions @ layer.act[s])
     flags = jnp.concatenate([sel.is_best[..., None], sel.valid], -1).astype(jnp.float32)
