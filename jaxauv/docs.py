@@ -116,7 +116,7 @@ def learning_section(group: Sequence[Mapping[str, Any]], base: str) -> list[str]
     ranking as measured and where each number came from."""
     first = group[0]
     paper = first["scenario"] == "12v4"
-    header = ["policy", "layout", "configuration", "seeds", "accuracy %", "|d - 80 m| m",
+    header = ["policy", "layout", "configuration", "seeds", "accuracy %", r"\|d - 80 m\| (m)",
               "arrival step"] + (["paper Table 5 %"] if paper else [])
     rows, seen_seeds = [], []
     for cell in group:
@@ -219,7 +219,8 @@ def resilience_page(cells: Sequence[Mapping[str, Any]]) -> str:
                 settings = {(s["link_loss"], s["failures"]): s for s in cell["settings"]}
                 for policy in ("learned", "scripted"):
                     label = resilience_label(cell) if policy == "learned" else \
-                        f"scripted controller (keys of {cell['name']})"
+                        "scripted controller (same keys)" if len(group) == 1 else \
+                        f"scripted controller (keys of {resilience_label(cell)})"
                     rows.append([label] + [
                         interval(settings[(loss, k)][policy][score], 100)
                         if (loss, k) in settings else "-"
@@ -246,7 +247,7 @@ def benchmark_page(cells: Sequence[Mapping[str, Any]]) -> str:
                 + [f"{np.median([v for v in row['values'] if v is not None]):,.0f}",
                    str(len(row["values"]))] for row in cell["rows"]]
         lines += [f"## {cell.get('title', cell['name'])}", ""]
-        lines += _table([*coords, f"{cell['metric']} ({cell['unit']}, median)", "repeats"], rows)
+        lines += _table([*coords, f"{cell['metric']} (median)", "repeats"], rows)
         lines += ["", "Data:", _provenance(cell, "../results/summary/"), ""]
     return "\n".join(lines).rstrip() + "\n"
 
