@@ -81,8 +81,10 @@ def assert_close(new, old, tol):
         np.testing.assert_allclose(a, b, rtol=tol, atol=tol * max(1.0, float(np.abs(b).max())))
 
 
-@pytest.mark.parametrize("feature_map", ["shared", "per_critic"])
-@pytest.mark.parametrize("share_critic", [True, False])
+@pytest.mark.parametrize("feature_map,share_critic", [
+    ("shared", True), ("per_critic", False),
+    pytest.param("shared", False, marks=pytest.mark.slow),
+    pytest.param("per_critic", True, marks=pytest.mark.slow)])
 def test_values_and_gradients_equal_the_indexed_form(feature_map, share_critic):
     cfg = dataclasses.replace(SMOKE, feature_map=feature_map, share_critic=share_critic)
     params = dsbm.make_dsbm(cfg, EnvSpec(N, D, A), 10).init(jax.random.PRNGKey(0), None).critic
@@ -124,7 +126,7 @@ def buffer_items(key, size, n, d, failed):
                       jnp.where(alive, -jax.random.uniform(k[4], (size, n)), 0.0), formation)
 
 
-@pytest.mark.parametrize("failed", [False, True])
+@pytest.mark.parametrize("failed", [False, pytest.param(True, marks=pytest.mark.slow)])
 def test_chained_updates_match_the_indexed_form(monkeypatch, failed):
     """16 DSBM updates in a row, from the same state with the same keys, give the same losses
     with the gather-free critic as with the reference (swapped in through the module)."""

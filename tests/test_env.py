@@ -62,7 +62,7 @@ def test_no_retracing_across_steps():
     def step(key, state, actions, params):
         return env.step(key, state, actions, params)
 
-    _, state = env.reset(KEY, params)
+    _, state = jax.jit(env.reset)(KEY, params)
     for i in range(3):
         _, state, *_ = step(jax.random.PRNGKey(i), state, jnp.full((4,), i, jnp.int32), params)
     # New parameter values are leaves, not constants: no retrace either.
@@ -96,7 +96,7 @@ def test_auto_reset_keeps_final_observation_and_flags(env4_short):
     env = jaxauv.AutoResetWrapper(env4_short.env)
     params = env4_short.params
     step = jax.jit(env.step)
-    obs, state = env.reset(KEY, params)
+    obs, state = jax.jit(env.reset)(KEY, params)
     actions = jnp.zeros((4,), jnp.int32)
     for i in range(5):
         obs, state, _, done, info = step(jax.random.PRNGKey(i), state, actions, params)
@@ -110,7 +110,7 @@ def test_log_wrapper_returns(env4_short):
     env = jaxauv.LogWrapper(env4_short.env)
     params = env4_short.params
     step = jax.jit(env.step)
-    _, state = env.reset(KEY, params)
+    _, state = jax.jit(env.reset)(KEY, params)
     total = 0.0
     for i in range(5):
         _, state, reward, done, info = step(jax.random.PRNGKey(i), state, jnp.zeros(4, int), params)
@@ -124,7 +124,7 @@ def test_log_wrapper_over_vec_env(env4_short):
     env = jaxauv.LogWrapper(jaxauv.VecEnv(env4_short.env, 3))
     params = env4_short.params
     step = jax.jit(env.step)
-    _, state = env.reset(KEY, params)
+    _, state = jax.jit(env.reset)(KEY, params)
     total = 0.0
     for i in range(5):
         _, state, reward, done, info = step(jax.random.PRNGKey(i), state, jnp.zeros((3, 4), int),

@@ -38,8 +38,8 @@ def _noise_free(env_params):
 def test_egocentric_block_matches_numpy_from_state():
     env, params = jaxauv.make("6v3")
     params = _noise_free(params)
-    obs, state = env.reset(KEY, params)
-    obs, state, *_ = env.step(KEY, state, jnp.full((6,), 4, jnp.int32), params)
+    obs, state = jax.jit(env.reset)(KEY, params)
+    obs, state, *_ = jax.jit(env.step)(KEY, state, jnp.full((6,), 4, jnp.int32), params)
     obs, s = np.asarray(obs), jax.device_get(state)
     layout = env.layout
     for i in range(6):

@@ -12,7 +12,8 @@ from jaxauv.env import ocean
 KEY = jax.random.PRNGKey(3)
 
 
-@pytest.mark.parametrize("name", ["4v2", "6v3", "12v4"])
+@pytest.mark.parametrize("name", ["4v2", pytest.param("6v3", marks=pytest.mark.slow),
+                                  pytest.param("12v4", marks=pytest.mark.slow)])
 def test_no_nan_over_a_full_episode_with_rans_current(name):
     env, params = jaxauv.make(name, current=True)
     assert env.env_config.current == "rans"

@@ -147,6 +147,7 @@ def test_results_notebook_draws_every_figure(paper_out, tmp_path):
     assert "1 finished sweeps" in text
 
 
+@pytest.mark.slow  # a tiny training run inside the notebook: `make test-all`
 def test_quickstart_notebook_runs(tmp_path):
     book = _execute("01_quickstart.ipynb", tmp_path)
     assert not _outputs(book, "error")

@@ -235,6 +235,7 @@ def test_unknown_budget_raises():
         budget("huge")
 
 
+@pytest.mark.slow  # a RANS trainer compile; VecEnv's sharing is tested in test_ocean_env
 def test_shared_currents_step_one_solver_per_group():
     """With num_currents=K the member's environments live in K shared oceans (VecEnv): after
     reset and after training steps, each environment's water at its AUVs is its own group's

@@ -41,11 +41,11 @@ def test_final_state_is_the_last_state_before_the_reset(vectorised):
     env, params = jaxauv.make("4v2", episode_length=3)
     if vectorised:
         wrapped = VecEnv(env, 2)
-        obs, state = wrapped.reset(jax.random.PRNGKey(0), params)
+        obs, state = jax.jit(wrapped.reset)(jax.random.PRNGKey(0), params)
         actions = jnp.zeros((2, 4), jnp.int32)
     else:
         wrapped = AutoResetWrapper(env)
-        obs, state = wrapped.reset(jax.random.PRNGKey(0), params)
+        obs, state = jax.jit(wrapped.reset)(jax.random.PRNGKey(0), params)
         actions = jnp.zeros((4,), jnp.int32)
     step = jax.jit(wrapped.step)
     inner = (lambda s: s.envs) if vectorised else (lambda s: s)
