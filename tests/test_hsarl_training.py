@@ -96,6 +96,7 @@ def test_hierarchy_options_are_checked():
         dataclasses.replace(CFG, hsarl=HierarchyConfig(failures=1)).validate()
 
 
+@pytest.mark.slow  # the resilience sweep end to end (two policy programs): `make test-all`
 def test_resilience_sweep_on_the_trained_run(hsarl_run, capsys):
     """`jaxauv evaluate --hsarl` on a tiny grid: every setting fails exactly k AUVs for both
     policies (same keys), a lossless link loses nothing without failures, a 0.5 link about

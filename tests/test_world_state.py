@@ -13,7 +13,7 @@ from jaxauv.env import AutoResetWrapper, VecEnv, world_state, world_state_dim
 
 def test_world_state_against_numpy_from_the_state():
     env, params = jaxauv.make("4v2")
-    _, state = env.reset(jax.random.PRNGKey(3), params)
+    _, state = jax.jit(env.reset)(jax.random.PRNGKey(3), params)
     state = state.replace(alive=state.alive.at[2].set(False),
                           energy=state.energy.at[1].set(0.25 * state.attrs.energy_capacity[1]))
     w = np.asarray(world_state(state))
@@ -31,8 +31,8 @@ def test_world_state_against_numpy_from_the_state():
     np.testing.assert_allclose(w, expected, rtol=1e-6, atol=1e-7)
     assert w[1 * 10 + 7] == pytest.approx(0.25)  # AUV 1's energy fraction
     # batched states give one row each
-    _, states = jax.vmap(env.reset, in_axes=(0, None))(jax.random.split(jax.random.PRNGKey(0), 3),
-                                                      params)
+    _, states = jax.jit(jax.vmap(env.reset, in_axes=(0, None)))(
+        jax.random.split(jax.random.PRNGKey(0), 3), params)
     assert world_state(states).shape == (3, 52)
 
 
