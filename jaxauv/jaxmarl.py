@@ -31,6 +31,10 @@ Code that builds its environment from a name, ``jaxmarl.make(config["ENV_NAME"],
 JaxMARL's baselines do), runs unchanged after :func:`register`: ``jaxmarl.make("jaxauv_4v2",
 current=False)`` then returns this adapter.
 
+Seeds vmapped in one program (``jax.jit(jax.vmap(make_train(config)))``, as JaxMARL's baselines
+do) can deadlock XLA:CPU in jax 0.10.2 through the orthogonal initialiser's batched QR: start such
+a script with ``PJRT_NPROC=1`` (``docs/jaxmarl.md``, "Seeds vmapped in one program").
+
 JaxMARL is an optional dependency (``pip install 'jaxauv[jaxmarl]'``); this module imports without
 it and says how to install it when it is needed.
 """

@@ -13,8 +13,9 @@ from jaxauv.env.assignment import balanced_nearest
 KEY = jax.random.PRNGKey(0)
 
 
-@pytest.mark.parametrize("name,n,m,current", [("4v2", 4, 2, True), ("6v3", 6, 3, False),
-                                              ("12v4", 12, 4, False)])
+@pytest.mark.parametrize("name,n,m,current", [
+    ("4v2", 4, 2, True), pytest.param("6v3", 6, 3, False, marks=pytest.mark.slow),
+    pytest.param("12v4", 12, 4, False, marks=pytest.mark.slow)])
 def test_shapes_and_dtypes_vmapped(name, n, m, current):
     # the RANS current compiles slowly; every scenario runs with it in test_ocean_env
     env, params = jaxauv.make(name, current=current)

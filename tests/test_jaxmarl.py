@@ -125,7 +125,7 @@ def test_ippo_trains_through_jaxmarl_log_wrapper():
     """JaxMARL-style IPPO under jit, its environments vmapped, a few updates on 4v2 through
     JaxMARL's LogWrapper. (That the adapter's transitions are the core env's is tested above; the
     same loop on the raw env runs in experiments/bench_jaxmarl.py.) One seed per program: vmapping
-    this whole run over seeds deadlocks XLA:CPU in jax 0.10.2 (see the README)."""
+    this whole run over seeds needs PJRT_NPROC=1 on XLA:CPU in jax 0.10.2 (docs/jaxmarl.md)."""
     ippo = _ippo()
     config = {"NUM_ENVS": 2, "NUM_STEPS": EPISODE, "TOTAL_TIMESTEPS": 2 * EPISODE * 3,
               "UPDATE_EPOCHS": 1, "NUM_MINIBATCHES": 2}

@@ -36,7 +36,7 @@ def test_world_state_against_numpy_from_the_state():
     assert world_state(states).shape == (3, 52)
 
 
-@pytest.mark.parametrize("vectorised", [False, True])
+@pytest.mark.parametrize("vectorised", [pytest.param(False, marks=pytest.mark.slow), True])
 def test_final_state_is_the_last_state_before_the_reset(vectorised):
     env, params = jaxauv.make("4v2", episode_length=3)
     if vectorised:
