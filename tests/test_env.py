@@ -107,6 +107,7 @@ def test_auto_reset_keeps_final_observation_and_flags(env4_short):
     assert bool(jnp.all(jnp.isfinite(info["final_observation"])))
 
 
+@pytest.mark.slow  # test_log_wrapper_over_vec_env checks the same per environment
 def test_log_wrapper_returns(env4_short):
     env = jaxauv.LogWrapper(env4_short.env)
     params = env4_short.params

@@ -45,8 +45,8 @@ def _as_array(obs, agents):
     return jnp.stack([obs[a] for a in agents], axis=-2) if isinstance(obs, dict) else obs
 
 
-@pytest.mark.parametrize("name", [  # log(hsarl) is also inside the trainer's stack below
-    pytest.param(name, marks=pytest.mark.slow) if name == "log(hsarl)" else name for name in STACKS])
+@pytest.mark.parametrize("name", [  # the HSARL stacks also run in the HSARL trainer's tests
+    pytest.param(name, marks=pytest.mark.slow) if "hsarl" in name else name for name in STACKS])
 def test_stack_steps_under_jit_and_vmap(still, base, name):
     build, vmapped, current = STACKS[name]
     env, params = base if current else still

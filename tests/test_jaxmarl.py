@@ -77,6 +77,7 @@ def test_replace_params_binds_other_params(marl):
         marl.replace_params(marl.params, w_collision=1.0)
 
 
+@pytest.mark.slow  # the IPPO test below runs through JaxMARL's LogWrapper too
 def test_jaxmarl_log_wrappers_run_on_it(marl):
     """JaxMARL's LogWrapper returns the episode's reward sum; MPELogWrapper that times N."""
     actions = {a: jnp.int32(4) for a in marl.agents}

@@ -87,6 +87,7 @@ def test_trainer_evaluation_is_jaxauv_evaluate(paper_out):
                                    [m["tracking_accuracy"] for m in members], atol=1e-6)
 
 
+@pytest.mark.slow  # the report already draws every run's figures with report.plot_run
 def test_plot_command_draws_a_runs_figures(paper_out, capsys):
     from jaxauv import cli
 
