@@ -198,9 +198,9 @@ def label_of(result: dict[str, Any]) -> str:
     from jaxauv.plots import ALGO_LABELS
 
     name = ALGO_LABELS.get(result["algo"], result["algo"])
-    if result["algo"] == "mappo":  # results before the field: the critic read every observation
-        critic = result.get("critic_state", "observations")
-        name += {"world": ", world-state critic", "observations": ", observations critic"}[critic]
+    if result["algo"] == "mappo":
+        name += {"world": ", world-state critic",
+                 "observations": ", observations critic"}[result["critic_state"]]
     if not result["trained_under_hsarl"]:
         return f"{name} (trained without HSARL)"
     scope = {"all": "global", "local": "local"}[result["critic_scope"]]
