@@ -4,7 +4,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: install test test-all demo train sweep paper bench bench-train bench-gpu check-learning docs lint clean
+.PHONY: install test test-all demo train sweep tune paper bench bench-train bench-gpu check-learning docs lint clean
 
 ALGO ?= dsbm
 SCENARIO ?= 4v2
@@ -37,6 +37,9 @@ train: $(STAMP)  ## one seed of ALGO on SCENARIO (default: DSBM 4v2, small budge
 
 sweep: $(STAMP)  ## SEEDS seeds in one vmapped program, members sharded over the CPU cores
 	$(VENV)/bin/jaxauv train --algo $(ALGO) --scenario $(SCENARIO) --current $(CURRENT) --budget $(BUDGET) --seeds $(SEEDS) --cpu-devices $(CORES) --out $(RUN_DIR)
+
+tune: $(STAMP)  ## tune ALGO on SCENARIO: its grid (jaxauv/data/tuning_grids.json) on held-out seeds, the selected config on 8 report seeds; PRECISION=0 for the paper's reward
+	$(VENV)/bin/jaxauv tune --algo $(ALGO) --scenario $(SCENARIO) --current $(CURRENT) --budget $(BUDGET) $(if $(PRECISION),--precision $(PRECISION)) --cpu-devices $(CORES)
 
 paper: $(STAMP)  ## the paper's Sec. VI: all algorithms x scenarios x current + ablations, report in results/paper/BUDGET (resumable)
 	$(PY) experiments/paper.py --budget $(BUDGET) --seeds $(SEEDS)

@@ -42,6 +42,7 @@ from jaxauv.algos.common import (
     apply_actors,
     buffer_sample,
     gumbel_softmax,
+    hparams_of,
 )
 from jaxauv.config import ALGORITHMS, SweepConfig, TrainConfig, budget
 
@@ -148,7 +149,7 @@ def profile(algo: str, scenario: str, budget_name: str, repeats: int,
     env, params = train.env_for(cfg)
     algo_fns = train.algorithm_for(cfg, env)
     spec = train.env_spec(env)
-    hp = HParams(jnp.float32(cfg.algo.lr), jnp.float32(cfg.algo.tau))
+    hp = hparams_of(cfg.algo)
     key = jax.random.PRNGKey(0)
     state = jax.jit(algo_fns.init)(key, hp)
     if hasattr(state, "buffer"):  # as if past min_buffer: updates run, samples span the buffer

@@ -1,4 +1,4 @@
-"""Command line: ``jaxauv train | evaluate | plot | summarise`` (generated from typed dataclasses
+"""Command line: ``jaxauv train | tune | evaluate | plot | summarise`` (generated from typed dataclasses
 by tyro).
 
 Examples::
@@ -11,6 +11,7 @@ Examples::
     jaxauv evaluate --run runs/x [--references]                 # episodes.json, record.npz
     jaxauv plot --run runs/x                                    # figures, GIF, CSV
     jaxauv summarise --run runs/x                               # results/summary/<cell>.json
+    jaxauv tune --algo maddpg --scenario 4v2 --precision 0      # equal grid, held-out seeds
 """
 
 from __future__ import annotations
@@ -21,10 +22,12 @@ import time
 from pathlib import Path
 from typing import Literal
 
+import numpy as np
 import tyro
 
 from jaxauv import distributed
 from jaxauv.config import SMOKE_NOTE, TrainConfig, budget
+from jaxauv.metrics import format_interval
 
 
 @dataclasses.dataclass(frozen=True)
@@ -45,7 +48,7 @@ class TrainArgs:
     seeds: int = 1
     """independent seeds"""
     seed: int = 0
-    """base seed"""
+    """first seed number: the members train seeds SEED .. SEED + SEEDS - 1"""
     budget: Literal["smoke", "small", "paper"] = "small"
     """smoke (seconds), small (96k transitions per seed, minutes on a CPU), paper (Table 2: 3M)"""
     out: Path | None = None
@@ -62,15 +65,16 @@ class TrainArgs:
     """weight of the precision term (not in the paper; 0 = the paper's reward; budgets: 5)"""
     observation: Literal["egocentric", "paper"] | None = None
     """observation layout: egocentric blocks in front of the paper's, or Sec. III-C as written"""
-    best_auv: Literal["previous", "outcome"] | None = None
-    """DSBM: rank AUVs by the rewards before the action, or by its outcome (Eq. 15 literally)"""
+    best_auv: Literal["previous", "measured", "outcome"] | None = None
+    """DSBM: rank AUVs by the rewards before the action, by their own measured distance error
+    (sonar), or by the action's outcome (Eq. 15 literally)"""
     feature_map: Literal["shared", "per_critic"] | None = None
     """DSBM: one feature map f of Eq. 19 for every critic, or one per critic"""
     share_actor: bool | None = None
     """off-policy algorithms: one actor network shared by every AUV (parameter sharing)"""
     share_critic: bool | None = None
-    """DSBM, MADDPG, MATD3, MASAC, MADDPG-SAC: one critic shared by every AUV (parameter
-    sharing) instead of one each"""
+    """off-policy algorithms: one critic shared by every AUV, own AUV first (parameter sharing;
+    the default) instead of one each"""
     start_distance: tuple[float, float] | None = None
     """horizontal start distance range from the targets in m (default: the paper's ~1 km)"""
     weights: Literal["softmax", "literal"] | None = None
@@ -81,8 +85,9 @@ class TrainArgs:
     """Dynamic-Switching Resampling (second critic update on the top half of D1)"""
     critic_scope: Literal["all", "local"] | None = None
     """AUVs a critic selects from: all N, or the local controller's formation (HSARL)"""
-    critic_state: Literal["observations", "world"] | None = None
-    """MAPPO: the critic's global state, the true world state (default) or every observation"""
+    critic_state: Literal["observations", "world", "own_world"] | None = None
+    """what a centralised critic reads besides the actions: every observation (default; MAPPO:
+    world), the world state, or the own observation and the world state"""
     hsarl: bool = False
     """train under the HSARL hierarchy (paper Sec. IV): formations planned by the USV global
     controller, beacons over a lossy acoustic link, AUV failures"""
@@ -196,6 +201,64 @@ def train_command(args: TrainArgs) -> None:
     if args.evaluate:
         evaluate_command(EvaluateArgs(run=out, references=args.references))
         summarise_command(SummariseArgs(run=out, out=args.summary_dir, label=args.label))
+    print(f"results in {out}")
+
+
+@dataclasses.dataclass(frozen=True)
+class TuneArgs:
+    """Tune an algorithm on its grid (jaxauv/data/tuning_grids.json, the same size for every
+    algorithm) on the tuning seeds, select by steady-state accuracy, retrain the selected
+    configuration on the report seeds and evaluate it there (with the scripted and random
+    controllers on the same keys). Writes OUT/tuning.json, OUT/tuning/ and OUT/report/ (run
+    directories) and the summaries."""
+
+    algo: Literal["dsbm", "maddpg", "matd3", "masac", "maddpg_sac", "maac", "mappo"] = "dsbm"
+    """algorithm"""
+    scenario: str = "4v2"
+    """4v2, 6v3 or 12v4"""
+    current: Literal["on", "off"] = "off"
+    """ocean current"""
+    budget: Literal["smoke", "small", "paper"] = "small"
+    """training budget of every member"""
+    precision: float | None = None
+    """weight of the precision term (0 = the paper's reward; default: the budget's, 5)"""
+    out: Path | None = None
+    """tuning directory (default runs/tune/<algo>_<scenario>_current-<on|off>_<reward>_<budget>)"""
+    resume: bool = False
+    """continue an interrupted tuning in --out (finished stages are read back)"""
+    summary_dir: Path = Path("results/summary")
+    """where the report's learning summary and the tuning summary go"""
+    cpu_devices: int = 1
+    """CPU devices to shard the members over"""
+    progress: bool = True
+    """show progress bars"""
+
+    def run_dir(self) -> Path:
+        reward = "paper" if self.precision == 0 else "shaped"
+        return self.out or Path("runs") / "tune" / (
+            f"{self.algo}_{self.scenario}_current-{self.current}_{reward}_{self.budget}")
+
+
+def tune_command(args: TuneArgs) -> None:
+    """Run ``jaxauv tune``."""
+    from jaxauv import tune
+
+    out = args.run_dir()
+    record = tune.tune(args.algo, args.scenario, args.current == "on", args.budget, out,
+                       precision=args.precision, summary_dir=args.summary_dir,
+                       resume=args.resume, progress=args.progress)
+    print(f"\n{args.algo} {args.scenario} current={args.current} reward={record['reward']}: "
+          f"{len(record['scores'])} configurations x {len(record['tuning_seeds'])} tuning "
+          f"seeds (mean steady-state accuracy ± 95% t-interval)")
+    for score in record["scores"]:
+        mark = "*" if score["config"] == record["selected"] else " "
+        print(f" {mark} {100 * score['mean']:5.1f} ± {100 * score['interval']:5.1f} %  "
+              f"{score['config']}")
+    report = np.asarray(record["report_accuracy"], np.float64)
+    print(f"selected {record['selected']}: {format_interval(100 * report, '.1f')} % on the "
+          f"{len(report)} report seeds {record['report_seeds']}")
+    if args.budget == "smoke":
+        print(f"\nnote: {SMOKE_NOTE}")
     print(f"results in {out}")
 
 
@@ -358,9 +421,11 @@ def use_cpu_devices(count: int) -> None:
 def main(argv: list[str] | None = None) -> None:
     """Entry point of the ``jaxauv`` console script."""
     args = tyro.extras.subcommand_cli_from_dict(
-        {"train": TrainArgs, "evaluate": EvaluateArgs, "plot": PlotArgs,
+        {"train": TrainArgs, "tune": TuneArgs, "evaluate": EvaluateArgs, "plot": PlotArgs,
          "summarise": SummariseArgs}, args=argv)
     enable_compilation_cache()
+    if isinstance(args, TuneArgs):
+        use_cpu_devices(args.cpu_devices)
     if isinstance(args, TrainArgs):
         use_cpu_devices(args.cpu_devices)
         if args.distributed:
@@ -375,8 +440,8 @@ def main(argv: list[str] | None = None) -> None:
                                          args.process_id)):
             raise SystemExit("jaxauv: error: --coordinator, --num-processes and --process-id "
                              "need --distributed")
-    commands = {TrainArgs: train_command, EvaluateArgs: evaluate_command, PlotArgs: plot_command,
-                SummariseArgs: summarise_command}
+    commands = {TrainArgs: train_command, TuneArgs: tune_command, EvaluateArgs: evaluate_command,
+                PlotArgs: plot_command, SummariseArgs: summarise_command}
     try:
         commands[type(args)](args)
     except ValueError as error:  # bad configuration: a one-line message, exit status 2

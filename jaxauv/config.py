@@ -22,16 +22,40 @@ ALGORITHMS = ("dsbm", "maddpg", "matd3", "masac", "maddpg_sac", "maac", "mappo")
 ON_POLICY = ("mappo",)
 WEIGHT_MODES = ("softmax", "literal")
 TEAM_REWARDS = ("mean", "sum")
-BEST_AUV_RULES = ("previous", "outcome")  # DSBM: rewards before the action, or its outcome
+#: DSBM's best-AUV ranking (Eq. 15): the rewards before the action, each AUV's own measured
+#: distance error (its sonar's, what every critic may see), or the action's outcome (ablation)
+BEST_AUV_RULES = ("previous", "measured", "outcome")
 FEATURE_MAPS = ("shared", "per_critic")  # DSBM: one f(o_k, a_k) of Eq. 19 for all critics, or one each
 BUDGETS = ("smoke", "small", "paper")
 CRITIC_SCOPES = ("all", "local")  # HSARL: every AUV, or those of the same local controller
-#: MAPPO: the global part of the critic's agent-specific state, all observations concatenated
-#: (Yu et al.'s "CL") or the environment's world state (their "EP"; jaxauv.env.world_state)
-CRITIC_STATES = ("observations", "world")
-#: the baselines with one centralised critic per agent (MADDPG's layout), which
-#: ``AlgoConfig.share_critic`` can replace by one network for every agent
-PER_AGENT_CRITICS = ("maddpg", "matd3", "masac", "maddpg_sac")
+#: the off-policy algorithms: every option of one is an option of all (tests/test_symmetry.py)
+OFF_POLICY = tuple(name for name in ALGORITHMS if name not in ON_POLICY)
+#: what a centralised critic reads besides the actions: every AUV's observation, the
+#: environment's world state (jaxauv.env.world_state), or the own observation and the world state
+CRITIC_STATES = ("observations", "world", "own_world")
+#: the critic states an algorithm offers, where it cannot offer all (the reason beside each)
+CRITIC_STATE_CHOICES: dict[str, tuple[str, ...]] = {
+    # DSBM's critic input *is* a selection of AUVs' (o_k, a_k) (Eq. 15-20): without the
+    # observations there is nothing to select from
+    "dsbm": ("observations",),
+    # MAAC attends over the other agents' (o_j, a_j) encodings and values agent i from its own
+    # o_i: the world state can join o_i (own_world) but not replace it
+    "maac": ("observations", "own_world"),
+    # MAPPO's value input is agent-specific, [o_i, g, one_hot(i)] (Yu et al. 2022): g is every
+    # observation or the world state, so its "world" is the off-policy "own_world"
+    "mappo": ("observations", "world"),
+}
+#: the knobs each algorithm's tuning grid varies besides lr and tau: traced HParams leaves
+#: (``HParams.knobs``), so one compiled sweep trains every configuration of a grid
+TUNABLE_KNOBS: dict[str, tuple[str, ...]] = {
+    "dsbm": ("weight_temperature",),
+    "maddpg": ("logit_reg",),
+    "matd3": ("target_noise",),
+    "masac": ("target_entropy_ratio",),
+    "maddpg_sac": ("target_entropy_ratio",),
+    "maac": ("maac_temperature",),
+    "mappo": ("ppo_entropy_coef", "clip_eps"),
+}
 #: the layout version of ``TrainConfig.to_dict`` (``config.json``); a change of layout raises it
 CONFIG_FORMAT = 1
 
@@ -57,12 +81,12 @@ ALGO_SPECIFIC: dict[str, tuple[str, ...]] = {
     **dict.fromkeys(("feature_dim", "feature_map", "weights", "weight_temperature", "attention",
                      "resample", "best_auv", "team_reward", "critic_scope"),
                     ("dsbm",)),
-    "share_critic": ("dsbm", *PER_AGENT_CRITICS),
+    "share_critic": OFF_POLICY,
     **dict.fromkeys(("policy_delay", "target_noise"), ("matd3",)),
     **dict.fromkeys(("init_alpha", "target_entropy_ratio"), ("masac", "maddpg_sac")),
     **dict.fromkeys(("attention_heads", "maac_temperature"), ("maac",)),
     **dict.fromkeys(("ppo_entropy_coef", "ppo_epochs", "num_minibatches", "clip_eps",
-                     "value_clip_eps", "gae_lambda", "value_norm", "critic_state"), ("mappo",)),
+                     "value_clip_eps", "gae_lambda", "value_norm"), ("mappo",)),
 }
 
 
@@ -93,29 +117,33 @@ class AlgoConfig:
         attention: DSBM's Dynamic-Switching Attention on (Eq. 15-20) or off (ablation: the
             critic sees its own ``(o_i, a_i)`` and the uniform mean of the others' features).
         resample: Dynamic-Switching Resampling on (second critic update on D2) or off.
-        best_auv: DSBM: the rewards that pick the best AUV of a sample (Eq. 15) and weight the
-            rest (Eq. 50): ``"previous"`` (default; the rewards of the step before, known before
-            the action) or ``"outcome"`` (the sample's own post-step rewards, Eq. 15 read
-            literally: the outcome leaks into the critic's inputs; an ablation).
-        share_actor: the off-policy algorithms (DSBM and its baselines; MAPPO always shares):
+        best_auv: DSBM: what ranks the AUVs of a sample to pick the best one (Eq. 15) and weight
+            the rest (Eq. 50): ``"previous"`` (default; the rewards of the step before, known
+            before the action; they come from true positions, an input no other critic has),
+            ``"measured"`` (minus each AUV's own measured distance error ``|d - d_be|``, from the
+            sonar echo in its observation: what every critic sees) or ``"outcome"`` (the
+            sample's own post-step rewards, Eq. 15 read literally: the outcome leaks into the
+            critic's inputs; an ablation).
+        share_actor: every off-policy algorithm (:data:`OFF_POLICY`; MAPPO always shares):
             ``True`` (default) one actor network for every AUV (parameter sharing, Gupta et al.
             2017; each update trains it on all N AUVs' samples); ``False`` one per AUV, as the
             papers write ``pi_i``. The egocentric observation is relative to the own vehicle
-            and carries its limits, so one policy can serve every (exchangeable) AUV. Not the
-            papers' layout (see ``docs/algorithms.md``).
-        share_critic: DSBM: ``True`` (default) one critic head ``Q(m1, m2)`` for every AUV
-            (critic ``i`` still sees its own selection, own AUV first in ``m1``, and its own
-            ``m2``); ``False`` one ``Q_i`` each, Eq. 20 as written. MADDPG, MATD3, MASAC and
-            MADDPG-SAC (:data:`PER_AGENT_CRITICS`): ``True`` one centralised critic (MATD3,
-            MASAC: one twin pair) for every AUV, its input ordered with AUV ``i`` first;
-            ``False`` one per AUV as their papers write ``Q_i`` (see :data:`ALGO_DEFAULTS`).
+            and carries its limits, so one policy can serve every (exchangeable) AUV.
+        share_critic: every off-policy algorithm: ``True`` (default, as BenchMARL and epymarl
+            share) one critic network for every AUV whose input puts AUV ``i``'s observation
+            and action first, the others after in cyclic order (DSBM: one head ``Q(m1, m2)``
+            fed critic ``i``'s own selection; MATD3, MASAC: one twin pair; MAAC: one set of
+            encoders and heads); ``False`` one ``Q_i`` per AUV, as the papers write it.
         team_reward: ``"mean"`` or ``"sum"`` over AUVs: the score ranking D1 samples for D2.
         gumbel_temperature: temperature of the Gumbel-softmax relaxation and of exploration
             sampling.
         eps_start, eps_end, explore_fraction: epsilon-random actions, decayed linearly from
             ``eps_start`` to ``eps_end`` over this fraction of the run (Algorithm 3's noise N_t,
             on top of Gumbel sampling from the policy).
-        max_grad_norm: global-norm gradient clipping of each optimiser step (0 = off).
+        max_grad_norm: gradient-norm clipping of each optimiser step, per network: each AUV's
+            actor and critic (each twin) on its own when they are stacked, a shared one as one
+            (0 = off; MAAC's critic, one network with per-agent parts, clips as one, as its
+            authors' code does).
         logit_reg: weight of the mean squared actor logits in the actor loss (as MADDPG does,
             keeps the relaxed policy from saturating).
         critic_scope: the AUVs a critic may select from (HSARL training scope): ``"all"`` N
@@ -123,12 +151,15 @@ class AlgoConfig:
             (formation), per sample.
         policy_delay: MATD3: critic updates per actor and target update (Fujimoto et al. 2018: 2).
         target_noise: MATD3 target-policy smoothing for discrete actions: the probability that
-            a target actor's action is replaced by a uniformly random one (TD3's noise scale,
-            0.2, read as a probability; see :mod:`jaxauv.algos.matd3`).
+            the own AUV's target action in critic ``i``'s target is replaced by a uniformly
+            random one (the MATD3 authors' code perturbs the own agent's target action, noise
+            scale 0.2, read here as a probability; 0 = no smoothing; see
+            :mod:`jaxauv.algos.matd3`). Tunable (:data:`TUNABLE_KNOBS`).
         init_alpha: MASAC / MADDPG-SAC: initial entropy temperature (tuned automatically).
         target_entropy_ratio: MASAC / MADDPG-SAC: target entropy as this fraction of the
-            maximum ``log(num_actions)`` (discrete SAC, Christodoulou 2019 uses 0.98; lower keeps
-            the policy from staying uniform on a long-horizon task).
+            maximum ``log(num_actions)`` (Christodoulou 2019 uses 0.98; BenchMARL's discrete SAC
+            0.2; 0.5 leaves about 76% of the probability on the mode over 7 actions, 0.2 about
+            93%). Tunable.
         attention_heads: MAAC: attention heads of the critic (Iqbal and Sha 2019: 4).
         maac_temperature: MAAC: fixed entropy temperature alpha of the soft policy and critic
             targets, on the scaled rewards (see :data:`ALGO_DEFAULTS`).
@@ -139,9 +170,13 @@ class AlgoConfig:
         value_clip_eps: MAPPO: clipping range of the value update (0.2).
         gae_lambda: MAPPO: GAE lambda (0.95).
         value_norm: MAPPO: normalise value targets with running statistics (ValueNorm).
-        critic_state: MAPPO: the global part of the critic's input, ``"world"`` (its default:
-            the environment's true world state) or ``"observations"`` (every agent's
-            observation); see :mod:`jaxauv.algos.mappo`.
+        critic_state: what a centralised critic reads besides the actions
+            (:data:`CRITIC_STATES`): ``"observations"`` (default off-policy: every AUV's
+            observation), ``"world"`` (the environment's world state) or ``"own_world"`` (the
+            own observation and the world state). Some algorithms offer a subset, for the
+            reasons in :data:`CRITIC_STATE_CHOICES`; MAPPO's value input is agent-specific
+            (``"world"``, its default, is ``[o_i, world state, one_hot(i)]``; see
+            :mod:`jaxauv.algos.mappo`).
     """
 
     name: str = "dsbm"
@@ -233,9 +268,10 @@ class AlgoConfig:
             _fail("AlgoConfig", "best_auv", self.best_auv, f"must be one of {BEST_AUV_RULES}")
         if self.feature_map not in FEATURE_MAPS:
             _fail("AlgoConfig", "feature_map", self.feature_map, f"must be one of {FEATURE_MAPS}")
-        if self.critic_state not in CRITIC_STATES:
+        states = CRITIC_STATE_CHOICES.get(self.name, CRITIC_STATES)
+        if self.critic_state not in states:
             _fail("AlgoConfig", "critic_state", self.critic_state,
-                  f"must be one of {CRITIC_STATES}")
+                  f"{self.name} offers {states} (see config.CRITIC_STATE_CHOICES)")
         if self.team_reward not in TEAM_REWARDS:
             _fail("AlgoConfig", "team_reward", self.team_reward, f"must be one of {TEAM_REWARDS}")
         for name in ("eps_start", "eps_end"):
@@ -257,8 +293,6 @@ DEFAULT_REWARD_SCALE = 0.1
 #: so the comparison is like for like, except where on-policy learning needs its own.
 ALGO_DEFAULTS: dict[str, dict[str, Any]] = {
     "dsbm": {},
-    # one centralised critic per AUV, as MADDPG, MATD3, MASAC and MADDPG-SAC are written
-    **{name: {"share_critic": False} for name in PER_AGENT_CRITICS},
     # MAAC's code (Iqbal and Sha 2019) subtracts log_pi / reward_scale with reward_scale 100:
     # alpha = 0.01 on unscaled rewards. The trainer multiplies rewards by
     # TrainConfig.reward_scale (0.1) first, so the same weight of entropy against reward is
@@ -279,33 +313,54 @@ def algo_config(name: str = "dsbm", **overrides: Any) -> AlgoConfig:
     ``overrides``. Raises ``ValueError`` for an unknown name."""
     if name not in ALGORITHMS:
         _fail("AlgoConfig", "name", name, f"must be one of {ALGORITHMS}")
-    return AlgoConfig(name=name, **{**ALGO_DEFAULTS[name], **overrides})
+    return AlgoConfig(name=name, **{**ALGO_DEFAULTS.get(name, {}), **overrides})
 
 
 @dataclasses.dataclass(frozen=True)
 class SweepConfig:
-    """Members of one vmapped program: ``seeds x len(lr) x len(tau)``.
+    """Members of one vmapped program: ``seeds x len(lr) x len(tau) x`` every knob's values.
 
     Attributes:
-        seeds: independent seeds (PRNG keys folded from ``seed``).
-        seed: base seed.
+        seeds: independent seeds per configuration.
+        seed: the first seed number: members train on seeds ``seed .. seed + seeds - 1``
+            (seed ``s`` trains from ``fold_in(PRNGKey(0), s)`` and is evaluated on
+            :func:`jaxauv.metrics.evaluation_key` of ``s``, whatever else the member varies).
         lr: learning rates to sweep; empty = ``AlgoConfig.lr`` only.
         tau: soft-update coefficients to sweep; empty = ``AlgoConfig.tau`` only.
+        knobs: further values to sweep, ``((name, (value, ...)), ...)``: names from the
+            algorithm's :data:`TUNABLE_KNOBS` (traced leaves, no recompile per value).
     """
 
     seeds: int = 1
     seed: int = 0
     lr: tuple[float, ...] = ()
     tau: tuple[float, ...] = ()
+    knobs: tuple[tuple[str, tuple[float, ...]], ...] = ()
+
+    @property
+    def num_configurations(self) -> int:
+        """Hyperparameter configurations (members per seed)."""
+        return math.prod([max(len(self.lr), 1), max(len(self.tau), 1),
+                          *(len(values) for _, values in self.knobs)])
 
     def validate(self) -> SweepConfig:
         _positive("SweepConfig", self, ("seeds",), integer=True)
+        if not (isinstance(self.seed, int) and not isinstance(self.seed, bool)
+                and self.seed >= 0):
+            _fail("SweepConfig", "seed", self.seed, "must be an integer >= 0")
         for name in ("lr", "tau"):
             for value in getattr(self, name):
                 if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
                     _fail("SweepConfig", name, getattr(self, name), "every value must be > 0")
         if any(t > 1 for t in self.tau):
             _fail("SweepConfig", "tau", self.tau, "every value must be in (0, 1]")
+        names = [name for name, _ in self.knobs]
+        if len(set(names)) != len(names):
+            _fail("SweepConfig", "knobs", names, "each knob may appear once")
+        for name, values in self.knobs:
+            if not values or not all(isinstance(v, int | float) and math.isfinite(v)
+                                     for v in values):
+                _fail("SweepConfig", "knobs", (name, values), "needs one or more finite values")
         return self
 
 
@@ -426,12 +481,18 @@ class TrainConfig:
 
     @property
     def num_members(self) -> int:
-        return self.sweep.seeds * max(len(self.sweep.lr), 1) * max(len(self.sweep.tau), 1)
+        return self.sweep.seeds * self.sweep.num_configurations
 
     def validate(self) -> TrainConfig:
         """Raise ``ValueError`` naming a bad field; return ``self``."""
         self.algo.validate()
         self.sweep.validate()
+        for name, values in self.sweep.knobs:
+            if name not in TUNABLE_KNOBS[self.algo.name]:
+                _fail("SweepConfig", "knobs", name,
+                      f"{self.algo.name} sweeps {TUNABLE_KNOBS[self.algo.name]} besides lr, tau")
+            for value in values:  # the same bounds as the AlgoConfig field
+                dataclasses.replace(self.algo, **{name: value}).validate()
         if self.scenario not in SCENARIOS:
             _fail("TrainConfig", "scenario", self.scenario, f"must be one of {sorted(SCENARIOS)}")
         if self.algo.name == "dsbm" and SCENARIOS[self.scenario][0] < 3:
@@ -491,6 +552,7 @@ class TrainConfig:
             raise ValueError(f"config format {version!r} is not supported: this version of "
                              f"jaxauv reads format {CONFIG_FORMAT}")
         sweep = dict(data.pop("sweep"))
+        sweep["knobs"] = tuple((name, tuple(values)) for name, values in sweep.get("knobs", ()))
         sweep = SweepConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in sweep.items()})
         if data.get("start_distance") is not None:
             data["start_distance"] = tuple(data["start_distance"])

@@ -60,8 +60,8 @@ def load_run(path: str | Path) -> Run:
     metrics: dict[str, np.ndarray] = {}
     if (path / "metrics.npz").exists():
         with np.load(path / "metrics.npz") as data:
-            metrics = {k: data[k] for k in data.files if k not in ("seed", "lr", "tau",
-                                                                   "iteration")}
+            metrics = {k: data[k] for k in data.files
+                       if k not in ("seed", "lr", "tau", "iteration") and not k.startswith("knob_")}
     evaluation = None
     if (path / "evaluation.json").exists():
         evaluation = json.loads((path / "evaluation.json").read_text())

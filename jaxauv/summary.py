@@ -13,7 +13,8 @@ and the ``peak_rss_bytes`` of the process, the cell's coordinates (``algo``, ``s
   and the scripted controller (:func:`resilience_summary`).
 * ``benchmark``: rows of measured throughputs, each value a list of repeats
   (:func:`benchmark_summary`).
-* ``tuning``: a grid of configurations, each with its per-seed scores.
+* ``tuning``: a grid of configurations, each with its per-seed scores on the tuning seeds, the
+  selected one and the (disjoint) report seeds (:func:`tuning_summary`).
 
 Summaries live in ``results/summary/<name>.json`` (committed); ``make docs``
 (:mod:`jaxauv.docs`) generates the results pages from them, with the 95% intervals computed from
@@ -49,6 +50,8 @@ COMMON_FIELDS = ("kind", "name", "command", "commit", "machine", "date", "wall_s
 COORDINATES = ("algo", "scenario", "current", "reward", "budget", "layout", "config")
 #: the per-seed values of one policy in a learning cell
 POLICY_FIELDS = ("seeds", "accuracy", "distance_error_m", "arrival_step")
+#: what a tuning summary holds besides its coordinates
+TUNING_FIELDS = ("grid", "scores", "selected", "tuning_seeds", "report_seeds")
 #: the reference policies every learning cell carries beside the learned one
 REFERENCES = ("scripted", "random")
 
@@ -134,15 +137,31 @@ def layout_of(cfg: TrainConfig) -> dict[str, Any]:
     """Parameter sharing and the centralised critic's input of ``cfg``'s algorithm."""
     algo = cfg.algo
     return {"share_actor": bool(algo.share_actor or algo.on_policy),
-            "share_critic": bool(algo.share_critic),
-            "critic_state": algo.critic_state if algo.name == "mappo" else None}
+            "share_critic": bool(algo.share_critic or algo.on_policy),
+            "critic_state": algo.critic_state}
 
 
-def config_of(cfg: TrainConfig, lr: float, tau: float) -> dict[str, Any]:
-    """The member's learning rate and tau, and every field where ``cfg`` departs from its
-    budget's defaults for its algorithm (top-level and ``algo.`` fields; ``sweep`` left out)."""
+def update_cost(cfg: TrainConfig) -> dict[str, int]:
+    """What one gradient update of ``cfg``'s algorithm spends: ``critic_steps`` (critic
+    optimiser steps) and ``samples`` (transitions drawn). DSBM's update steps on D1 and on
+    D2, its top half (with ``resample``); MAPPO's is one PPO update (epochs x minibatches over
+    the rollout); the other algorithms take one critic step on one batch (MATD3's twins share
+    one optimiser step)."""
+    algo = cfg.algo
+    if algo.on_policy:
+        return {"critic_steps": algo.ppo_epochs * algo.num_minibatches,
+                "samples": algo.ppo_epochs * cfg.update_every * cfg.num_envs}
+    if algo.name == "dsbm" and algo.resample:
+        return {"critic_steps": 2, "samples": algo.batch_size + algo.batch_size // 2}
+    return {"critic_steps": 1, "samples": algo.batch_size}
+
+
+def config_of(cfg: TrainConfig, configuration: Mapping[str, float]) -> dict[str, Any]:
+    """The member's hyperparameters (``configuration``: lr, tau and any swept knobs), and every
+    field where ``cfg`` departs from its budget's defaults for its algorithm (top-level and
+    ``algo.`` fields; ``sweep`` left out)."""
     # the members' values are float32 leaves: record them as the decimals they were given as
-    out: dict[str, Any] = {"lr": float(f"{float(lr):.6g}"), "tau": float(f"{float(tau):.6g}")}
+    out: dict[str, Any] = {k: float(f"{float(v):.6g}") for k, v in configuration.items()}
     name = budget_of(cfg)
     if name == "custom":
         return out
@@ -153,7 +172,7 @@ def config_of(cfg: TrainConfig, lr: float, tau: float) -> dict[str, Any]:
         if getattr(cfg, f.name) != getattr(base, f.name):
             out[f.name] = _plain(getattr(cfg, f.name))
     for f in dataclasses.fields(type(cfg.algo)):
-        if f.name not in ("lr", "tau") and getattr(cfg.algo, f.name) != getattr(base.algo, f.name):
+        if f.name not in out and getattr(cfg.algo, f.name) != getattr(base.algo, f.name):
             out[f"algo.{f.name}"] = _plain(getattr(cfg.algo, f.name))
     if cfg.hsarl != base.hsarl:
         out["hsarl"] = _plain(dataclasses.asdict(cfg.hsarl))
@@ -190,10 +209,11 @@ def policy_values(seeds: Sequence[int], accuracy: Sequence[float],
 
 
 def learning_summaries(run_dir: str | Path, label: str = "") -> list[dict[str, Any]]:
-    """The learning summaries of a finished run directory, one per (lr, tau) of its sweep.
+    """The learning summaries of a finished run directory, one per configuration of its sweep
+    (lr, tau and swept knobs).
 
-    Read from the run's own files: ``config.json``, ``metrics.npz`` (the members' seeds, lr and
-    tau), ``evaluation.json`` (the trainer's final evaluation of the learned, scripted and
+    Read from the run's own files: ``config.json``, ``metrics.npz`` (the members' seeds, lr,
+    tau and ``knob_*`` columns), ``evaluation.json`` (the trainer's final evaluation of the learned, scripted and
     random policies on the same keys) and ``provenance.json`` (command, commit, machine, date,
     wall time, peak memory of the training process; ``None`` fields where it is missing).
     ``label`` is appended to the names (e.g. an ablation).
@@ -204,25 +224,30 @@ def learning_summaries(run_dir: str | Path, label: str = "") -> list[dict[str, A
     cfg = TrainConfig.from_dict(json.loads((run_dir / "config.json").read_text()))
     evaluation = json.loads((run_dir / "evaluation.json").read_text())
     with np.load(run_dir / "metrics.npz") as data:
-        seeds, lrs, taus = data["seed"], data["lr"], data["tau"]
+        seeds = data["seed"]
+        columns = {"lr": data["lr"], "tau": data["tau"],
+                   **{k[len("knob_"):]: data[k] for k in data.files if k.startswith("knob_")}}
     prov_path = run_dir / "provenance.json"
     prov = json.loads(prov_path.read_text()) if prov_path.exists() else \
         {name: None for name in COMMON_FIELDS[2:]}
-    groups: dict[tuple[float, float], list[int]] = {}
-    for member, key in enumerate(zip(lrs.tolist(), taus.tolist(), strict=True)):
-        groups.setdefault(key, []).append(member)
+    swept = ["lr", "tau", *(name for name, _ in cfg.sweep.knobs)]
+    groups: dict[tuple[float, ...], list[int]] = {}
+    for member in range(len(seeds)):
+        groups.setdefault(tuple(float(columns[k][member]) for k in columns), []).append(member)
     reward, budget_name = reward_of(cfg), budget_of(cfg)
     out = []
-    for (lr, tau), members in groups.items():
-        suffix = "_".join(p for p in (label, f"lr{lr:g}_tau{tau:g}" if len(groups) > 1 else "")
-                          if p)
+    for values, members in groups.items():
+        configuration = dict(zip(columns, values, strict=True))
+        tag = "_".join(f"{k}{configuration[k]:g}" for k in swept if k in configuration)
+        suffix = "_".join(p for p in (label, tag if len(groups) > 1 else "") if p)
         cell = {"kind": "learning",
                 "name": cell_name("learning", cfg.algo.name, cfg.scenario, cfg.current, reward,
                                   budget_name, suffix),
                 **{k: prov.get(k) for k in COMMON_FIELDS[2:]},
                 "algo": cfg.algo.name, "scenario": cfg.scenario, "current": cfg.current,
                 "reward": reward, "budget": budget_name, "layout": layout_of(cfg),
-                "config": config_of(cfg, lr, tau), "eval_episodes": cfg.eval_envs,
+                "config": config_of(cfg, configuration), "update": update_cost(cfg),
+                "eval_episodes": cfg.eval_envs,
                 "episode_length": cfg.episode_length}
         for prefix, name in (("", None), ("scripted_", "scripted"), ("random_", "random")):
             values = policy_values(seeds[members],
@@ -235,6 +260,28 @@ def learning_summaries(run_dir: str | Path, label: str = "") -> list[dict[str, A
                 cell[name] = values
         out.append(validate(cell))
     return out
+
+
+def tuning_summary(record: Mapping[str, Any], run_dir: str | Path) -> dict[str, Any]:
+    """The tuning summary of :func:`jaxauv.tune.tune`'s ``record`` (``tuning.json``), with the
+    provenance and coordinates of the tuning sweep in ``run_dir``: ``grid``, ``scores`` (per
+    configuration the tuning seeds' per-seed accuracies), ``selected``, ``tuning_seeds`` and
+    ``report_seeds``."""
+    run_dir = Path(run_dir)
+    cfg = TrainConfig.from_dict(json.loads((run_dir / "config.json").read_text()))
+    prov_path = run_dir / "provenance.json"
+    prov = json.loads(prov_path.read_text()) if prov_path.exists() else \
+        {name: None for name in COMMON_FIELDS[2:]}
+    reward, budget_name = reward_of(cfg), budget_of(cfg)
+    cell = {"kind": "tuning",
+            "name": cell_name("tuning", cfg.algo.name, cfg.scenario, cfg.current, reward,
+                              budget_name),
+            **{k: prov.get(k) for k in COMMON_FIELDS[2:]},
+            "algo": cfg.algo.name, "scenario": cfg.scenario, "current": cfg.current,
+            "reward": reward, "budget": budget_name, "layout": layout_of(cfg),
+            "config": config_of(cfg, {}), "update": update_cost(cfg),
+            **{k: record[k] for k in TUNING_FIELDS}}
+    return validate(cell)
 
 
 def resilience_summary(result: Mapping[str, Any], cfg: TrainConfig, seeds: Sequence[int],
@@ -254,15 +301,16 @@ def resilience_summary(result: Mapping[str, Any], cfg: TrainConfig, seeds: Seque
                                                 setting[policy][score]["members"]])
                                 for score in ("accuracy", "tracked")}}
         settings.append(entry)
-    lrs = sorted(set(cfg.sweep.lr)) or [cfg.algo.lr]
-    taus = sorted(set(cfg.sweep.tau)) or [cfg.algo.tau]
+    # the first configuration of the sweep (resilience runs evaluate one)
+    first = {"lr": (cfg.sweep.lr or (cfg.algo.lr,))[0], "tau": (cfg.sweep.tau or (cfg.algo.tau,))[0],
+             **{name: values[0] for name, values in cfg.sweep.knobs}}
     cell = {"kind": "resilience",
             "name": cell_name("resilience", cfg.algo.name, cfg.scenario, cfg.current, reward,
                               budget_name, suffix),
             **provenance(command, wall_seconds),
             "algo": cfg.algo.name, "scenario": cfg.scenario, "current": cfg.current,
             "reward": reward, "budget": budget_name, "layout": layout_of(cfg),
-            "config": config_of(cfg, lrs[0], taus[0]),
+            "config": config_of(cfg, first),
             "trained_under_hsarl": bool(result["trained_under_hsarl"]),
             "critic_scope": result["critic_scope"], "eval_episodes": result["num_envs"],
             "settings": settings}
@@ -287,8 +335,12 @@ def validate(cell: Mapping[str, Any]) -> dict[str, Any]:
     missing = [f for f in COMMON_FIELDS if f not in cell]
     if cell.get("kind") not in KINDS:
         raise ValueError(f"summary kind={cell.get('kind')!r} is invalid: must be one of {KINDS}")
-    if cell["kind"] in ("learning", "resilience"):
+    if cell["kind"] in ("learning", "resilience", "tuning"):
         missing += [f for f in COORDINATES if f not in cell]
+    if cell["kind"] == "tuning":
+        missing += [f for f in TUNING_FIELDS if f not in cell]
+        if "tuning_seeds" in cell and set(cell["tuning_seeds"]) & set(cell.get("report_seeds", [])):
+            raise ValueError(f"summary {cell.get('name')}: tuning and report seeds overlap")
     if cell["kind"] == "learning":
         missing += [f for f in POLICY_FIELDS if f not in cell]
         for ref in REFERENCES:

@@ -30,6 +30,7 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec, SingleDeviceShardin
 
 from jaxauv import distributed
 from jaxauv.algos import REGISTRY, Algorithm, EnvSpec, HParams, Transition
+from jaxauv.algos.common import hparams_of
 from jaxauv.config import SMOKE_NOTE, TrainConfig
 from jaxauv.env import LogWrapper, VecEnv, world_state, world_state_dim
 from jaxauv.env.observation import POSITION_SCALE
@@ -240,8 +241,7 @@ def make_train(cfg: TrainConfig) -> Trainer:
         return {"distance": record["distance"], "alive": record["alive"],
                 "return": record["reward"].sum(1)}
 
-    hp = HParams(lr=jnp.float32(cfg.algo.lr), tau=jnp.float32(cfg.algo.tau))
-    return Trainer(init, chunk, train, evaluate, hp)
+    return Trainer(init, chunk, train, evaluate, hparams_of(cfg.algo))
 
 
 # ------------------------------------------------------------------------------ sweeps
@@ -249,29 +249,41 @@ def make_train(cfg: TrainConfig) -> Trainer:
 class Members:
     """The members of a sweep, in the order of the vmapped axis (seeds vary fastest)."""
 
-    seed: np.ndarray  # int [M] seed index
+    seed: np.ndarray  # int [M] seed number
     lr: np.ndarray  # float32 [M]
     tau: np.ndarray  # float32 [M]
+    knobs: dict[str, np.ndarray] = dataclasses.field(default_factory=dict)  # float32 [M] each
 
     def __len__(self) -> int:
         return len(self.seed)
+
+    def configuration(self, k: int) -> dict[str, float]:
+        """Member ``k``'s hyperparameters: ``{"lr", "tau", knob: value}``."""
+        return {"lr": float(self.lr[k]), "tau": float(self.tau[k]),
+                **{name: float(values[k]) for name, values in self.knobs.items()}}
 
 
 def sweep_members(cfg: TrainConfig) -> tuple[Members, jax.Array, HParams]:
     """Members, their keys (uint32 ``[M, 2]``) and :class:`HParams` (leaves ``[M]``).
 
-    The same seed gets the same key whatever its hyperparameters (common random numbers).
+    Members run every combination of ``sweep.lr x sweep.tau x`` the knobs' values, each on
+    seeds ``sweep.seed .. sweep.seed + seeds - 1``. The same seed gets the same key whatever
+    its hyperparameters (common random numbers).
     """
-    lrs = cfg.sweep.lr or (cfg.algo.lr,)
-    taus = cfg.sweep.tau or (cfg.algo.tau,)
-    grid = [(lr, tau, s) for lr, tau in itertools.product(lrs, taus)
-            for s in range(cfg.sweep.seeds)]
-    members = Members(np.asarray([g[2] for g in grid]), np.asarray([g[0] for g in grid],
-                                                                    np.float32),
-                      np.asarray([g[1] for g in grid], np.float32))
-    base = jax.random.PRNGKey(cfg.sweep.seed)
+    defaults = hparams_of(cfg.algo)
+    axes = [tuple(cfg.sweep.lr) or (cfg.algo.lr,), tuple(cfg.sweep.tau) or (cfg.algo.tau,)]
+    swept = dict(cfg.sweep.knobs)
+    names = list(defaults.knobs)
+    axes += [tuple(swept.get(name, (float(defaults.knobs[name]),))) for name in names]
+    seeds = range(cfg.sweep.seed, cfg.sweep.seed + cfg.sweep.seeds)
+    grid = [(*values, s) for values in itertools.product(*axes) for s in seeds]
+    column = lambda i: np.asarray([g[i] for g in grid], np.float32)  # noqa: E731
+    members = Members(np.asarray([g[-1] for g in grid]), column(0), column(1),
+                      {name: column(2 + i) for i, name in enumerate(names)})
+    base = jax.random.PRNGKey(0)
     keys = jax.vmap(lambda s: jax.random.fold_in(base, s))(jnp.asarray(members.seed))
-    return members, keys, HParams(lr=jnp.asarray(members.lr), tau=jnp.asarray(members.tau))
+    return members, keys, HParams(lr=jnp.asarray(members.lr), tau=jnp.asarray(members.tau),
+                                  knobs={n: jnp.asarray(v) for n, v in members.knobs.items()})
 
 
 def member_sharding(num_members: int, devices: list | None = None) -> NamedSharding:
@@ -529,7 +541,8 @@ def write_results(results: Results, out: Path, wall_seconds: float | None = None
 
     mem, metrics = results.members, results.metrics
     np.savez(out / "metrics.npz", seed=mem.seed, lr=mem.lr, tau=mem.tau,
-             iteration=np.arange(results.config.num_iterations), **metrics)
+             iteration=np.arange(results.config.num_iterations),
+             **{f"knob_{name}": values for name, values in mem.knobs.items()}, **metrics)
     iters = results.config.num_iterations
     names = tuple(metrics)
     with open(out / "metrics.csv", "w") as f:

@@ -113,9 +113,9 @@ def test_budget_reward_and_config_coordinates():
     import dataclasses
     cfg = budget("small", algo="maddpg", precision_weight=0.0)
     assert summary.budget_of(cfg) == "small" and summary.reward_of(cfg) == "paper"
-    assert summary.config_of(cfg, 1e-3, 0.01) == {"lr": 1e-3, "tau": 0.01,
-                                                  "precision_weight": 0.0}
+    assert summary.config_of(cfg, {"lr": 1e-3, "tau": 0.01}) == {
+        "lr": 1e-3, "tau": 0.01, "precision_weight": 0.0}
     custom = dataclasses.replace(cfg, total_steps=1234)
     assert summary.budget_of(custom) == "custom"
     tuned = dataclasses.replace(cfg, algo=dataclasses.replace(cfg.algo, batch_size=64))
-    assert summary.config_of(tuned, 1e-3, 0.01)["algo.batch_size"] == 64
+    assert summary.config_of(tuned, {"lr": 1e-3, "tau": 0.01})["algo.batch_size"] == 64

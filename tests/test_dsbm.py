@@ -9,7 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from jaxauv.algos import common, dsbm
-from jaxauv.algos.common import EnvSpec, HParams, Transition
+from jaxauv.algos.common import EnvSpec, Transition, hparams_of
 from jaxauv.config import AlgoConfig
 
 N = 6
@@ -144,7 +144,7 @@ def tiny_dsbm():
                      share_actor=False, share_critic=False)
     spec = EnvSpec(num_agents=4, obs_dim=5, num_actions=7)
     algo = dsbm.make_dsbm(cfg, spec, total_steps=100)
-    hp = HParams(jnp.float32(1e-2), jnp.float32(0.5))
+    hp = hparams_of(cfg).replace(lr=jnp.float32(1e-2), tau=jnp.float32(0.5))
     state = jax.jit(algo.init)(jax.random.PRNGKey(0), hp)
     items = Transition(jax.random.normal(jax.random.PRNGKey(1), (32, 4, 5)),
                        jax.random.randint(jax.random.PRNGKey(2), (32, 4), 0, 7),
@@ -249,7 +249,7 @@ def test_local_scope_selects_within_the_samples_formation():
         assert not np.asarray(sel.remaining)[~scope].any()
     cfg = AlgoConfig(critic_scope="local", batch_size=8, buffer_size=64, min_buffer=8)
     algo = dsbm.make_dsbm(cfg, EnvSpec(6, 5, 7), 10)  # no ObservationLayout needed
-    hp = HParams(lr=jnp.float32(1e-3), tau=jnp.float32(0.01))
+    hp = hparams_of(cfg).replace(lr=jnp.float32(1e-3), tau=jnp.float32(0.01))
     state = algo.init(jax.random.PRNGKey(0), hp)
     items = Transition(jax.random.normal(jax.random.PRNGKey(1), (16, 6, 5)),
                        jnp.zeros((16, 6), jnp.int32), -jnp.ones((16, 6)),

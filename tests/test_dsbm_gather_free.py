@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from jaxauv.algos import dsbm
-from jaxauv.algos.common import EnvSpec, HParams, Transition
+from jaxauv.algos.common import EnvSpec, Transition, hparams_of
 from jaxauv.config import budget
 from jaxauv.hsarl import critic_mask
 
@@ -132,7 +132,7 @@ def test_chained_updates_match_the_indexed_form(monkeypatch, failed):
     with the gather-free critic as with the reference (swapped in through the module)."""
     cfg = dataclasses.replace(SMOKE, buffer_size=128)
     spec = EnvSpec(4, 9, A)
-    hp = HParams(jnp.float32(cfg.lr), jnp.float32(cfg.tau))
+    hp = hparams_of(cfg)
     items = buffer_items(jax.random.PRNGKey(3), 128, spec.num_agents, spec.obs_dim, failed)
     keys = jax.random.split(jax.random.PRNGKey(4), 16)
 

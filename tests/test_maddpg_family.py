@@ -8,13 +8,19 @@ import numpy as np
 import pytest
 
 from jaxauv.algos import common, maddpg, maddpg_sac, matd3
-from jaxauv.algos.common import EnvSpec, HParams, Transition
+from jaxauv.algos.common import EnvSpec, HParams, Transition, hparams_of
 from jaxauv.config import AlgoConfig, algo_config
 
 SPEC = EnvSpec(num_agents=3, obs_dim=4, num_actions=7)
-# per-agent actors (stacked [N]): several tests give each agent its own constant output
-TINY = {"batch_size": 16, "buffer_size": 64, "min_buffer": 16, "hidden": 16, "share_actor": False}
-HP = HParams(jnp.float32(1e-2), jnp.float32(0.5))
+# per-agent actors and critics (stacked [N]): several tests give each agent its own constant
+# output
+TINY = {"batch_size": 16, "buffer_size": 64, "min_buffer": 16, "hidden": 16, "share_actor": False,
+        "share_critic": False}
+
+
+def hp(name: str) -> HParams:
+    """``name``'s hyperparameter leaves (its tunable knobs at their defaults), lr 1e-2, tau 0.5."""
+    return hparams_of(algo_config(name)).replace(lr=jnp.float32(1e-2), tau=jnp.float32(0.5))
 BUILDERS = {"maddpg": maddpg.make_maddpg, "matd3": matd3.make_matd3,
             "maddpg_sac": maddpg_sac.make_maddpg_sac}
 
@@ -60,7 +66,7 @@ def tiny():
     def get(name):
         if name not in cache:
             algo = BUILDERS[name](_cfg(name), SPEC, total_steps=100)
-            state = algo.init(jax.random.PRNGKey(0), HP)
+            state = algo.init(jax.random.PRNGKey(0), hp(name))
             cache[name] = (algo, jax.jit(algo.update), state, algo.observe(state, _batch(32)))
         return cache[name]
 
@@ -72,9 +78,12 @@ def test_centralised_critic_sees_every_agents_observation_and_action(tiny):
     ac, params = _ac("maddpg"), tiny("maddpg")[2].critic
     batch = _batch(2)
     actions = jax.nn.one_hot(batch.actions, 7)
-    x = maddpg.centralised_input(batch.obs, actions)
-    np.testing.assert_array_equal(x, jnp.concatenate([batch.obs.reshape(2, -1),
-                                                      actions.reshape(2, -1)], -1))
+    # every per-AUV critic reads all observations, then all actions, in index order
+    x = jnp.concatenate([common.critic_observations(batch.obs, None, "observations", False),
+                         common.critic_actions(actions, False)], -1)
+    for i in range(3):
+        np.testing.assert_array_equal(x[:, i], jnp.concatenate([batch.obs.reshape(2, -1),
+                                                                actions.reshape(2, -1)], -1))
     q = ac.q(params, batch.obs, actions)
     assert q.shape == (2, 3)
     for j in range(3):
@@ -111,20 +120,24 @@ def test_twin_target_is_reward_plus_discounted_min_of_twins(tiny):
     np.testing.assert_allclose(y, expected, rtol=1e-6, atol=1e-6)
 
 
-def test_discrete_smoothing_keeps_one_hot_actions_and_swaps_at_the_rate(tiny):
-    # a near-deterministic target actor (always action 0); 30% of its actions get replaced
-    cfg = algo_config("matd3", **TINY, target_noise=0.3)
-    ac = maddpg.ActorCritic(cfg, SPEC, 100)
+def test_smoothing_swaps_only_the_own_target_action_at_the_rate(tiny):
+    # a near-deterministic target actor (always action 0); 30% of the own actions get replaced
+    ac = _ac("matd3")
     actor = _constant_output(tiny("matd3")[2].actor,
                              jnp.broadcast_to(jnp.asarray([50.0] + [0.0] * 6), (3, 7)))
     obs = jax.random.normal(jax.random.PRNGKey(5), (4000, 3, 4))
-    smoothed = np.asarray(matd3.smoothed_target_actions(ac, actor, obs, jax.random.PRNGKey(6)))
+    smoothed = np.asarray(matd3.smoothed_target_actions(ac, actor, obs, jax.random.PRNGKey(6),
+                                                        0.3))
+    assert smoothed.shape == (3, 4000, 3, 7)  # [critic, sample, agent, action]
     # every row is exactly one-hot: the critics are never queried off the actions they learn on
     assert set(np.unique(smoothed)) == {0.0, 1.0} and np.all(smoothed.sum(-1) == 1.0)
-    chosen = smoothed.argmax(-1)
+    chosen = smoothed.argmax(-1)  # [critic, sample, agent]
+    own = chosen[np.arange(3), :, np.arange(3)]  # [critic, sample]: critic i's agent i
     # P(action != 0) = 0.3 * 6/7 (a random swap can draw action 0 again): binomial, 12000 draws
-    assert abs(float(np.mean(chosen != 0)) - 0.3 * 6 / 7) < 0.015
-    counts = np.bincount(chosen[chosen != 0], minlength=7)[1:]
+    assert abs(float(np.mean(own != 0)) - 0.3 * 6 / 7) < 0.015
+    others = chosen.transpose(0, 2, 1)[~np.eye(3, dtype=bool)]  # [critic, agent != critic]
+    assert (others == 0).all()
+    counts = np.bincount(own[own != 0], minlength=7)[1:]
     assert counts.min() > 0.8 * counts.mean()  # the swaps are uniform over the other actions
     unsmoothed = matd3.smooth_one_hot(jax.random.PRNGKey(1), jnp.eye(7), 0.0)
     np.testing.assert_array_equal(unsmoothed, np.eye(7))
@@ -133,7 +146,7 @@ def test_discrete_smoothing_keeps_one_hot_actions_and_swaps_at_the_rate(tiny):
 def test_actor_and_targets_change_only_every_policy_delay_updates(tiny):
     _, update, _, state = tiny("matd3")  # policy_delay=3
     for t in range(1, 7):
-        new, metrics = update(state, jax.random.PRNGKey(10 + t), HP)
+        new, metrics = update(state, jax.random.PRNGKey(10 + t), hp("matd3"))
         delayed = t % 3 == 0
         assert _changed(new.critic, state.critic), "the twin critics learn every update"
         assert _changed(new.actor, state.actor) == delayed, t
@@ -163,7 +176,7 @@ def test_temperature_moves_toward_the_target_entropy(tiny):
     target = 0.5 * np.log(7)  # the default target_entropy_ratio
     for bias, direction in ((jnp.zeros(7), -1.0), (jnp.asarray([30.0] + [0.0] * 6), 1.0)):
         policy = state.replace(actor=_constant_output(state.actor, jnp.broadcast_to(bias, (3, 7))))
-        new, metrics = update(policy, jax.random.PRNGKey(11), HP)
+        new, metrics = update(policy, jax.random.PRNGKey(11), hp("maddpg_sac"))
         entropy = float(metrics["entropy"])
         assert (entropy - target) * direction < 0, "uniform is above the target, peaked below"
         step = np.asarray(new.log_alpha - policy.log_alpha)
@@ -176,9 +189,9 @@ def test_temperature_moves_toward_the_target_entropy(tiny):
 def test_one_jitted_update_learns_and_skips_until_min_buffer(tiny, name):
     algo, update, empty, full = tiny(name)
     small = algo.observe(empty, _batch(8))
-    skipped, zeros = update(small, jax.random.PRNGKey(5), HP)
+    skipped, zeros = update(small, jax.random.PRNGKey(5), hp(name))
     assert int(skipped.updates) == 0 and all(float(v) == 0.0 for v in zeros.values())
-    new, metrics = update(full, jax.random.PRNGKey(5), HP)
+    new, metrics = update(full, jax.random.PRNGKey(5), hp(name))
     assert set(metrics) == set(zeros) and {"critic_loss", "actor_loss", "q_mean"} <= set(metrics)
     assert int(new.updates) == 1 and float(metrics["critic_loss"]) > 0
     assert all(bool(jnp.isfinite(v)) for v in metrics.values())
@@ -216,7 +229,7 @@ def test_shared_actor_serves_every_agent(name):
 
     cfg = algo_config(name, **{**TINY, "share_actor": True})
     algo = REGISTRY[name](cfg, SPEC, 100)
-    state = algo.init(jax.random.PRNGKey(0), HP)
+    state = algo.init(jax.random.PRNGKey(0), hp(name))
     assert all(leaf.shape[0] != SPEC.num_agents for leaf in jax.tree.leaves(state.actor)), \
         "no per-agent stack"
     obs = jax.random.normal(jax.random.PRNGKey(1), (64, SPEC.num_agents, SPEC.obs_dim))
@@ -241,7 +254,13 @@ def test_shared_critic_input_puts_the_own_agent_first_in_both_action_forms():
     batch = _batch(2)
     actions = jax.nn.one_hot(batch.actions, 7)
     obs = np.asarray(batch.obs)
-    x = np.asarray(maddpg.shared_critic_input(batch.obs, actions))
+
+    def shared_input(acts):
+        return np.asarray(jnp.concatenate([
+            common.critic_observations(batch.obs, None, "observations", True),
+            common.critic_actions(acts, True)], -1))
+
+    x = shared_input(actions)
     assert x.shape == (2, 3, 3 * 4 + 3 * 7)
     for i in range(3):
         order = [(i + j) % 3 for j in range(3)]
@@ -249,12 +268,24 @@ def test_shared_critic_input_puts_the_own_agent_first_in_both_action_forms():
         np.testing.assert_array_equal(x[:, i, 12:], np.asarray(actions)[:, order].reshape(2, -1))
     # critic-specific joint actions [N, B, N, A]: critic i reads actions[i], ordered for i
     per_critic = maddpg.policy_action_inputs(jnp.full((2, 3, 7), 0.5), actions)
-    y = np.asarray(maddpg.shared_critic_input(batch.obs, per_critic))
+    y = shared_input(per_critic)
     for i in range(3):
         order = [(i + j) % 3 for j in range(3)]
         np.testing.assert_array_equal(y[:, i, 12:], np.asarray(per_critic[i])[:, order]
                                       .reshape(2, -1))
         assert (y[:, i, 12:19] == 0.5).all(), "the own (relaxed) action in slot 0"
+
+
+def test_critic_states_read_the_world_state_and_the_own_observation():
+    obs = jax.random.normal(jax.random.PRNGKey(0), (2, 3, 4))
+    world = jax.random.normal(jax.random.PRNGKey(1), (2, 5))
+    w = np.asarray(common.critic_observations(obs, world, "world", True))
+    ow = np.asarray(common.critic_observations(obs, world, "own_world", False))
+    for i in range(3):
+        np.testing.assert_array_equal(w[:, i], world)
+        np.testing.assert_array_equal(ow[:, i], np.concatenate([obs[:, i], world], -1))
+    with pytest.raises(ValueError, match="world state"):
+        common.critic_observations(obs, None, "world", True)
 
 
 @pytest.mark.parametrize("name", sorted(BUILDERS))
@@ -274,7 +305,7 @@ def test_shared_critic_is_one_network_equivariant_to_relabelling_agents(name):
     np.testing.assert_allclose(shifted, np.roll(q, 1, 1), rtol=1e-5, atol=1e-6)
     assert not np.allclose(q[:, 0], q[:, 1]), "agents with different inputs get different Q"
     algo = BUILDERS[name](cfg, SPEC, total_steps=100)
-    state = algo.observe(algo.init(jax.random.PRNGKey(0), HP), _batch(32))
-    new, metrics = jax.jit(algo.update)(state, jax.random.PRNGKey(5), HP)
+    state = algo.observe(algo.init(jax.random.PRNGKey(0), hp(name)), _batch(32))
+    new, metrics = jax.jit(algo.update)(state, jax.random.PRNGKey(5), hp(name))
     assert int(new.updates) == 1 and all(bool(jnp.isfinite(v)) for v in metrics.values())
     assert _changed(new.critic, state.critic)

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from jaxauv.algos import mappo
-from jaxauv.algos.common import EnvSpec, HParams, Transition
+from jaxauv.algos.common import EnvSpec, Transition, hparams_of
 from jaxauv.config import algo_config
 from jaxauv.env import world_state_dim
 
@@ -151,7 +151,7 @@ def tiny():
     cfg = algo_config("mappo", hidden=16, ppo_epochs=2, num_minibatches=2,
                       critic_state="observations")
     algo = mappo.make_mappo(cfg, EnvSpec(N, D, 7), 100, num_envs=E, rollout_length=T)
-    hp = HParams(jnp.float32(1e-2), jnp.float32(0.5))
+    hp = hparams_of(cfg).replace(lr=jnp.float32(1e-2), tau=jnp.float32(0.5))
     state = jax.jit(algo.init)(jax.random.PRNGKey(0), hp)
     return algo, hp, state, jax.jit(algo.observe), jax.jit(algo.update)
 

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from jaxauv.algos import common, maac, masac
-from jaxauv.algos.common import EnvSpec, HParams, Transition
+from jaxauv.algos.common import EnvSpec, Transition, hparams_of
 from jaxauv.config import algo_config, budget
 
 SPEC = EnvSpec(num_agents=3, obs_dim=5, num_actions=7)
@@ -142,7 +142,7 @@ def updated(request):
     name = request.param
     cfg = algo_config(name, batch_size=16, buffer_size=64, min_buffer=16, hidden=16)
     algo = {"masac": masac.make_masac, "maac": maac.make_maac}[name](cfg, SPEC, 100)
-    hp = HParams(jnp.float32(1e-2), jnp.float32(0.5))
+    hp = hparams_of(cfg).replace(lr=jnp.float32(1e-2), tau=jnp.float32(0.5))
     state = jax.jit(algo.init)(jax.random.PRNGKey(0), hp)
     update = jax.jit(algo.update)
     _, skipped = update(state, jax.random.PRNGKey(5), hp)  # empty buffer
@@ -216,7 +216,7 @@ def test_masac_shared_critic_is_one_twin_pair_and_updates():
     cfg = algo_config("masac", batch_size=16, buffer_size=64, min_buffer=16, hidden=16,
                       share_critic=True)
     algo = masac.make_masac(cfg, SPEC, 100)
-    hp = HParams(jnp.float32(1e-2), jnp.float32(0.5))
+    hp = hparams_of(cfg).replace(lr=jnp.float32(1e-2), tau=jnp.float32(0.5))
     state = algo.observe(algo.init(jax.random.PRNGKey(0), hp), _items(32))
     assert all(leaf.shape[0] == 2 and leaf.ndim <= 3 for leaf in jax.tree.leaves(state.critic))
     kernel = state.critic["params"]["Dense_0"]["kernel"]

@@ -61,14 +61,18 @@ def test_final_state_is_the_last_state_before_the_reset(vectorised):
     assert not np.allclose(np.asarray(final.auv_pos), np.asarray(before.auv_pos))
 
 
-def test_critic_state_is_mappos_and_checked():
+def test_critic_state_is_checked_per_algorithm():
     assert algo_config("mappo").validate().critic_state == "world"
     assert algo_config("mappo", critic_state="observations").validate().critic_state == \
         "observations"
     with pytest.raises(ValueError, match="critic_state"):
         algo_config("mappo", critic_state="global").validate()
-    with pytest.raises(ValueError, match="only mappo read it"):
+    with pytest.raises(ValueError, match="dsbm offers"):
         algo_config("dsbm", critic_state="world").validate()
+    with pytest.raises(ValueError, match="mappo offers"):
+        algo_config("mappo", critic_state="own_world").validate()
+    for name in ("maddpg", "matd3", "masac", "maddpg_sac"):
+        assert algo_config(name, critic_state="own_world").validate().critic_state == "own_world"
 
 
 def test_resume_refuses_another_critic_state(tmp_path):

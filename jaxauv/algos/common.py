@@ -43,10 +43,23 @@ class HParams:
     Attributes:
         lr: Adam learning rate of actors and critics (Table 2: 3e-3).
         tau: soft target-update coefficient of Eq. 21 (Table 2: 1e-2).
+        knobs: the algorithm's :data:`jaxauv.config.TUNABLE_KNOBS`, ``{name: float32}``; an
+            algorithm reads these from here, not from its ``AlgoConfig``
+            (:func:`hparams_of` fills them from the config).
     """
 
     lr: jax.Array
     tau: jax.Array
+    knobs: dict[str, jax.Array] = struct.field(default_factory=dict)
+
+
+def hparams_of(cfg: Any) -> HParams:
+    """The :class:`HParams` of ``cfg`` (an ``AlgoConfig``): its lr, tau and tunable knobs."""
+    from jaxauv.config import TUNABLE_KNOBS
+
+    return HParams(lr=jnp.float32(cfg.lr), tau=jnp.float32(cfg.tau),
+                   knobs={name: jnp.float32(getattr(cfg, name))
+                          for name in TUNABLE_KNOBS[cfg.name]})
 
 
 class Transition(NamedTuple):
@@ -158,6 +171,67 @@ def own_first_order(n: int) -> jax.Array:
     return (jnp.arange(n)[:, None] + jnp.arange(n)[None, :]) % n
 
 
+# ------------------------------------------------------------------------------ critic inputs
+def critic_state_dim(spec: EnvSpec, critic_state: str) -> int:
+    """The size of :func:`critic_observations`' rows for ``critic_state`` (see there)."""
+    n, d, w = spec.num_agents, spec.obs_dim, spec.state_dim
+    return {"observations": n * d, "world": w, "own_world": d + w}[critic_state]
+
+
+def critic_observations(obs: jax.Array, state: jax.Array | None, critic_state: str,
+                        shared: bool) -> jax.Array:
+    """What critic ``i`` reads besides the actions (``AlgoConfig.critic_state``), ``[B, N, F]``.
+
+    Args:
+        obs: ``[B, N, D]``; state: ``[B, W]`` the world state (``None`` unless needed).
+        critic_state: ``"observations"``: every AUV's observation, agent ``i``'s first and the
+            others in cyclic order when the critic is ``shared`` (:func:`own_first`), in index
+            order otherwise; ``"world"``: the world state; ``"own_world"``: ``[o_i, world]``.
+    """
+    b, n, _ = obs.shape
+    if critic_state == "observations":
+        if shared:
+            return own_first(obs).reshape(b, n, -1)
+        return jnp.broadcast_to(obs.reshape(b, 1, -1), (b, n, obs.shape[1] * obs.shape[2]))
+    if state is None:
+        raise ValueError(f"critic_state={critic_state!r} needs the world state of the batch")
+    world = jnp.broadcast_to(state[:, None, :], (b, n, state.shape[-1]))
+    if critic_state == "world":
+        return world
+    if critic_state == "own_world":
+        return jnp.concatenate([obs, world], -1)
+    raise ValueError(f"critic_state={critic_state!r} is invalid")
+
+
+def needs_world_state(critic_state: str, spec: EnvSpec) -> bool:
+    """Whether a critic reading ``critic_state`` needs the transitions' world states (then
+    ``Algorithm.world_state`` is set and the buffer stores them); raises ``ValueError`` when the
+    environment has none."""
+    if critic_state == "observations":
+        return False
+    if spec.state_dim < 1:
+        raise ValueError(f"critic_state={critic_state!r} needs the environment's world-state "
+                         f"size (EnvSpec.state_dim), got {spec.state_dim}")
+    return True
+
+
+def critic_actions(actions: jax.Array, shared: bool) -> jax.Array:
+    """The joint action critic ``i`` reads, ``[B, N, N A]``: from ``actions [B, N, A]`` (every
+    critic sees them) or ``[N, B, N, A]`` (critic ``i`` sees ``actions[i]``), agent ``i``'s
+    action first and the others in cyclic order for a ``shared`` critic, in index order
+    otherwise."""
+    if actions.ndim == 3:
+        b, n, _ = actions.shape
+        if shared:
+            return own_first(actions).reshape(b, n, -1)
+        return jnp.broadcast_to(actions.reshape(b, 1, -1), (b, n, n * actions.shape[-1]))
+    n, b = actions.shape[:2]
+    if shared:  # out[b, i, j] = actions[i, b, (i + j) % N]
+        acts = jnp.moveaxis(actions[jnp.arange(n)[:, None], :, own_first_order(n)], 2, 0)
+        return acts.reshape(b, n, -1)
+    return jnp.moveaxis(actions, 0, 1).reshape(b, n, -1)
+
+
 # ------------------------------------------------------------------------------ replay buffer
 @struct.dataclass
 class ReplayBuffer:
@@ -219,12 +293,47 @@ def soft_update(target: PyTree, online: PyTree, tau: jax.Array | float) -> PyTre
     return jax.tree.map(lambda t, o: tau * o + (1.0 - tau) * t, target, online)
 
 
-def make_optimizer(max_grad_norm: float) -> optax.GradientTransformation:
-    """Adam direction (with global-norm clipping when ``max_grad_norm > 0``), without the
-    learning-rate scaling: :func:`apply_updates` multiplies by the traced learning rate."""
+#: how many leading axes of a network's parameters stack independent networks: an int for the
+#: whole pytree, or ``{top-level key: int}`` for a dict of parts stacked differently
+Stacking = int | dict[str, int]
+
+
+def clip_by_network_norm(grads: PyTree, max_norm: float | jax.Array, stacked: int) -> PyTree:
+    """Scale each network's gradient to norm ``<= max_norm`` on its own: the leading
+    ``stacked`` axes of every leaf index independent networks (``[N]`` agents, ``[2, N]`` twins
+    and agents, 0 for one network), and the norm of network ``k`` is over its leaves' entries
+    ``[k, ...]`` only, so one AUV's large gradient does not shrink another's step."""
+    leaves = jax.tree.leaves(grads)
+    if not leaves:
+        return grads
+    squares = sum(jnp.sum(jnp.square(g), axis=tuple(range(stacked, g.ndim))) for g in leaves)
+    norm = jnp.sqrt(squares)
+    scale = jnp.where(norm > max_norm, max_norm / jnp.maximum(norm, 1e-12), 1.0)
+    return jax.tree.map(lambda g: g * scale.reshape(scale.shape + (1,) * (g.ndim - stacked)),
+                        grads)
+
+
+def clip_per_network(max_norm: float, stacked: Stacking = 0) -> optax.GradientTransformation:
+    """:func:`clip_by_network_norm` as an optax transformation (``stacked`` per top-level key
+    when a dict: e.g. DSBM's ``{"heads": 1, "f": 0}``, stacked heads and one feature map)."""
+
+    def update(updates, state, params=None):
+        del params
+        if isinstance(stacked, dict):
+            return {k: clip_by_network_norm(v, max_norm, stacked[k])
+                    for k, v in updates.items()}, state
+        return clip_by_network_norm(updates, max_norm, stacked), state
+
+    return optax.GradientTransformation(lambda params: optax.EmptyState(), update)
+
+
+def make_optimizer(max_grad_norm: float, stacked: Stacking = 0) -> optax.GradientTransformation:
+    """Adam direction (with per-network norm clipping when ``max_grad_norm > 0``, see
+    :func:`clip_per_network`), without the learning-rate scaling: :func:`apply_updates`
+    multiplies by the traced learning rate."""
     adam = optax.scale_by_adam()
     if max_grad_norm > 0:
-        return optax.chain(optax.clip_by_global_norm(max_grad_norm), adam)
+        return optax.chain(clip_per_network(max_grad_norm, stacked), adam)
     return adam
 
 

@@ -16,8 +16,10 @@ A MADDPG-style actor-critic over the 7 discrete actions, read top to bottom:
    For each sample and each critic ``i``:
    * the best AUV of the round is the one with the highest reward (Eq. 15) *before* the action:
      the reward of the sample's previous step (``AlgoConfig.best_auv="previous"``, default), so
-     the critic's inputs do not carry the outcome of ``a``; ``"outcome"`` uses the sample's own
-     post-step reward, Eq. 15 read literally, as an ablation (:func:`selection_rewards`);
+     the critic's inputs do not carry the outcome of ``a``; ``"measured"`` ranks by minus each
+     AUV's own measured distance error instead (from its observation's sonar echo, an input
+     every critic has; the rewards come from true positions); ``"outcome"`` uses the sample's
+     own post-step reward, Eq. 15 read literally, as an ablation (:func:`selection_rewards`);
    * the selected set ``AUV_ad`` has the fixed size 3 so shapes are static: ``[i, best, one
      random]`` when ``i`` is not the best, ``[i, two random]`` when it is (Eq. 16: the random ones
      come from ``R*``, the AUVs other than the best, and never repeat ``i``); ``i``'s own
@@ -47,7 +49,9 @@ A MADDPG-style actor-critic over the 7 discrete actions, read top to bottom:
    highest team reward (mean or sum over AUVs). The actors are then updated on ``D1``
    (Eq. 23) and all targets soft-updated (Eq. 21).
 
-Adam with global-norm clipping; the learning rate and tau are traced :class:`HParams` leaves.
+Adam with gradient clipping per network (each stacked actor or critic head on its own, the
+shared feature map as one); the learning rate, tau and ``weight_temperature`` are traced
+:class:`HParams` leaves.
 """
 
 from __future__ import annotations
@@ -184,12 +188,39 @@ def static_selection(i: jax.Array | int, scope: jax.Array) -> Selection:
                      jnp.zeros((), bool), remaining, remaining.astype(jnp.float32) / count)
 
 
-def selection_rewards(batch: Transition, best_auv: str) -> tuple[jax.Array, jax.Array]:
-    """The rewards that rank the AUVs (Eq. 15) and weight them (Eq. 50) for ``Q(o, a)`` and for
-    the target's ``Q(o', a')``, ``[B, N]`` each.
+#: the tracking distance d_be the measured ranking scores against (m; paper Table 2: 80 m, the
+#: environment's ``EnvParams.best_track_distance``)
+TRACK_DISTANCE_M = 80.0
+#: the error given to an AUV whose sonar does not detect its target (m): ranks it last
+UNDETECTED_ERROR_M = 1e4
+
+
+def measured_errors(obs: jax.Array, layout) -> jax.Array:
+    """Each AUV's own measured distance error ``|d - d_be|`` in m, ``obs [..., N, D] ->
+    [..., N]``: ``d`` is the range of the target flagged is-my-target in the observation's
+    ``targets`` block (the sonar echo: relative position in km, detected flag, is-my-target
+    flag; present in both observation layouts), :data:`UNDETECTED_ERROR_M` when undetected."""
+    from jaxauv.env.observation import POSITION_SCALE, TARGET_FIELDS
+
+    targets = obs[..., layout.slice("targets")]
+    targets = targets.reshape(*targets.shape[:-1], layout.num_targets, TARGET_FIELDS)
+    mine = targets[..., 7] > 0.5
+    seen = mine & (targets[..., 6] > 0.5)
+    distance = jnp.linalg.norm(targets[..., :3], axis=-1) * POSITION_SCALE  # [..., N, M]
+    error = jnp.where(seen, jnp.abs(distance - TRACK_DISTANCE_M), UNDETECTED_ERROR_M)
+    return jnp.min(jnp.where(mine, error, UNDETECTED_ERROR_M), axis=-1)
+
+
+def selection_rewards(batch: Transition, best_auv: str, layout=None
+                      ) -> tuple[jax.Array, jax.Array]:
+    """The scores that rank the AUVs (Eq. 15) and weight them (Eq. 50) for ``Q(o, a)`` and for
+    the target's ``Q(o', a')``, ``[B, N]`` each (higher is better).
 
     * ``"previous"`` (default): the reward each AUV received just before the action, known when
       it acts: ``prev_rewards`` for ``o`` and the sample's own ``rewards`` for ``o'``.
+    * ``"measured"``: minus each AUV's measured distance error in units of 10 m
+      (:func:`measured_errors` of ``o`` and of ``o'``; needs the observation ``layout``): what
+      the AUV's own sonar reports, the same information every other critic sees.
     * ``"outcome"``: Eq. 15 read literally, the sample's own post-step ``rewards`` for both (the
       same selection reused for ``o'``). The critic then sees which AUV did best *as a result of*
       ``a``, an input that explains the reward without the action (a leak of the outcome into
@@ -199,7 +230,13 @@ def selection_rewards(batch: Transition, best_auv: str) -> tuple[jax.Array, jax.
         return batch.rewards, batch.rewards
     if best_auv == "previous":
         return batch.prev_rewards, batch.rewards
-    raise ValueError(f"best_auv={best_auv!r} is invalid: must be 'previous' or 'outcome'")
+    if best_auv == "measured":
+        if layout is None:
+            raise ValueError("best_auv='measured' needs the observation layout (EnvSpec.layout)")
+        return (-measured_errors(batch.obs, layout) / 10.0,
+                -measured_errors(batch.next_obs, layout) / 10.0)
+    raise ValueError(f"best_auv={best_auv!r} is invalid: must be 'previous', 'measured' or "
+                     f"'outcome'")
 
 
 def resample_top_half(batch: Transition, team: str = "mean") -> tuple[Transition, jax.Array]:
@@ -378,24 +415,28 @@ def make_dsbm(cfg: AlgoConfig, spec: EnvSpec, total_steps: int) -> Algorithm:
     actor_net = MLP((cfg.hidden, cfg.hidden), a)
     head_net, shared_features = critic_head(cfg)
     feature_net = FeatureMap(cfg.feature_dim)
-    optimizer = make_optimizer(cfg.max_grad_norm)
+    actor_optimizer = make_optimizer(cfg.max_grad_norm, 0 if cfg.share_actor else 1)
+    critic_optimizer = make_optimizer(cfg.max_grad_norm,
+                                      {"heads": 0 if cfg.share_critic else 1, "f": 0})
+    if cfg.best_auv == "measured" and spec.layout is None:
+        raise ValueError("best_auv='measured' needs the observation layout (EnvSpec.layout)")
 
     def actor_logits(params, obs):
         """``obs [..., N, D]`` -> logits ``[..., N, A]`` (agent i's MLP on o_i, or the one
         shared MLP on every o_i)."""
         return apply_actors(actor_net, params, obs, cfg.share_actor)
 
-    def selections(key, rewards, formation):
+    def selections(key, rewards, formation, temperature):
         """Selections for every sample and critic: leaves ``[B, N, ...]``; each critic's scope
-        is the sample's formation (``formation [B, N]``, see :func:`jaxauv.hsarl.critic_mask`)."""
+        is the sample's formation (``formation [B, N]``, see :func:`jaxauv.hsarl.critic_mask`);
+        ``temperature`` the Eq. 50 softmax's (a traced knob)."""
         b = rewards.shape[0]
         noise = jax.random.uniform(key, (b, n, n))
         scopes = critic_mask(formation, cfg.critic_scope)
         if not cfg.attention:
             per_critic = jax.vmap(static_selection)
             return jax.vmap(per_critic, in_axes=(None, 0))(jnp.arange(n), scopes)
-        per_critic = jax.vmap(partial(select_auvs, mode=cfg.weights,
-                                      temperature=cfg.weight_temperature),
+        per_critic = jax.vmap(partial(select_auvs, mode=cfg.weights, temperature=temperature),
                               in_axes=(0, None, 0, 0))
         return jax.vmap(per_critic, in_axes=(0, 0, None, 0))(noise, rewards, jnp.arange(n), scopes)
 
@@ -416,8 +457,8 @@ def make_dsbm(cfg: AlgoConfig, spec: EnvSpec, total_steps: int) -> Algorithm:
                   else jax.vmap(init_head)(jax.random.split(k_heads, n))}
         if shared_features:
             critic["f"] = feature_net.init(k_features, jnp.zeros((1, d + a)))
-        return DSBMState(actor, critic, actor, critic, optimizer.init(actor),
-                         optimizer.init(critic),
+        return DSBMState(actor, critic, actor, critic, actor_optimizer.init(actor),
+                         critic_optimizer.init(critic),
                          buffer_init(cfg.buffer_size, example_transition(n, d)),
                          jnp.zeros((), jnp.int32))
 
@@ -437,7 +478,8 @@ def make_dsbm(cfg: AlgoConfig, spec: EnvSpec, total_steps: int) -> Algorithm:
             return jnp.sum(jnp.mean(jnp.square(q - y), axis=0)), q  # Eq. 22
 
         (loss, q), grads = jax.value_and_grad(loss_fn, has_aux=True)(state.critic)
-        critic, opt = apply_updates(optimizer, state.critic, state.critic_opt, grads, hp.lr)
+        critic, opt = apply_updates(critic_optimizer, state.critic, state.critic_opt, grads,
+                                    hp.lr)
         return state.replace(critic=critic, critic_opt=opt), loss, jnp.mean(q)
 
     def actor_step(state, hp, batch, sel, key):
@@ -451,17 +493,18 @@ def make_dsbm(cfg: AlgoConfig, spec: EnvSpec, total_steps: int) -> Algorithm:
             return -jnp.sum(jnp.mean(q, 0)) + cfg.logit_reg * jnp.mean(jnp.square(logits))
 
         loss, grads = jax.value_and_grad(loss_fn)(state.actor)
-        actor, opt = apply_updates(optimizer, state.actor, state.actor_opt, grads, hp.lr)
+        actor, opt = apply_updates(actor_optimizer, state.actor, state.actor_opt, grads, hp.lr)
         return state.replace(actor=actor, actor_opt=opt), loss
 
     def gradient_update(state: DSBMState, key: jax.Array, hp: HParams):
         k_batch, k_sel, k_next_sel, k_next, k_actor = jax.random.split(key, 5)
         d1 = buffer_sample(state.buffer, k_batch, cfg.batch_size)
-        before, before_next = selection_rewards(d1, cfg.best_auv)
+        before, before_next = selection_rewards(d1, cfg.best_auv, spec.layout)
+        temperature = hp.knobs["weight_temperature"]
         # Q(o', a') keeps the step's formation: the next step's is not stored with it
-        sel = selections(k_sel, before, d1.formation)
-        sel_next = sel if cfg.best_auv == "outcome" else selections(k_next_sel, before_next,
-                                                                    d1.formation)
+        sel = selections(k_sel, before, d1.formation, temperature)
+        sel_next = sel if cfg.best_auv == "outcome" else selections(
+            k_next_sel, before_next, d1.formation, temperature)
         next_actions = gumbel_softmax(k_next, actor_logits(state.target_actor, d1.next_obs),
                                       cfg.gumbel_temperature)
         q_next = q_values(state.target_critic, d1.next_obs, next_actions, sel_next)

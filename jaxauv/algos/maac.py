@@ -8,17 +8,20 @@ github.com/shariqiqbal2810/MAAC). Read top to bottom:
    (:class:`jaxauv.algos.masac.CategoricalPolicy`), with target copies ``pibar_i``.
    Exploration samples from ``pi_i``; evaluation takes the ``argmax``.
 2. **Attention critic** (:class:`AttentionCritic`), for all agents at once:
-   * per-agent encoders (one leaky-ReLU layer each, stacked ``[N]``): ``e_j = g_j(o_j, a_j)``
-     and ``s_i = g'_i(o_i)``;
+   * encoders (one leaky-ReLU layer each): ``e_j = g_j(o_j, a_j)`` and ``s_i = g'_i(o_i)``
+     (with ``critic_state="own_world"``: ``s_i = g'_i(o_i, world state)``), one set per agent
+     (stacked ``[N]``, the authors' layout) or, with ``AlgoConfig.share_critic`` (default), one
+     set for every agent (the egocentric ``o_i`` tells the agents apart);
    * ``cfg.attention_heads`` heads whose key ``W_k``, query ``W_q`` and value ``V`` projections
      are shared by all agents: agent ``i``'s query ``W_q s_i`` attends over the *other* agents'
      keys ``W_k e_j`` (``j != i``; :func:`attend`), weights ``softmax_j(e_j^T W_k^T W_q s_i /
      sqrt(d_k))``, and reads ``x_i = sum_j w_ij leaky_relu(V e_j)``;
-   * a per-agent head ``f_i(s_i, x_i)`` outputs ``Q_i(o, (a, a_-i))`` for every own action ``a``
+   * a head ``f_i(s_i, x_i)`` (per agent, or shared with the encoders) outputs ``Q_i(o, (a, a_-i))`` for every own action ``a``
      (the discrete form of the paper's code: ``a_i`` itself only picks the output).
 3. **Critic loss** (Eq. 7-8): ``sum_i E[(Q_i(o, a) - y_i)^2]``,
    ``y_i = r_i + gamma (1 - terminated) (Qbar_i(o', a') - alpha log pibar_i(a'_i | o'_i))``
-   with ``a' ~ pibar(o')`` and the fixed temperature ``alpha = cfg.maac_temperature``; plus
+   with ``a' ~ pibar(o')`` and the fixed temperature ``alpha = maac_temperature`` (a traced
+   knob, ``HParams.knobs``); plus
    ``ATTENTION_REG`` times the squared attention logits, and the gradients of the shared
    attention parameters divided by ``N`` (they receive every agent's loss), as the authors'
    code does. Truncated episodes bootstrap.
@@ -33,8 +36,9 @@ github.com/shariqiqbal2810/MAAC). Read top to bottom:
 
 Where we adapt: the authors' input BatchNorm is left out (the observations are already
 normalised), and the Table-2 hyperparameters (lr, tau, gamma, hidden, batch) are shared with the
-other algorithms. Adam with global-norm clipping; the learning rate and tau are traced
-:class:`HParams` leaves.
+other algorithms. Adam; the actors' gradients are clipped per network (each AUV's on its
+own), the critic's as one network (its attention is shared by every agent; the authors' code
+clips the whole critic at once). The learning rate and tau are traced :class:`HParams` leaves.
 """
 
 from __future__ import annotations
@@ -60,6 +64,7 @@ from jaxauv.algos.common import (
     example_transition,
     gate_on_buffer,
     make_optimizer,
+    needs_world_state,
     soft_update,
 )
 from jaxauv.algos.masac import CategoricalPolicy
@@ -106,27 +111,32 @@ _PerAgentDense = nn.vmap(nn.Dense, in_axes=-2, out_axes=-2, variable_axes={"para
 
 
 class AttentionCritic(nn.Module):
-    """``Q_i(o, (., a_-i))`` of all agents: ``(obs [B, N, D], actions one-hot [B, N, A]) ->
-    (q [B, N, A], weights [B, H, N, N], logits [B, H, N, N])``.
+    """``Q_i(o, (., a_-i))`` of all agents: ``(obs [B, N, D], actions one-hot [B, N, A],
+    state [B, W] or None) -> (q [B, N, A], weights [B, H, N, N], logits [B, H, N, N])``.
 
-    Parameters: per-agent ``sa_encoder``, ``s_encoder``, ``q_hidden``, ``q_out`` (stacked
-    ``[N]``); the ``attention`` projections are shared by all agents.
+    Parameters: ``sa_encoder``, ``s_encoder``, ``q_hidden``, ``q_out``, per agent (stacked
+    ``[N]``) or, with ``shared``, one set for all; the ``attention`` projections are shared by
+    all agents either way. With a world ``state`` the query encoder ``s_i`` reads
+    ``[o_i, state]`` (``critic_state="own_world"``).
     """
 
     hidden: int
     heads: int
     num_actions: int
+    shared: bool = False
 
     @nn.compact
-    def __call__(self, obs: jax.Array, actions: jax.Array):
-        e = nn.leaky_relu(_PerAgentDense(self.hidden, name="sa_encoder")(
+    def __call__(self, obs: jax.Array, actions: jax.Array, state: jax.Array | None = None):
+        dense = nn.Dense if self.shared else _PerAgentDense
+        e = nn.leaky_relu(dense(self.hidden, name="sa_encoder")(
             jnp.concatenate([obs, actions], -1)))
-        s = nn.leaky_relu(_PerAgentDense(self.hidden, name="s_encoder")(obs))
+        own = obs if state is None else jnp.concatenate(
+            [obs, jnp.broadcast_to(state[..., None, :], (*obs.shape[:-1], state.shape[-1]))], -1)
+        s = nn.leaky_relu(dense(self.hidden, name="s_encoder")(own))
         x, weights, logits = SharedAttention(self.heads, self.hidden // self.heads,
                                              name="attention")(e, s)
-        h = nn.leaky_relu(_PerAgentDense(self.hidden, name="q_hidden")(
-            jnp.concatenate([s, x], -1)))
-        return _PerAgentDense(self.num_actions, name="q_out")(h), weights, logits
+        h = nn.leaky_relu(dense(self.hidden, name="q_hidden")(jnp.concatenate([s, x], -1)))
+        return dense(self.num_actions, name="q_out")(h), weights, logits
 
 
 class SharedAttention(nn.Module):
@@ -151,7 +161,7 @@ class MAACState:
     """Everything MAAC carries between steps (a pytree; vmappable; orbax-saveable)."""
 
     actor: dict  # stacked [N] actor parameters (one set with share_actor)
-    critic: dict  # the attention critic (per-agent parts stacked [N], attention shared)
+    critic: dict  # the attention critic (per-agent parts stacked [N] unless shared)
     target_actor: dict
     target_critic: dict
     actor_opt: tuple
@@ -181,19 +191,23 @@ def make_maac(cfg: AlgoConfig, spec: EnvSpec, total_steps: int) -> Algorithm:
     if n < 2:
         raise ValueError(f"MAAC needs at least 2 agents to attend over, got num_agents={n}")
     policy = CategoricalPolicy(cfg.hidden, a, cfg.share_actor)
-    critic_net = AttentionCritic(cfg.hidden, cfg.attention_heads, a)
-    optimizer = make_optimizer(cfg.max_grad_norm)
-    alpha = cfg.maac_temperature
+    critic_net = AttentionCritic(cfg.hidden, cfg.attention_heads, a, cfg.share_critic)
+    actor_optimizer = make_optimizer(cfg.max_grad_norm, 0 if cfg.share_actor else 1)
+    critic_optimizer = make_optimizer(cfg.max_grad_norm)
+    world_state = needs_world_state(cfg.critic_state, spec)
 
     # ---------------------------------------------------------------------------- interface
     def init(key: jax.Array, hp: HParams) -> MAACState:
         del hp
         k_actor, k_critic = jax.random.split(key)
         actor = policy.init(k_actor, n, d)
-        critic = critic_net.init(k_critic, jnp.zeros((1, n, d)), jnp.zeros((1, n, a)))
-        return MAACState(actor, critic, actor, critic, optimizer.init(actor),
-                         optimizer.init(critic),
-                         buffer_init(cfg.buffer_size, example_transition(n, d)),
+        example_state = jnp.zeros((1, spec.state_dim)) if world_state else None
+        critic = critic_net.init(k_critic, jnp.zeros((1, n, d)), jnp.zeros((1, n, a)),
+                                 example_state)
+        return MAACState(actor, critic, actor, critic, actor_optimizer.init(actor),
+                         critic_optimizer.init(critic),
+                         buffer_init(cfg.buffer_size, example_transition(
+                             n, d, spec.state_dim if world_state else None)),
                          jnp.zeros((), jnp.int32))
 
     def act(state: MAACState, obs: jax.Array, key: jax.Array, explore: bool,
@@ -211,17 +225,19 @@ def make_maac(cfg: AlgoConfig, spec: EnvSpec, total_steps: int) -> Algorithm:
         return {**grads, "params": params}
 
     def critic_step(state: MAACState, hp: HParams, batch: Transition, key: jax.Array):
+        alpha = hp.knobs["maac_temperature"]
         next_pi = policy.distribution(state.target_actor, batch.next_obs)
         next_actions = next_pi.sample(seed=key)  # a' ~ pibar(o')
         q_next, _, _ = critic_net.apply(state.target_critic, batch.next_obs,
-                                        jax.nn.one_hot(next_actions, a))
+                                        jax.nn.one_hot(next_actions, a), batch.next_state)
         soft_next = _taken(q_next, next_actions) - alpha * next_pi.log_prob(next_actions)
         y = batch.rewards + cfg.gamma * (1.0 - batch.terminated)[:, None] * soft_next
         y = jax.lax.stop_gradient(y)
 
         def loss_fn(params):
             q_all, weights, logits = critic_net.apply(params, batch.obs,
-                                                      jax.nn.one_hot(batch.actions, a))
+                                                      jax.nn.one_hot(batch.actions, a),
+                                                      batch.state)
             q = _taken(q_all, batch.actions)
             # mean over samples and the N - 1 others, summed over heads and agents
             reg = jnp.sum(jnp.mean(jnp.sum(jnp.square(logits), -1), 0)) / (n - 1)
@@ -229,17 +245,20 @@ def make_maac(cfg: AlgoConfig, spec: EnvSpec, total_steps: int) -> Algorithm:
             return loss, (q, weights)
 
         (loss, (q, weights)), grads = jax.value_and_grad(loss_fn, has_aux=True)(state.critic)
-        critic, opt = apply_updates(optimizer, state.critic, state.critic_opt,
+        critic, opt = apply_updates(critic_optimizer, state.critic, state.critic_opt,
                                     scale_shared(grads), hp.lr)
         attention_entropy = jnp.sum(entr(weights), -1).mean()
         return state.replace(critic=critic, critic_opt=opt), loss, jnp.mean(q), attention_entropy
 
     def actor_step(state: MAACState, hp: HParams, batch: Transition, key: jax.Array):
+        alpha = hp.knobs["maac_temperature"]
+
         def loss_fn(params):
             logits = policy.logits(params, batch.obs)
             pi = distrax.Categorical(logits=logits)
             actions = jax.lax.stop_gradient(pi.sample(seed=key))  # a ~ pi(o), all agents
-            q_all, _, _ = critic_net.apply(state.critic, batch.obs, jax.nn.one_hot(actions, a))
+            q_all, _, _ = critic_net.apply(state.critic, batch.obs, jax.nn.one_hot(actions, a),
+                                           batch.state)
             adv = _taken(advantage(q_all, pi.probs), actions)
             log_pi = pi.log_prob(actions)
             score = jax.lax.stop_gradient(alpha * log_pi - adv)
@@ -247,7 +266,7 @@ def make_maac(cfg: AlgoConfig, spec: EnvSpec, total_steps: int) -> Algorithm:
             return loss + cfg.logit_reg * jnp.mean(jnp.square(logits)), pi.entropy()
 
         (loss, entropy), grads = jax.value_and_grad(loss_fn, has_aux=True)(state.actor)
-        actor, opt = apply_updates(optimizer, state.actor, state.actor_opt, grads, hp.lr)
+        actor, opt = apply_updates(actor_optimizer, state.actor, state.actor_opt, grads, hp.lr)
         return state.replace(actor=actor, actor_opt=opt), loss, jnp.mean(entropy)
 
     def gradient_update(state: MAACState, key: jax.Array, hp: HParams):
@@ -263,5 +282,6 @@ def make_maac(cfg: AlgoConfig, spec: EnvSpec, total_steps: int) -> Algorithm:
                        "attention_entropy": attention_entropy, "q_mean": q_mean}
 
     return Algorithm(init=init, act=act, observe=observe,
-                     update=gate_on_buffer(gradient_update, cfg.min_buffer))
+                     update=gate_on_buffer(gradient_update, cfg.min_buffer),
+                     world_state=world_state)
 

@@ -11,11 +11,13 @@ NeurIPS; paper ref. [37]), over the 7 discrete actions. Read top to bottom:
    one-hot actions, as stored in the buffer, while the gradient is the relaxed sample's.
    Exploration is DSBM's: Gumbel-max samples of the policy at ``gumbel_temperature``, replaced by
    a uniformly random action with a linearly decayed probability epsilon; evaluation is greedy.
-2. **Centralised critics** ``Q_i(x, a_1..a_N)``, ``x = (o_1..o_N)`` (Sec. 4.1): one MLP per AUV
-   over the concatenation ``[o_1..o_N, one_hot(a_1)..one_hot(a_N)]`` (the order of MADDPG's
-   ``q_input``), stacked on ``[N]`` too; or, with ``AlgoConfig.share_critic``, one MLP for
-   every ``Q_i`` whose input puts AUV ``i``'s observation and action first
-   (:func:`shared_critic_input`; parameter sharing as for the actor, not MADDPG's layout).
+2. **Centralised critics** ``Q_i(x, a_1..a_N)`` (Sec. 4.1): with ``AlgoConfig.share_critic``
+   (default) one MLP for every ``Q_i`` whose input puts AUV ``i``'s observation and action
+   first, the others after in cyclic order (parameter sharing as for the actor); without it
+   one MLP per AUV over ``[x, one_hot(a_1)..one_hot(a_N)]`` in index order (MADDPG's
+   ``q_input``), stacked on ``[N]``. ``x`` is ``AlgoConfig.critic_state``: every observation
+   ``o_1..o_N`` (MADDPG's), the world state, or ``o_i`` and the world state
+   (:func:`jaxauv.algos.common.critic_observations`).
 3. **Critic loss** (Sec. 4.1): ``sum_i E[(Q_i(x, a) - y_i)^2]`` with
    ``y_i = r_i + gamma (1 - terminated) Q'_i(x', a'_1..a'_N)``, ``a'_k`` a straight-through
    Gumbel sample of the target actor ``pi'_k(o'_k)``. Truncated episodes bootstrap.
@@ -26,8 +28,8 @@ NeurIPS; paper ref. [37]), over the 7 discrete actions. Read top to bottom:
    regulariser of MADDPG's code (``p_reg = reduce_mean(square(p))``, weight 1e-3).
 5. **Targets** soft-updated, ``theta' <- tau theta + (1 - tau) theta'`` (Eq. 21).
 
-Adam with global-norm clipping (``cfg.max_grad_norm``); the learning rate and tau are traced
-:class:`HParams` leaves. Updates are skipped (``lax.cond``) until the buffer holds ``min_buffer``.
+Adam with per-network gradient clipping (``cfg.max_grad_norm``: each AUV's actor and critic
+on its own); the learning rate, tau and ``logit_reg`` are traced :class:`HParams` leaves. Updates are skipped (``lax.cond``) until the buffer holds ``min_buffer``.
 
 MATD3 (:mod:`jaxauv.algos.matd3`) and MADDPG-SAC (:mod:`jaxauv.algos.maddpg_sac`) build on the
 pieces of this module: the networks, the centralised critic input, exploration, the critic and
@@ -58,6 +60,9 @@ from jaxauv.algos.common import (
     buffer_init,
     buffer_sample,
     categorical_entropy,
+    critic_actions,
+    critic_observations,
+    critic_state_dim,
     example_transition,
     explore_actions,
     gate_on_buffer,
@@ -65,38 +70,17 @@ from jaxauv.algos.common import (
     init_actors,
     init_stacked,
     make_optimizer,
-    own_first,
-    own_first_order,
+    needs_world_state,
     soft_update,
 )
 from jaxauv.config import AlgoConfig
 
-#: ``(critic params, obs [B, N, D], actions [B, N, A] or [N, B, N, A]) -> Q [..., B, N]``
-QFunction = Callable[[PyTree, jax.Array, jax.Array], jax.Array]
+#: ``(critic params, obs [B, N, D], actions [B, N, A] or [N, B, N, A], world state [B, W] or
+#: None) -> Q [..., B, N]``
+QFunction = Callable[[PyTree, jax.Array, jax.Array, jax.Array | None], jax.Array]
 
 
 # ------------------------------------------------------------------------------ inputs
-def centralised_input(obs: jax.Array, actions: jax.Array) -> jax.Array:
-    """The critics' input ``x, a``: ``obs [..., N, D]`` and ``actions [..., N, A]`` (one-hot or
-    relaxed) -> ``[..., N D + N A]``, all observations then all actions (MADDPG's order)."""
-    lead = obs.shape[:-2]
-    return jnp.concatenate([obs.reshape(*lead, -1), actions.reshape(*lead, -1)], -1)
-
-
-def shared_critic_input(obs: jax.Array, actions: jax.Array) -> jax.Array:
-    """The input of a critic shared by every agent (``share_critic``): ``[B, N, N D + N A]``,
-    row ``i`` the observations then the actions with agent ``i``'s first and the others in
-    cyclic order (:func:`jaxauv.algos.common.own_first`), so one network tells its own AUV
-    from the rest. ``obs [B, N, D]``; ``actions [B, N, A]`` (every critic sees them) or
-    ``[N, B, N, A]`` (critic ``i`` sees ``actions[i]``)."""
-    b, n, _ = obs.shape
-    if actions.ndim == obs.ndim:
-        acts = own_first(actions)
-    else:  # acts[b, i, j] = actions[i, b, (i + j) % N]
-        acts = jnp.moveaxis(actions[jnp.arange(n)[:, None], :, own_first_order(n)], 2, 0)
-    return jnp.concatenate([own_first(obs).reshape(b, n, -1), acts.reshape(b, n, -1)], -1)
-
-
 def policy_action_inputs(relaxed: jax.Array, taken: jax.Array) -> jax.Array:
     """The joint actions each critic sees in the actor update: ``[N, B, N, A]`` where critic
     ``i`` gets agent ``i``'s relaxed policy action (``relaxed [B, N, A]``) and the other agents'
@@ -117,7 +101,7 @@ class MADDPGState:
     """Everything MADDPG carries between steps (a pytree; vmappable; orbax-saveable)."""
 
     actor: PyTree  # stacked [N] actor parameters (one set with share_actor)
-    critic: PyTree  # stacked [N] critic parameters (MATD3: [2, N], the twins; no [N] shared)
+    critic: PyTree  # one critic with share_critic, else stacked [N] (MATD3: a leading [2])
     target_actor: PyTree
     target_critic: PyTree
     actor_opt: PyTree
@@ -146,8 +130,20 @@ class ActorCritic:
         return MLP((self.cfg.hidden, self.cfg.hidden), 1)
 
     @property
-    def optimizer(self) -> optax.GradientTransformation:
-        return make_optimizer(self.cfg.max_grad_norm)
+    def world_state(self) -> bool:
+        """Whether the critics read world states (stored in the buffer)."""
+        return needs_world_state(self.cfg.critic_state, self.spec)
+
+    def optimizer(self, stacked: int) -> optax.GradientTransformation:
+        """Adam with each of the ``stacked``-axis networks' gradients clipped on its own."""
+        return make_optimizer(self.cfg.max_grad_norm, stacked)
+
+    @property
+    def actor_optimizer(self) -> optax.GradientTransformation:
+        return self.optimizer(0 if self.cfg.share_actor else 1)
+
+    def critic_optimizer(self, twin: bool = False) -> optax.GradientTransformation:
+        return self.optimizer(int(twin) + (0 if self.cfg.share_critic else 1))
 
     # ---------------------------------------------------------------------------- networks
     def init_actor(self, key: jax.Array) -> PyTree:
@@ -156,8 +152,8 @@ class ActorCritic:
 
     def init_critic(self, key: jax.Array) -> PyTree:
         """Critic parameters stacked ``[N]``, or one set with ``share_critic``."""
-        n, d, a = self.spec.num_agents, self.spec.obs_dim, self.spec.num_actions
-        example = jnp.zeros((1, n * (d + a)))
+        n, a = self.spec.num_agents, self.spec.num_actions
+        example = jnp.zeros((1, critic_state_dim(self.spec, self.cfg.critic_state) + n * a))
         if self.cfg.share_critic:
             return self.critic_net.init(key, example)
         return init_stacked(self.critic_net, key, n, example)
@@ -171,30 +167,31 @@ class ActorCritic:
         actor = self.init_actor(k_actor)
         critic = jax.vmap(self.init_critic)(jax.random.split(k_critic, 2)) if twin \
             else self.init_critic(k_critic)
-        buffer = buffer_init(self.cfg.buffer_size,
-                             example_transition(self.spec.num_agents, self.spec.obs_dim))
-        return cls(actor, critic, actor, critic, self.optimizer.init(actor),
-                   self.optimizer.init(critic), buffer, jnp.zeros((), jnp.int32), **extra)
+        state_dim = self.spec.state_dim if self.world_state else None
+        buffer = buffer_init(self.cfg.buffer_size, example_transition(
+            self.spec.num_agents, self.spec.obs_dim, state_dim))
+        return cls(actor, critic, actor, critic, self.actor_optimizer.init(actor),
+                   self.critic_optimizer(twin).init(critic), buffer, jnp.zeros((), jnp.int32),
+                   **extra)
 
     def logits(self, params: PyTree, obs: jax.Array) -> jax.Array:
         """``obs [..., N, D]`` -> logits ``[..., N, A]`` (agent i's actor on o_i, or the shared
         actor on every o_i)."""
         return apply_actors(self.actor_net, params, obs, self.cfg.share_actor)
 
-    def q(self, params: PyTree, obs: jax.Array, actions: jax.Array) -> jax.Array:
-        """``Q_i(x, a)`` of all critics (params stacked ``[N]``): ``obs [B, N, D]`` with
-        ``actions [B, N, A]`` seen by every critic, or ``[N, B, N, A]`` where critic ``i`` sees
-        ``actions[i]``; returns ``[B, N]``. With ``share_critic`` one MLP (unstacked params)
-        is every ``Q_i``, fed :func:`shared_critic_input` (own AUV first)."""
-        if self.cfg.share_critic:
-            return self.critic_net.apply(params, shared_critic_input(obs, actions))[..., 0]
-        if actions.ndim == obs.ndim:
-            q = jax.vmap(self.critic_net.apply, in_axes=(0, None))(
-                params, centralised_input(obs, actions))
-        else:
-            q = jax.vmap(lambda p, act: self.critic_net.apply(p, centralised_input(obs, act)))(
-                params, actions)
-        return q[..., 0].T
+    def q(self, params: PyTree, obs: jax.Array, actions: jax.Array,
+          state: jax.Array | None = None) -> jax.Array:
+        """``Q_i(x, a)`` of all critics: ``obs [B, N, D]`` with ``actions [B, N, A]`` seen by
+        every critic, or ``[N, B, N, A]`` where critic ``i`` sees ``actions[i]``; ``state
+        [B, W]`` the world state (for ``critic_state`` other than ``"observations"``). Returns
+        ``[B, N]``: one MLP on critic ``i``'s input row (``share_critic``), or critic ``i``'s
+        own MLP (params stacked ``[N]``) on it."""
+        shared = self.cfg.share_critic
+        x = jnp.concatenate([critic_observations(obs, state, self.cfg.critic_state, shared),
+                             critic_actions(actions, shared)], -1)  # [B, N, F]
+        if shared:
+            return self.critic_net.apply(params, x)[..., 0]
+        return jax.vmap(self.critic_net.apply, in_axes=(0, 1), out_axes=1)(params, x)[..., 0]
 
     def relaxed_actions(self, key: jax.Array, logits: jax.Array) -> jax.Array:
         """Straight-through Gumbel-softmax sample ``[..., N, A]`` (one-hot forward value)."""
@@ -218,42 +215,47 @@ class ActorCritic:
         return buffer_sample(state.buffer, key, self.cfg.batch_size)
 
     def critic_step(self, q_fn: QFunction, params: PyTree, opt_state: PyTree,
-                    batch: Transition, y: jax.Array, lr: jax.Array
+                    batch: Transition, y: jax.Array, lr: jax.Array, twin: bool = False
                     ) -> tuple[PyTree, PyTree, jax.Array, jax.Array]:
         """One Adam step on ``sum_i E[(Q_i(x, a) - y_i)^2]`` (summed over any leading axes of
         ``q_fn``'s output too, e.g. MATD3's twins). Returns ``(params, opt_state, loss, Q)``
-        with ``Q [..., B, N]`` at the batch's actions."""
+        with ``Q [..., B, N]`` at the batch's actions; ``twin``: ``params`` carry a leading
+        ``[2]`` (MATD3's twins, clipped one by one)."""
         taken = jax.nn.one_hot(batch.actions, self.spec.num_actions)
 
         def loss_fn(p):
-            q = q_fn(p, batch.obs, taken)
+            q = q_fn(p, batch.obs, taken, batch.state)
             return jnp.sum(jnp.mean(jnp.square(q - y), axis=-2)), q
 
         (loss, q), grads = jax.value_and_grad(loss_fn, has_aux=True)(params)
-        params, opt_state = apply_updates(self.optimizer, params, opt_state, grads, lr)
+        params, opt_state = apply_updates(self.critic_optimizer(twin), params, opt_state,
+                                          grads, lr)
         return params, opt_state, loss, q
 
-    def actor_step(self, q_fn: Callable[[jax.Array, jax.Array], jax.Array], params: PyTree,
-                   opt_state: PyTree, batch: Transition, key: jax.Array, lr: jax.Array,
-                   entropy_weight: jax.Array | None = None
+    def actor_step(self, q_fn: Callable[[jax.Array, jax.Array, jax.Array | None], jax.Array],
+                   params: PyTree, opt_state: PyTree, batch: Transition, key: jax.Array,
+                   lr: jax.Array, entropy_weight: jax.Array | None = None,
+                   logit_reg: jax.Array | float | None = None
                    ) -> tuple[PyTree, PyTree, jax.Array, jax.Array]:
         """One Adam step on ``-sum_i E[Q_i(x, a_1..pi_i(o_i)..a_N)] + logit_reg mean(logits^2)``
-        ``[- sum_i entropy_weight_i E[H(pi_i(.|o_i))]]``. ``q_fn(obs, actions [N, B, N, A])
-        -> [B, N]`` closes over the critic parameters; ``entropy_weight [N]`` adds the entropy
-        bonus (MADDPG-SAC). Returns ``(params, opt_state, loss, logits [B, N, A])`` with the
-        logits before the step."""
+        ``[- sum_i entropy_weight_i E[H(pi_i(.|o_i))]]``. ``q_fn(obs, actions [N, B, N, A],
+        state) -> [B, N]`` closes over the critic parameters; ``entropy_weight [N]`` adds the
+        entropy bonus (MADDPG-SAC); ``logit_reg`` defaults to ``cfg.logit_reg``. Returns
+        ``(params, opt_state, loss, logits [B, N, A])`` with the logits before the step."""
+        logit_reg = self.cfg.logit_reg if logit_reg is None else logit_reg
         taken = jax.nn.one_hot(batch.actions, self.spec.num_actions)
 
         def loss_fn(p):
             logits = self.logits(p, batch.obs)
-            q = q_fn(batch.obs, policy_action_inputs(self.relaxed_actions(key, logits), taken))
-            loss = -jnp.sum(jnp.mean(q, 0)) + self.cfg.logit_reg * jnp.mean(jnp.square(logits))
+            q = q_fn(batch.obs, policy_action_inputs(self.relaxed_actions(key, logits), taken),
+                     batch.state)
+            loss = -jnp.sum(jnp.mean(q, 0)) + logit_reg * jnp.mean(jnp.square(logits))
             if entropy_weight is not None:
                 loss -= jnp.sum(entropy_weight * jnp.mean(categorical_entropy(logits), 0))
             return loss, logits
 
         (loss, logits), grads = jax.value_and_grad(loss_fn, has_aux=True)(params)
-        params, opt_state = apply_updates(self.optimizer, params, opt_state, grads, lr)
+        params, opt_state = apply_updates(self.actor_optimizer, params, opt_state, grads, lr)
         return params, opt_state, loss, logits
 
     def soft_update_targets(self, state: MADDPGState, tau: jax.Array) -> MADDPGState:
@@ -279,15 +281,18 @@ def make_maddpg(cfg: AlgoConfig, spec: EnvSpec, total_steps: int) -> Algorithm:
         k_batch, k_next, k_actor = jax.random.split(key, 3)
         batch = ac.sample(state, k_batch)
         next_actions = ac.relaxed_actions(k_next, ac.logits(state.target_actor, batch.next_obs))
-        y = td_target(batch, ac.q(state.target_critic, batch.next_obs, next_actions), cfg.gamma)
+        y = td_target(batch, ac.q(state.target_critic, batch.next_obs, next_actions,
+                                  batch.next_state), cfg.gamma)
         critic, critic_opt, critic_loss, q = ac.critic_step(ac.q, state.critic,
                                                             state.critic_opt, batch, y, hp.lr)
         actor, actor_opt, actor_loss, _ = ac.actor_step(
-            lambda obs, actions: ac.q(critic, obs, actions), state.actor, state.actor_opt,
-            batch, k_actor, hp.lr)
+            lambda obs, actions, world: ac.q(critic, obs, actions, world), state.actor,
+            state.actor_opt, batch, k_actor, hp.lr, logit_reg=hp.knobs["logit_reg"])
         state = state.replace(actor=actor, critic=critic, actor_opt=actor_opt,
                               critic_opt=critic_opt, updates=state.updates + 1)
         return ac.soft_update_targets(state, hp.tau), {
             "critic_loss": critic_loss, "actor_loss": actor_loss, "q_mean": jnp.mean(q)}
 
-    return Algorithm(init=init, act=ac.act, observe=ac.observe, update=gate_on_buffer(gradient_update, cfg.min_buffer))
+    return Algorithm(init=init, act=ac.act, observe=ac.observe,
+                     update=gate_on_buffer(gradient_update, cfg.min_buffer),
+                     world_state=ac.world_state)

@@ -24,7 +24,8 @@ exploration and steps (:mod:`jaxauv.algos.maddpg`):
    with the exact entropy of the 7-way categorical (discrete SAC's expectation over actions) in
    place of a sampled ``-log pi``, whose gradient through a straight-through sample is ill-posed.
 4. **Temperature**: one ``alpha_i = exp(log_alpha_i)`` per agent, from ``cfg.init_alpha``, tuned
-   toward the target entropy ``H_bar = cfg.target_entropy_ratio * log(A)`` by Adam (at ``hp.lr``)
+   toward the target entropy ``H_bar = target_entropy_ratio * log(A)`` (a traced knob,
+   ``HParams.knobs``) by Adam (at ``hp.lr``)
    on SAC's ``J(alpha) = E[-alpha (log pi(a|o) + H_bar)]``, optimised in ``log alpha`` and with
    the exact entropy: ``J = log_alpha_i (H_i - H_bar)``, so alpha falls while the policy's
    entropy exceeds the target and rises while it is below. The entropy is that of the actors
@@ -61,7 +62,8 @@ def soft_target(ac: ActorCritic, target_actor: PyTree, target_critic: PyTree, al
     logits = ac.logits(target_actor, batch.next_obs)
     next_actions = ac.relaxed_actions(key, logits)  # one-hot forward value
     log_prob = jnp.sum(next_actions * jax.nn.log_softmax(logits), -1)  # [B, N]
-    q_next = ac.q(target_critic, batch.next_obs, next_actions) - alpha * log_prob
+    q_next = ac.q(target_critic, batch.next_obs, next_actions, batch.next_state) \
+        - alpha * log_prob
     return td_target(batch, q_next, ac.cfg.gamma)
 
 
@@ -83,7 +85,6 @@ def make_maddpg_sac(cfg: AlgoConfig, spec: EnvSpec, total_steps: int) -> Algorit
     """
     ac = ActorCritic(cfg, spec, total_steps)
     alpha_optimizer = make_optimizer(0.0)  # plain Adam: the temperature gradient is a scalar
-    target_entropy = cfg.target_entropy_ratio * math.log(spec.num_actions)
 
     def init(key: jax.Array, hp: HParams) -> MADDPGSACState:
         del hp
@@ -99,8 +100,9 @@ def make_maddpg_sac(cfg: AlgoConfig, spec: EnvSpec, total_steps: int) -> Algorit
         critic, critic_opt, critic_loss, q = ac.critic_step(ac.q, state.critic,
                                                             state.critic_opt, batch, y, hp.lr)
         actor, actor_opt, actor_loss, logits = ac.actor_step(
-            lambda obs, actions: ac.q(critic, obs, actions), state.actor, state.actor_opt,
-            batch, k_actor, hp.lr, entropy_weight=alpha)
+            lambda obs, actions, world: ac.q(critic, obs, actions, world), state.actor,
+            state.actor_opt, batch, k_actor, hp.lr, entropy_weight=alpha)
+        target_entropy = hp.knobs["target_entropy_ratio"] * math.log(spec.num_actions)
         entropy = jnp.mean(categorical_entropy(logits), 0)  # [N], actors before their step
         # d/d(log_alpha) of log_alpha * (H - H_bar)
         log_alpha, alpha_opt = apply_updates(alpha_optimizer, state.log_alpha, state.alpha_opt,
@@ -112,4 +114,6 @@ def make_maddpg_sac(cfg: AlgoConfig, spec: EnvSpec, total_steps: int) -> Algorit
             "critic_loss": critic_loss, "actor_loss": actor_loss, "q_mean": jnp.mean(q),
             "alpha": jnp.mean(alpha), "entropy": jnp.mean(entropy)}
 
-    return Algorithm(init=init, act=ac.act, observe=ac.observe, update=gate_on_buffer(gradient_update, cfg.min_buffer))
+    return Algorithm(init=init, act=ac.act, observe=ac.observe,
+                     update=gate_on_buffer(gradient_update, cfg.min_buffer),
+                     world_state=ac.world_state)

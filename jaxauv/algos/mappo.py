@@ -54,8 +54,9 @@ other algorithm here), read top to bottom:
    ``max`` of clipped and unclipped Huber losses, Huber delta 10 as in their code).
    ``ppo_epochs`` epochs of ``num_minibatches`` shuffled minibatches over the ``T * E`` samples
    (each with all ``N`` agents), all inside ``lax.scan``; separate Adam optimisers for actor
-   and critic with global-norm clipping ``max_grad_norm`` and the traced ``hp.lr``
-   (``hp.tau`` is unused: PPO has no target networks).
+   and critic with global-norm clipping ``max_grad_norm`` (each is one network) and the traced
+   ``hp.lr`` (``hp.tau`` is unused: PPO has no target networks); the entropy coefficient and
+   the clipping range are traced knobs too (``hp.knobs``).
 
 Shapes: ``T`` rollout length, ``E`` environments, ``N`` agents, ``D`` observation size, ``A``
 actions, ``S = T * E`` samples, ``B = S / num_minibatches``.
@@ -356,17 +357,18 @@ def make_mappo(cfg: AlgoConfig, spec: EnvSpec, total_steps: int, *, num_envs: in
                       norm(stats, returns))
         return stats, jax.tree.map(lambda x: x.reshape(samples, *x.shape[2:]), batch)
 
-    def actor_loss_fn(params, b: Batch):
+    def actor_loss_fn(params, b: Batch, hp: HParams):
+        clip_eps = hp.knobs["clip_eps"]
         dist = policy(params, b.obs)
         logp = dist.log_prob(b.actions)
-        surrogate = -jnp.mean(clipped_surrogate(logp, b.old_logp, b.advantages, cfg.clip_eps))
+        surrogate = -jnp.mean(clipped_surrogate(logp, b.old_logp, b.advantages, clip_eps))
         entropy = jnp.mean(dist.entropy())
         log_ratio = logp - b.old_logp
         stats = {"actor_loss": surrogate, "entropy": entropy,
-                 "clip_fraction": jnp.mean(jnp.abs(jnp.exp(log_ratio) - 1.0) > cfg.clip_eps),
+                 "clip_fraction": jnp.mean(jnp.abs(jnp.exp(log_ratio) - 1.0) > clip_eps),
                  # Schulman's unbiased, non-negative estimator of KL(old || new)
                  "approx_kl": jnp.mean(jnp.expm1(log_ratio) - log_ratio)}
-        return surrogate - cfg.ppo_entropy_coef * entropy, stats
+        return surrogate - hp.knobs["ppo_entropy_coef"] * entropy, stats
 
     def critic_loss_fn(params, b: Batch):
         return jnp.mean(clipped_value_loss(value(params, b.obs, b.world), b.old_values,
@@ -378,7 +380,7 @@ def make_mappo(cfg: AlgoConfig, spec: EnvSpec, total_steps: int, *, num_envs: in
         def minibatch(nets, idx):
             actor, critic, actor_opt, critic_opt = nets
             b = jax.tree.map(lambda x: x[idx], batch)
-            (_, metrics), a_grads = jax.value_and_grad(actor_loss_fn, has_aux=True)(actor, b)
+            (_, metrics), a_grads = jax.value_and_grad(actor_loss_fn, has_aux=True)(actor, b, hp)
             critic_loss, c_grads = jax.value_and_grad(critic_loss_fn)(critic, b)
             actor, actor_opt = apply_updates(optimizer, actor, actor_opt, a_grads, hp.lr)
             critic, critic_opt = apply_updates(optimizer, critic, critic_opt, c_grads, hp.lr)

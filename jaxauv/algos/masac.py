@@ -10,12 +10,14 @@ Read top to bottom:
 1. **Actors** ``pi_i(a | o_i)``: one categorical policy per AUV (:class:`CategoricalPolicy`, an
    MLP of ``o_i`` -> logits, parameters stacked on ``[N]``). Exploration samples from
    ``pi_i``; evaluation takes the ``argmax``. (This helper is shared with MAAC.)
-2. **Twin centralised soft critics** ``Q_i^{1,2}(o, a_-i, .)``, two MLPs per AUV (stacked
-   ``[N, 2]``). Their input is every AUV's observation and the one-hot actions of the *other*
-   AUVs (:func:`critic_inputs`); they output one value per own action, so expectations over
-   ``a_i ~ pi_i`` are exact sums over the 7 actions (Christodoulou 2019, Sec. 4). With
-   ``AlgoConfig.share_critic`` one twin pair (stacked ``[2]``) serves every AUV, its input
-   ordered with AUV ``i`` first (parameter sharing, not Wu et al.'s layout).
+2. **Twin centralised soft critics** ``Q_i^{1,2}(x, a_-i, .)``: with
+   ``AlgoConfig.share_critic`` (default) one twin pair (stacked ``[2]``) for every AUV, its
+   input ordered with AUV ``i`` first (parameter sharing); without it two MLPs per AUV
+   (stacked ``[N, 2]``), Wu et al.'s layout. Their input is ``x``
+   (``AlgoConfig.critic_state``: every observation, the world state, or ``o_i`` and the world
+   state) and the one-hot actions of the *other* AUVs (:func:`critic_inputs`); they output
+   one value per own action, so expectations over ``a_i ~ pi_i`` are exact sums over the 7
+   actions (Christodoulou 2019, Sec. 4).
 3. **Critic loss**: ``sum_i sum_k E[(Q_i^k(o, a_-i, a_i) - y_i)^2]`` with the soft target
    (:func:`soft_target`)
    ``y_i = r_i + gamma (1 - terminated) sum_a' pi_i(a'|o'_i) (min_k Qbar_i^k(o', a'_-i, a')
@@ -27,11 +29,12 @@ Read top to bottom:
 5. **Temperature** per AUV, ``alpha_i = exp(log_alpha_i)`` from ``cfg.init_alpha``, tuned by
    descent on :func:`temperature_loss`, ``log_alpha_i (H(pi_i) - H_target)``: it falls while the
    policy's entropy exceeds ``H_target = cfg.target_entropy_ratio * log(num_actions)`` and rises
-   below it (Christodoulou 2019, Eq. 11, in the usual log-alpha parameterisation).
+   below it (Christodoulou 2019, Eq. 11, in the usual log-alpha parameterisation);
+   ``target_entropy_ratio`` is a traced knob (``HParams.knobs``).
 6. Target critics follow the online ones by soft updates (``hp.tau``) after every update.
 
-Adam (global-norm clipping for actors and critics); the learning rate and tau are traced
-:class:`HParams` leaves.
+Adam (gradient clipping per network: each AUV's actor, each twin); the learning rate and tau
+are traced :class:`HParams` leaves.
 """
 
 from __future__ import annotations
@@ -57,11 +60,14 @@ from jaxauv.algos.common import (
     buffer_add,
     buffer_init,
     buffer_sample,
+    critic_observations,
+    critic_state_dim,
     example_transition,
     gate_on_buffer,
     init_actors,
     init_stacked,
     make_optimizer,
+    needs_world_state,
     own_first,
     soft_update,
 )
@@ -109,25 +115,28 @@ class CategoricalPolicy:
 
 
 # ------------------------------------------------------------------------------ soft updates
-def critic_inputs(obs: jax.Array, actions: jax.Array, own_first_order: bool = False
+def critic_inputs(obs: jax.Array, actions: jax.Array, own_first_order: bool = False,
+                  state: jax.Array | None = None, critic_state: str = "observations"
                   ) -> jax.Array:
-    """The centralised input of every critic ``i``: all observations and the others' actions.
+    """The centralised input of every critic ``i``: ``x`` and the others' actions.
 
     Args:
         obs: ``[B, N, D]``; actions: one-hot ``[B, N, A]``.
         own_first_order: order row ``i``'s agents with ``i`` first, the others in cyclic order
             (:func:`jaxauv.algos.common.own_first`), for a critic shared by every agent.
+        state, critic_state: ``x`` (:func:`jaxauv.algos.common.critic_observations`): every
+            observation (default), the world state ``state [B, W]`` or ``[o_i, state]``.
     Returns:
-        ``[B, N, N D + N A]``; row ``i`` has agent ``i``'s own action slot zeroed (the critic
+        ``[B, N, F + N A]``; row ``i`` has agent ``i``'s own action slot zeroed (the critic
         outputs one value per own action instead), which keeps shapes static.
     """
     b, n, _ = obs.shape
+    x = critic_observations(obs, state, critic_state, own_first_order)
     if own_first_order:
         others = own_first(actions) * (jnp.arange(n) > 0)[:, None]  # own slot 0 zeroed
-        return jnp.concatenate([own_first(obs).reshape(b, n, -1), others.reshape(b, n, -1)], -1)
-    others = actions[:, None] * (1.0 - jnp.eye(n))[None, :, :, None]  # [B, N(critic), N, A]
-    flat_obs = jnp.broadcast_to(obs.reshape(b, 1, -1), (b, n, obs.shape[1] * obs.shape[2]))
-    return jnp.concatenate([flat_obs, others.reshape(b, n, -1)], -1)
+    else:
+        others = actions[:, None] * (1.0 - jnp.eye(n))[None, :, :, None]  # [B, N(critic), N, A]
+    return jnp.concatenate([x, others.reshape(b, n, -1)], -1)
 
 
 def soft_target(rewards: jax.Array, terminated: jax.Array, log_probs: jax.Array, q1: jax.Array,
@@ -148,7 +157,8 @@ def soft_target(rewards: jax.Array, terminated: jax.Array, log_probs: jax.Array,
     return rewards + gamma * (1.0 - terminated)[:, None] * value
 
 
-def temperature_loss(log_alpha: jax.Array, entropy: jax.Array, target_entropy: float) -> jax.Array:
+def temperature_loss(log_alpha: jax.Array, entropy: jax.Array,
+                     target_entropy: float | jax.Array) -> jax.Array:
     """``sum_i log_alpha_i (E[H(pi_i)] - H_target)``: its gradient lowers ``alpha_i`` while the
     policy's entropy exceeds the target and raises it below (Christodoulou 2019, Eq. 11).
 
@@ -165,7 +175,7 @@ class MASACState:
     """Everything MASAC carries between steps (a pytree; vmappable; orbax-saveable)."""
 
     actor: dict  # stacked [N] actor parameters (one set with share_actor)
-    critic: dict  # stacked [N, 2] twin critic parameters ([2] with share_critic)
+    critic: dict  # twin critic parameters stacked [2] (share_critic), else [N, 2]
     target_critic: dict
     log_alpha: jax.Array  # float32 [N]
     actor_opt: tuple
@@ -189,9 +199,14 @@ def make_masac(cfg: AlgoConfig, spec: EnvSpec, total_steps: int) -> Algorithm:
     n, d, a = spec.num_agents, spec.obs_dim, spec.num_actions
     policy = CategoricalPolicy(cfg.hidden, a, cfg.share_actor)
     critic_net = MLP((cfg.hidden, cfg.hidden), a)
-    optimizer = make_optimizer(cfg.max_grad_norm)
+    actor_optimizer = make_optimizer(cfg.max_grad_norm, 0 if cfg.share_actor else 1)
+    # each twin of each AUV on its own: [2] shared, [N, 2] per AUV
+    critic_optimizer = make_optimizer(cfg.max_grad_norm, 1 if cfg.share_critic else 2)
     alpha_optimizer = make_optimizer(0.0)  # one scalar per agent: nothing to clip
-    target_entropy = cfg.target_entropy_ratio * math.log(a)
+    world_state = needs_world_state(cfg.critic_state, spec)
+
+    def inputs(obs, actions, state):
+        return critic_inputs(obs, actions, cfg.share_critic, state, cfg.critic_state)
 
     def q_values(params: PyTree, x: jax.Array) -> jax.Array:
         """Twin critics of all agents: ``x [B, N, F]`` -> ``[2, B, N, A]``."""
@@ -205,14 +220,15 @@ def make_masac(cfg: AlgoConfig, spec: EnvSpec, total_steps: int) -> Algorithm:
         del hp
         k_actor, k_critic = jax.random.split(key)
         actor = policy.init(k_actor, n, d)
-        example = jnp.zeros((1, n * (d + a)))
+        example = jnp.zeros((1, critic_state_dim(spec, cfg.critic_state) + n * a))
         critic = init_stacked(critic_net, k_critic, 2, example) if cfg.share_critic else \
             jax.vmap(lambda k: init_stacked(critic_net, k, 2, example))(
                 jax.random.split(k_critic, n))
         log_alpha = jnp.full((n,), math.log(cfg.init_alpha), jnp.float32)
-        return MASACState(actor, critic, critic, log_alpha, optimizer.init(actor),
-                          optimizer.init(critic), alpha_optimizer.init(log_alpha),
-                          buffer_init(cfg.buffer_size, example_transition(n, d)),
+        return MASACState(actor, critic, critic, log_alpha, actor_optimizer.init(actor),
+                          critic_optimizer.init(critic), alpha_optimizer.init(log_alpha),
+                          buffer_init(cfg.buffer_size, example_transition(
+                              n, d, spec.state_dim if world_state else None)),
                           jnp.zeros((), jnp.int32))
 
     def act(state: MASACState, obs: jax.Array, key: jax.Array, explore: bool,
@@ -228,10 +244,10 @@ def make_masac(cfg: AlgoConfig, spec: EnvSpec, total_steps: int) -> Algorithm:
         next_pi = policy.distribution(state.actor, batch.next_obs)
         next_others = jax.nn.one_hot(next_pi.sample(seed=key), a)  # a'_-i ~ pi_-i(o'_-i)
         q1n, q2n = q_values(state.target_critic,
-                            critic_inputs(batch.next_obs, next_others, cfg.share_critic))
+                            inputs(batch.next_obs, next_others, batch.next_state))
         y = jax.lax.stop_gradient(soft_target(batch.rewards, batch.terminated, next_pi.logits,
                                               q1n, q2n, alpha, cfg.gamma))
-        x = critic_inputs(batch.obs, jax.nn.one_hot(batch.actions, a), cfg.share_critic)
+        x = inputs(batch.obs, jax.nn.one_hot(batch.actions, a), batch.state)
 
         def loss_fn(params):
             q = q_values(params, x)
@@ -239,13 +255,14 @@ def make_masac(cfg: AlgoConfig, spec: EnvSpec, total_steps: int) -> Algorithm:
             return jnp.sum(jnp.mean(jnp.square(taken - y[None]), axis=1)), taken
 
         (loss, taken), grads = jax.value_and_grad(loss_fn, has_aux=True)(state.critic)
-        critic, opt = apply_updates(optimizer, state.critic, state.critic_opt, grads, hp.lr)
+        critic, opt = apply_updates(critic_optimizer, state.critic, state.critic_opt, grads,
+                                    hp.lr)
         return state.replace(critic=critic, critic_opt=opt), loss, jnp.mean(taken)
 
     def actor_step(state: MASACState, hp: HParams, batch: Transition):
         alpha = jnp.exp(state.log_alpha)
-        q = q_values(state.critic,
-                     critic_inputs(batch.obs, jax.nn.one_hot(batch.actions, a), cfg.share_critic))
+        q = q_values(state.critic, inputs(batch.obs, jax.nn.one_hot(batch.actions, a),
+                                          batch.state))
         q_min = jnp.min(q, axis=0)  # [B, N, A]
 
         def loss_fn(params):
@@ -254,10 +271,11 @@ def make_masac(cfg: AlgoConfig, spec: EnvSpec, total_steps: int) -> Algorithm:
             return jnp.sum(jnp.mean(per_agent, 0)), pi.entropy()
 
         (loss, entropy), grads = jax.value_and_grad(loss_fn, has_aux=True)(state.actor)
-        actor, opt = apply_updates(optimizer, state.actor, state.actor_opt, grads, hp.lr)
+        actor, opt = apply_updates(actor_optimizer, state.actor, state.actor_opt, grads, hp.lr)
         return state.replace(actor=actor, actor_opt=opt), loss, entropy
 
     def alpha_step(state: MASACState, hp: HParams, entropy: jax.Array):
+        target_entropy = hp.knobs["target_entropy_ratio"] * math.log(a)
         loss, grad = jax.value_and_grad(temperature_loss)(state.log_alpha, entropy,
                                                            target_entropy)
         log_alpha, opt = apply_updates(alpha_optimizer, state.log_alpha, state.alpha_opt, grad,
@@ -278,4 +296,5 @@ def make_masac(cfg: AlgoConfig, spec: EnvSpec, total_steps: int) -> Algorithm:
                        "entropy": jnp.mean(entropy), "q_mean": q_mean}
 
     return Algorithm(init=init, act=act, observe=observe,
-                     update=gate_on_buffer(gradient_update, cfg.min_buffer))
+                     update=gate_on_buffer(gradient_update, cfg.min_buffer),
+                     world_state=world_state)
