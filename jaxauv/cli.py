@@ -82,7 +82,8 @@ class TrainArgs:
     attention: bool | None = None
     """DSBM's Dynamic-Switching Attention (off: ablation with a mean-field critic)"""
     resample: bool | None = None
-    """Dynamic-Switching Resampling (second critic update on the top half of D1)"""
+    """Dynamic-Switching Resampling (second critic update on the top half of D1): DSBM's
+    (default on); MADDPG offers it as an ablation (default off)"""
     critic_scope: Literal["all", "local"] | None = None
     """AUVs a critic selects from: all N, or the local controller's formation (HSARL)"""
     critic_state: Literal["observations", "world", "own_world"] | None = None

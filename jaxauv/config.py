@@ -79,8 +79,11 @@ def _positive(owner: str, obj: Any, names: tuple[str, ...], integer: bool) -> No
 #: share_actor, ...) apply to every algorithm that has the concept.
 ALGO_SPECIFIC: dict[str, tuple[str, ...]] = {
     **dict.fromkeys(("feature_dim", "feature_map", "weights", "weight_temperature", "attention",
-                     "resample", "best_auv", "team_reward", "critic_scope"),
+                     "best_auv", "critic_scope"),
                     ("dsbm",)),
+    # Dynamic-Switching Resampling is DSBM's; MADDPG offers it as the cross-ablation "MADDPG
+    # with DSR" (off by default there: it is not MADDPG's)
+    **dict.fromkeys(("resample", "team_reward"), ("dsbm", "maddpg")),
     "share_critic": OFF_POLICY,
     **dict.fromkeys(("policy_delay", "target_noise"), ("matd3",)),
     **dict.fromkeys(("init_alpha", "target_entropy_ratio"), ("masac", "maddpg_sac")),
@@ -116,7 +119,9 @@ class AlgoConfig:
         weight_temperature: temperature of the softmax weights, in (scaled) reward units.
         attention: DSBM's Dynamic-Switching Attention on (Eq. 15-20) or off (ablation: the
             critic sees its own ``(o_i, a_i)`` and the uniform mean of the others' features).
-        resample: Dynamic-Switching Resampling on (second critic update on D2) or off.
+        resample: Dynamic-Switching Resampling on (second critic update on D2, the top half of
+            D1 by team reward) or off. DSBM's (default on); MADDPG offers it as an ablation
+            (default off).
         best_auv: DSBM: what ranks the AUVs of a sample to pick the best one (Eq. 15) and weight
             the rest (Eq. 50): ``"previous"`` (default; the rewards of the step before, known
             before the action; they come from true positions, an input no other critic has),
@@ -293,6 +298,7 @@ DEFAULT_REWARD_SCALE = 0.1
 #: so the comparison is like for like, except where on-policy learning needs its own.
 ALGO_DEFAULTS: dict[str, dict[str, Any]] = {
     "dsbm": {},
+    "maddpg": {"resample": False},
     # MAAC's code (Iqbal and Sha 2019) subtracts log_pi / reward_scale with reward_scale 100:
     # alpha = 0.01 on unscaled rewards. The trainer multiplies rewards by
     # TrainConfig.reward_scale (0.1) first, so the same weight of entropy against reward is

@@ -1,6 +1,7 @@
 """Generate the results pages of the docs from the committed summaries (``make docs``).
 
-Every measured number in ``docs/results.md``, ``docs/benchmarks.md``, ``docs/resilience.md`` and
+Every measured number in ``docs/results.md``, ``docs/comparison.md``, ``docs/benchmarks.md``,
+``docs/resilience.md`` and
 the README's at-a-glance table is computed here from ``results/summary/*.json``
 (:mod:`jaxauv.summary`): means and 95% Student-t intervals from the per-seed values, the paper's
 numbers from :mod:`jaxauv.paper_numbers`. Nothing measured is typed into those pages.
@@ -49,6 +50,12 @@ def interval(values: Iterable[float | None], scale: float = 1.0, fmt: str = ".1f
         return "n/a"
     mean, half = t_interval(finite * scale)
     return f"{mean:{fmt}} (1 value)" if math.isnan(half) else f"{mean:{fmt}} ± {half:{fmt}}"
+
+
+def algo_label(cell: Mapping[str, Any]) -> str:
+    """The algorithm's name, marked when the cell is a tuned report (``jaxauv tune``)."""
+    name = LABELS.get(cell["algo"], cell["algo"])
+    return f"{name} (tuned)" if cell["name"].endswith("_tuned") else name
 
 
 def mean_of(values: Iterable[float | None]) -> float:
@@ -121,7 +128,7 @@ def learning_section(group: Sequence[Mapping[str, Any]], base: str) -> list[str]
     rows, seen_seeds = [], []
     for cell in group:
         value = paper_value("accuracy", cell["algo"], cell["current"]) if paper else None
-        rows.append([LABELS.get(cell["algo"], cell["algo"]), layout_text(cell["layout"]),
+        rows.append([algo_label(cell), layout_text(cell["layout"]),
                      config_text(cell["config"]), str(len(cell["seeds"])),
                      interval(cell["accuracy"], 100), interval(cell["distance_error_m"]),
                      interval(cell["arrival_step"], fmt=".0f")]
@@ -136,8 +143,7 @@ def learning_section(group: Sequence[Mapping[str, Any]], base: str) -> list[str]
             rows.append([LABELS[ref] + tag, "-", "-", str(len(values["seeds"])),
                          interval(values["accuracy"], 100), interval(values["distance_error_m"]),
                          interval(values["arrival_step"], fmt=".0f")] + (["-"] if paper else []))
-    ranking = " > ".join(f"{LABELS.get(c['algo'], c['algo'])} ({100 * mean_of(c['accuracy']):.1f})"
-                         for c in group)
+    ranking = " > ".join(f"{algo_label(c)} ({100 * mean_of(c['accuracy']):.1f})" for c in group)
     lines = [f"## {condition(first)}", ""]
     if first["budget"] == "smoke":
         lines += [f"**{SMOKE_NOTE}**", ""]
@@ -172,7 +178,7 @@ def glance_table(cells: Sequence[Mapping[str, Any]]) -> str:
     rows = []
     for group in learning_groups(cells):
         for cell in group:
-            rows.append([condition(cell), LABELS.get(cell["algo"], cell["algo"]),
+            rows.append([condition(cell), algo_label(cell),
                          str(len(cell["seeds"])), interval(cell["accuracy"], 100),
                          interval(cell["scripted"]["accuracy"], 100),
                          interval(cell["random"]["accuracy"], 100)])
@@ -180,6 +186,160 @@ def glance_table(cells: Sequence[Mapping[str, Any]]) -> str:
         return "No learning summary has been committed yet."
     return "\n".join(_table(["condition", "algorithm", "seeds", "accuracy %",
                              "scripted controller %", "random policy %"], rows))
+
+
+# ------------------------------------------------------------------------------ comparison
+def tuned_pairs(cells: Sequence[Mapping[str, Any]]) -> dict[tuple, list[tuple[dict, dict]]]:
+    """``condition key -> [(tuning cell, its report's learning cell), ...]``: every algorithm
+    tuned by ``jaxauv tune`` whose report has been summarised, grouped by condition."""
+    coords = ("algo", "scenario", "current", "reward", "budget")
+    reports = {tuple(c[k] for k in coords): c for c in cells
+               if c["kind"] == "learning" and c["name"].endswith("_tuned")}
+    groups: dict[tuple, list] = {}
+    for cell in cells:
+        if cell["kind"] == "tuning" and tuple(cell[k] for k in coords) in reports:
+            report = reports[tuple(cell[k] for k in coords)]
+            groups.setdefault(_group_key(cell), []).append((cell, report))
+    return {k: sorted(v, key=lambda pair: -mean_of(pair[1]["accuracy"]))
+            for k, v in sorted(groups.items())}
+
+
+def update_text(cell: Mapping[str, Any]) -> str:
+    cost = cell.get("update")
+    return "-" if not cost else f"{cost['critic_steps']} / {cost['samples']}"
+
+
+def comparison_section(pairs: Sequence[tuple[Mapping, Mapping]], base: str) -> list[str]:
+    """One condition of the fair comparison: the tuned algorithms on the report seeds beside the
+    references, the ranking, then every grid's scores on the tuning seeds."""
+    first = pairs[0][1]
+    header = ["policy", "accuracy %", r"\|d - 80 m\| (m)", "arrival step",
+              "critic steps / samples per update", "layout", "selected configuration"]
+    rows = [[LABELS.get(r["algo"], r["algo"]), interval(r["accuracy"], 100),
+             interval(r["distance_error_m"]), interval(r["arrival_step"], fmt=".0f"),
+             update_text(r), layout_text(r["layout"]), config_text(t["selected"])]
+            for t, r in pairs]
+    seeds = [r["seeds"] for _, r in pairs]
+    same = all(s == seeds[0] for s in seeds)
+    for ref in summary.REFERENCES:
+        values = first[ref]
+        rows.append([LABELS[ref] + ("" if same else f" (seeds of {LABELS[first['algo']]})"),
+                     interval(values["accuracy"], 100), interval(values["distance_error_m"]),
+                     interval(values["arrival_step"], fmt=".0f"), "-", "-", "-"])
+    ranking = " > ".join(f"{LABELS.get(r['algo'], r['algo'])} ({100 * mean_of(r['accuracy']):.1f})"
+                         for _, r in pairs)
+    tuning_seeds = sorted({s for t, _ in pairs for s in t["tuning_seeds"]})
+    lines = [f"## {condition(first)}", ""]
+    if first["budget"] == "smoke":
+        lines += [f"**{SMOKE_NOTE}**", ""]
+    lines += [f"Report seeds {seeds[0]} (the references on the same keys); every algorithm "
+              f"selected on tuning seeds {tuning_seeds}.", ""]
+    lines += _table(header, rows)
+    lines += ["", f"Ranking by mean steady-state accuracy (%) on the report seeds, as measured: "
+                  f"{ranking}.", "", "Tuning: every configuration's steady-state accuracy on "
+                  "the tuning seeds (mean ± 95% t-interval), the selected one marked:", ""]
+    grid_rows = [[LABELS.get(t["algo"], t["algo"]), config_text(score["config"]),
+                  interval(score["accuracy"], 100),
+                  "selected" if score["config"] == t["selected"] else ""]
+                 for t, _ in pairs for score in t["scores"]]
+    lines += _table(["algorithm", "configuration", "tuning accuracy %", ""], grid_rows)
+    lines += ["", "Data:", *(_provenance(c, base) for pair in pairs for c in pair), ""]
+    return lines
+
+
+def reward_section(cell: Mapping[str, Any], base: str) -> list[str]:
+    """What each reward optimises: the returns of a controller holding each distance."""
+    names = list(cell["rewards"])
+    holds = sorted({row["hold_m"] for row in cell["rows"]})
+    by = {(row["hold_m"], row["reward"]): row for row in cell["rows"]}
+    rows = [[f"{hold:g}"] + [interval(by[(hold, name)]["return"]) for name in names]
+            + [interval(by[(hold, names[0])]["accuracy"], 100),
+               interval(by[(hold, names[0])]["median_distance_m"])] for hold in holds]
+    best = {name: max(holds, key=lambda h, n=name: mean_of(by[(h, n)]["return"]))
+            for name in names}
+    weights = "; ".join(f"{name}: precision weight {w['precision_weight']:g}, reshaping "
+                        f"{w['reshape_weight']:g}" for name, w in cell["rewards"].items())
+    seeds = cell["rows"][0]["seeds"]
+    lines = [f"## What each reward optimises ({cell['scenario']}, current "
+             f"{'on' if cell['current'] else 'off'})", "",
+             f"The scripted controller told to hold each distance, scored under each reward "
+             f"({weights}), on the evaluation keys of seeds {seeds[0]}-{seeds[-1]} "
+             f"({cell['episodes']} episodes each). Return per AUV per episode; accuracy and "
+             f"median distance over the second half of each episode (the same under every "
+             f"reward: the controller does not read it).", ""]
+    lines += _table(["held distance (m)", *(f"return, {n} reward" for n in names),
+                     "accuracy %", "median distance (m)"], rows)
+    reference = 80.0 if 80.0 in holds else holds[len(holds) // 2]
+    paired = [[f"{hold:g}"] + [interval(np.subtract(by[(hold, n)]["return"],
+                                                    by[(reference, n)]["return"]))
+                               for n in names] for hold in holds if hold != reference]
+    lines += ["", f"The same returns minus those of the {reference:g} m hold on the same keys "
+                  f"(paired per seed, mean ± 95% t-interval):", ""]
+    lines += _table(["held distance (m)", *(f"{n} reward" for n in names)], paired)
+    lines += ["", "The return is highest at: " + ", ".join(
+        f"{best[n]:g} m under the {n} reward" for n in names) + ".", "",
+              "Data:", _provenance(cell, base), ""]
+    return lines
+
+
+#: the cross-ablations of ``experiments/cross_ablations.py`` (label suffix -> description)
+ABLATION_LABELS = {
+    "dsbm-no-dsa-dsr": "DSBM without DSA and DSR",
+    "dsbm-measured": "DSBM, best AUV by measured error",
+    "maddpg-dsr": "MADDPG with DSR",
+    "maddpg-critic-per-auv": "MADDPG, one critic per AUV",
+}
+
+
+def ablation_section(pairs: Sequence[tuple[Mapping, Mapping]], cells: Sequence[Mapping],
+                     base: str) -> list[str]:
+    """The cross-ablations of one condition beside the tuned rows they change."""
+    key = _group_key(pairs[0][1])
+    found = [c for c in cells if c["kind"] == "learning" and "_ablation-" in c["name"]
+             and _group_key(c) == key]
+    if not found:
+        return []
+    tuned = {r["algo"]: r for _, r in pairs}
+    rows = []
+    for cell in sorted(found, key=lambda c: c["name"]):
+        label = ABLATION_LABELS.get(cell["name"].split("_ablation-")[-1], cell["name"])
+        for row_label, row in ((f"{LABELS[cell['algo']]} (tuned)", tuned.get(cell["algo"])),
+                               (label, cell)):
+            if row is None or any(r[0] == row_label for r in rows):
+                continue
+            rows.append([row_label, interval(row["accuracy"], 100),
+                         interval(row["distance_error_m"]), update_text(row),
+                         layout_text(row["layout"]), config_text(row["config"])])
+    lines = ["### Cross-ablations", "",
+             "Each from the tuned configuration, on the report seeds "
+             "(`experiments/cross_ablations.py`):", ""]
+    lines += _table(["policy", "accuracy %", r"\|d - 80 m\| (m)",
+                     "critic steps / samples per update", "layout", "configuration"], rows)
+    return lines + ["", "Data:", *(_provenance(c, base) for c in found), ""]
+
+
+def comparison_page(cells: Sequence[Mapping[str, Any]]) -> str:
+    groups = tuned_pairs(cells)
+    lines = ["# The fair comparison", "", GENERATED, "",
+             "Every algorithm tuned by `jaxauv tune` with the same budget: its grid from "
+             "`jaxauv/data/tuning_grids.json` (the same number of configurations for every "
+             "algorithm, fixed before any result was seen), trained as one vmapped sweep on "
+             "the tuning seeds, the configuration with the best mean steady-state accuracy "
+             "retrained on the report seeds and evaluated on their keys, with the scripted "
+             "controller and the random policy on the same keys. Every off-policy algorithm "
+             "runs its default layout, the same for all (shared actor, shared own-first "
+             "critic, critic on every observation). Mean ± 95% Student-t interval over seeds. "
+             "Critic steps / samples per update: critic optimiser steps and transitions drawn "
+             "by one gradient update (MAPPO: one PPO update over its rollout). See "
+             "[training](training.md#tuning) for how to run it.", ""]
+    if not groups:
+        lines += ["No tuned comparison has been committed yet.", ""]
+    for pairs in groups.values():
+        lines += comparison_section(pairs, "../results/summary/")
+        lines += ablation_section(pairs, cells, "../results/summary/")
+    for cell in sorted((c for c in cells if c["kind"] == "reward"), key=lambda c: c["name"]):
+        lines += reward_section(cell, "../results/summary/")
+    return "\n".join(lines).rstrip() + "\n"
 
 
 # ------------------------------------------------------------------------------ resilience
@@ -264,6 +424,7 @@ def pages(cells: Sequence[Mapping[str, Any]], root: Path = ROOT) -> dict[Path, s
     _, tail = rest.split(GLANCE_END, 1)
     glance = f"{GLANCE_BEGIN}\n{glance_table(cells)}\n{GLANCE_END}"
     return {root / "docs" / "results.md": results_page(cells),
+            root / "docs" / "comparison.md": comparison_page(cells),
             root / "docs" / "resilience.md": resilience_page(cells),
             root / "docs" / "benchmarks.md": benchmark_page(cells),
             readme: head + glance + tail}

@@ -15,6 +15,9 @@ and the ``peak_rss_bytes`` of the process, the cell's coordinates (``algo``, ``s
   (:func:`benchmark_summary`).
 * ``tuning``: a grid of configurations, each with its per-seed scores on the tuning seeds, the
   selected one and the (disjoint) report seeds (:func:`tuning_summary`).
+* ``reward``: what each reward optimises: per (held distance, reward) row the per-seed return,
+  accuracy and distance of a controller told to hold that distance
+  (``experiments/reward_optimum.py``).
 
 Summaries live in ``results/summary/<name>.json`` (committed); ``make docs``
 (:mod:`jaxauv.docs`) generates the results pages from them, with the 95% intervals computed from
@@ -40,7 +43,7 @@ import numpy as np
 from jaxauv.config import BUDGETS, TrainConfig, budget
 
 #: the kinds of summary
-KINDS = ("learning", "resilience", "benchmark", "tuning")
+KINDS = ("learning", "resilience", "benchmark", "tuning", "reward")
 #: where summaries are committed, relative to the repository root
 SUMMARY_DIR = Path("results") / "summary"
 #: the fields every summary holds
@@ -144,14 +147,14 @@ def layout_of(cfg: TrainConfig) -> dict[str, Any]:
 def update_cost(cfg: TrainConfig) -> dict[str, int]:
     """What one gradient update of ``cfg``'s algorithm spends: ``critic_steps`` (critic
     optimiser steps) and ``samples`` (transitions drawn). DSBM's update steps on D1 and on
-    D2, its top half (with ``resample``); MAPPO's is one PPO update (epochs x minibatches over
+    D2, its top half (with ``resample``; MADDPG too with it as an ablation); MAPPO's is one PPO update (epochs x minibatches over
     the rollout); the other algorithms take one critic step on one batch (MATD3's twins share
     one optimiser step)."""
     algo = cfg.algo
     if algo.on_policy:
         return {"critic_steps": algo.ppo_epochs * algo.num_minibatches,
                 "samples": algo.ppo_epochs * cfg.update_every * cfg.num_envs}
-    if algo.name == "dsbm" and algo.resample:
+    if algo.name in ("dsbm", "maddpg") and algo.resample:
         return {"critic_steps": 2, "samples": algo.batch_size + algo.batch_size // 2}
     return {"critic_steps": 1, "samples": algo.batch_size}
 
@@ -353,6 +356,8 @@ def validate(cell: Mapping[str, Any]) -> dict[str, Any]:
         missing += [] if "settings" in cell else ["settings"]
     if cell["kind"] == "benchmark":
         missing += [f for f in ("metric", "unit", "rows") if f not in cell]
+    if cell["kind"] == "reward":
+        missing += [f for f in ("scenario", "rewards", "rows") if f not in cell]
     if missing:
         raise ValueError(f"summary {cell.get('name')!r} lacks {', '.join(missing)}")
     return cell

@@ -309,3 +309,17 @@ def test_shared_critic_is_one_network_equivariant_to_relabelling_agents(name):
     new, metrics = jax.jit(algo.update)(state, jax.random.PRNGKey(5), hp(name))
     assert int(new.updates) == 1 and all(bool(jnp.isfinite(v)) for v in metrics.values())
     assert _changed(new.critic, state.critic)
+
+
+def test_maddpg_with_dsr_takes_a_second_critic_step_on_the_top_half(tiny):
+    """resample=True (the cross-ablation "MADDPG with DSR"): the update reports the D2 loss and
+    its critic differs from the one-step update from the same state and key."""
+    _, update, _, full = tiny("maddpg")
+    cfg = algo_config("maddpg", **TINY, resample=True)
+    algo = maddpg.make_maddpg(cfg, SPEC, total_steps=100)
+    new, metrics = jax.jit(algo.update)(full, jax.random.PRNGKey(5), hp("maddpg"))
+    plain, plain_metrics = update(full, jax.random.PRNGKey(5), hp("maddpg"))
+    assert "critic_loss_d2" in metrics and "critic_loss_d2" not in plain_metrics
+    assert float(metrics["critic_loss_d2"]) > 0
+    np.testing.assert_allclose(metrics["critic_loss"], plain_metrics["critic_loss"], rtol=1e-6)
+    assert _changed(new.critic, plain.critic)

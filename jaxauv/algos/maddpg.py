@@ -28,6 +28,11 @@ NeurIPS; paper ref. [37]), over the 7 discrete actions. Read top to bottom:
    regulariser of MADDPG's code (``p_reg = reduce_mean(square(p))``, weight 1e-3).
 5. **Targets** soft-updated, ``theta' <- tau theta + (1 - tau) theta'`` (Eq. 21).
 
+With ``AlgoConfig.resample`` (an ablation, off by default) MADDPG takes DSBM's second critic
+step of Dynamic-Switching Resampling: after the step on the batch D1, one more on D2, the half
+of D1 with the highest team reward, toward the same targets (:func:`jaxauv.algos.dsbm.
+resample_top_half`).
+
 Adam with per-network gradient clipping (``cfg.max_grad_norm``: each AUV's actor and critic
 on its own); the learning rate, tau and ``logit_reg`` are traced :class:`HParams` leaves. Updates are skipped (``lax.cond``) until the buffer holds ``min_buffer``.
 
@@ -285,13 +290,21 @@ def make_maddpg(cfg: AlgoConfig, spec: EnvSpec, total_steps: int) -> Algorithm:
                                   batch.next_state), cfg.gamma)
         critic, critic_opt, critic_loss, q = ac.critic_step(ac.q, state.critic,
                                                             state.critic_opt, batch, y, hp.lr)
+        extra = {}
+        if cfg.resample:  # DSR: a second critic step on the top half of D1, same targets
+            from jaxauv.algos.dsbm import resample_top_half
+
+            top, idx = resample_top_half(batch, cfg.team_reward)
+            critic, critic_opt, extra["critic_loss_d2"], _ = ac.critic_step(
+                ac.q, critic, critic_opt, top, y[idx], hp.lr)
         actor, actor_opt, actor_loss, _ = ac.actor_step(
             lambda obs, actions, world: ac.q(critic, obs, actions, world), state.actor,
             state.actor_opt, batch, k_actor, hp.lr, logit_reg=hp.knobs["logit_reg"])
         state = state.replace(actor=actor, critic=critic, actor_opt=actor_opt,
                               critic_opt=critic_opt, updates=state.updates + 1)
         return ac.soft_update_targets(state, hp.tau), {
-            "critic_loss": critic_loss, "actor_loss": actor_loss, "q_mean": jnp.mean(q)}
+            "critic_loss": critic_loss, "actor_loss": actor_loss, "q_mean": jnp.mean(q),
+            **extra}
 
     return Algorithm(init=init, act=ac.act, observe=ac.observe,
                      update=gate_on_buffer(gradient_update, cfg.min_buffer),

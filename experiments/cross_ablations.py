@@ -1,0 +1,69 @@
+"""Cross-ablations that explain the gap between DSBM and MADDPG, each from the tuned
+configuration (``jaxauv tune``'s ``tuning.json``) on the report seeds:
+
+* ``dsbm-no-dsa-dsr``: DSBM without Dynamic-Switching Attention and Resampling (a mean-field
+  critic, one critic step per update);
+* ``dsbm-measured``: DSBM ranking the best AUV by measured distance errors instead of the
+  rewards (no input from true positions);
+* ``maddpg-dsr``: MADDPG with DSBM's second critic step on the top half of each batch;
+* ``maddpg-critic-per-auv``: MADDPG with one critic per AUV (its paper's layout) instead of the
+  shared own-first critic every algorithm defaults to.
+
+    python experiments/cross_ablations.py --scenario 4v2 --tuned runs/tune --summary-dir results/summary
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+from pathlib import Path
+
+from jaxauv import summary, train, tune
+
+#: ablation name -> (algorithm, AlgoConfig fields changed from the tuned configuration)
+ABLATIONS = {
+    "dsbm-no-dsa-dsr": ("dsbm", {"attention": False, "resample": False}),
+    "dsbm-measured": ("dsbm", {"best_auv": "measured"}),
+    "maddpg-dsr": ("maddpg", {"resample": True}),
+    "maddpg-critic-per-auv": ("maddpg", {"share_critic": False}),
+}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--scenario", default="4v2")
+    parser.add_argument("--budget", default="small")
+    parser.add_argument("--precision", type=float, default=None,
+                        help="precision weight (0: the paper's reward; default: the budget's)")
+    parser.add_argument("--tuned", type=Path, default=Path("runs/tune"),
+                        help="the directory holding the algorithms' tuning directories")
+    parser.add_argument("--out", type=Path, default=Path("runs/ablations"))
+    parser.add_argument("--only", nargs="*", default=list(ABLATIONS), choices=list(ABLATIONS))
+    parser.add_argument("--summary-dir", type=Path, default=summary.SUMMARY_DIR)
+    parser.add_argument("--cpu-devices", type=int, default=1)
+    args = parser.parse_args()
+    if args.cpu_devices > 1:
+        import jax
+        jax.config.update("jax_num_cpu_devices", args.cpu_devices)
+    reward = "paper" if args.precision == 0 else "shaped"
+    for name in args.only:
+        algo, changes = ABLATIONS[name]
+        cell = f"{algo}_{args.scenario}_current-off_{reward}_{args.budget}"
+        record_path = args.tuned / cell / "tuning.json"
+        if not record_path.exists():
+            raise SystemExit(f"{record_path} is missing: run `jaxauv tune --algo {algo} "
+                             f"--scenario {args.scenario}` first")
+        selected = json.loads(record_path.read_text())["selected"]
+        tuning = tune.tuning_config(algo, args.scenario, False, args.budget, args.precision)
+        cfg = tune.report_config(tuning, selected)
+        cfg = dataclasses.replace(cfg, algo=dataclasses.replace(cfg.algo, **changes)).validate()
+        out = args.out / f"{cell}_{name}"
+        if not (out / "evaluation.json").exists():  # a finished ablation is only summarised
+            train.run(cfg, out=out, resume=(out / "config.json").exists())
+        for learning in summary.learning_summaries(out, label=f"ablation-{name}"):
+            print(f"wrote {summary.write(learning, args.summary_dir)}")
+
+
+if __name__ == "__main__":
+    main()
