@@ -76,9 +76,12 @@ def main() -> None:
     args = parser.parse_args()
     started = time.perf_counter()
     rows = measure(args.scenario, args.holds, list(range(args.seeds)), args.episodes)
+    env, params = make_env(args.scenario)
     cell = {"kind": "reward", "name": f"reward_optimum_{args.scenario}_current-off",
             **summary.provenance(summary.command_line(), time.perf_counter() - started),
             "scenario": args.scenario, "current": False, "episodes": args.episodes,
+            "episode_length": env.env_config.episode_length,
+            "best_track_distance_m": float(params.best_track_distance),
             "rewards": {name: {"precision_weight": p, "reshape_weight": r}
                         for name, p, r in REWARDS},
             "rows": rows}

@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from jaxauv import summary
-from jaxauv.config import SMOKE_NOTE
+from jaxauv.config import PRECISION_WEIGHT, SMOKE_NOTE
 from jaxauv.metrics import t_interval
 from jaxauv.paper_numbers import paper_value
 
@@ -247,6 +247,10 @@ def comparison_section(pairs: Sequence[tuple[Mapping, Mapping]], base: str) -> l
     return lines
 
 
+#: the 1-2-5 series the precision weight is rounded down to
+PRECISION_LADDER = (0.5, 1.0, 2.0, 5.0, 10.0, 20.0)
+
+
 def reward_section(cell: Mapping[str, Any], base: str) -> list[str]:
     """What each reward optimises: the returns of a controller holding each distance."""
     names = list(cell["rewards"])
@@ -277,9 +281,22 @@ def reward_section(cell: Mapping[str, Any], base: str) -> list[str]:
                   f"(paired per seed, mean ± 95% t-interval):", ""]
     lines += _table(["held distance (m)", *(f"{n} reward" for n in names)], paired)
     lines += ["", "The return is highest at: " + ", ".join(
-        f"{best[n]:g} m under the {n} reward" for n in names) + ".", "",
-              "Data:", _provenance(cell, base), ""]
-    return lines
+        f"{best[n]:g} m under the {n} reward" for n in names) + ".", ""]
+    if "paper" in names and "episode_length" in cell:
+        d_be = cell["best_track_distance_m"]
+        paper_return = abs(mean_of(by[(d_be, "paper")]["return"]))
+        balance = paper_return / (cell["episode_length"] / 2)
+        ladder = [w for w in PRECISION_LADDER if w <= balance]
+        lines += [f"The shaped reward's weight follows one rule that looks at no learner: the "
+                  f"precision term, at most `w` per AUV-step, is to be worth over the "
+                  f"steady-state half of an episode about what the paper's reward pays the "
+                  f"controller that holds {d_be:g} m over the whole episode, "
+                  f"`w = |R_paper| / (T / 2)` = {paper_return:.0f} / {cell['episode_length'] // 2}"
+                  f" = {balance:.2f}, rounded down to the 1-2-5 series "
+                  f"{', '.join(f'{w:g}' for w in PRECISION_LADDER)}: "
+                  f"{ladder[-1] if ladder else PRECISION_LADDER[0]:g} (the budgets use "
+                  f"`jaxauv.config.PRECISION_WEIGHT` = {PRECISION_WEIGHT:g}).", ""]
+    return lines + ["Data:", _provenance(cell, base), ""]
 
 
 #: the cross-ablations of ``experiments/cross_ablations.py`` (label suffix -> description)

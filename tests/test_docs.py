@@ -119,3 +119,45 @@ def test_budget_reward_and_config_coordinates():
     assert summary.budget_of(custom) == "custom"
     tuned = dataclasses.replace(cfg, algo=dataclasses.replace(cfg.algo, batch_size=64))
     assert summary.config_of(tuned, {"lr": 1e-3, "tau": 0.01})["algo.batch_size"] == 64
+
+
+def test_comparison_ranks_tuned_reports_and_marks_the_selection():
+    report = _cell("maddpg", [0.2, 0.3, 0.4], name="learning_maddpg_4v2_tuned", scenario="4v2")
+    other = _cell("dsbm", [0.8, 0.9, 1.0], name="learning_dsbm_4v2_tuned", scenario="4v2")
+    tunings = []
+    for cell in (report, other):
+        scores = [{"config": {"lr": lr}, "seeds": [100, 101], "accuracy": [acc, acc],
+                   "distance_error_m": [5.0, 5.0], "mean": acc, "interval": 0.0}
+                  for lr, acc in ((0.001, 0.1), (0.003, 0.2))]
+        tunings.append({**{k: cell[k] for k in ("algo", "scenario", "current", "reward", "budget",
+                                                "layout", "command", "commit", "machine",
+                                                "date", "wall_seconds", "peak_rss_bytes")},
+                        "kind": "tuning", "name": f"tuning_{cell['algo']}", "config": {},
+                        "grid": [{"lr": 0.001}, {"lr": 0.003}], "scores": scores,
+                        "selected": {"lr": 0.003}, "tuning_seeds": [100, 101],
+                        "report_seeds": [0, 1, 2]})
+    page = docs.comparison_page([summary.validate(c) for c in (report, other, *tunings)])
+    assert "DSBM (90.0) > MADDPG (30.0)" in page
+    assert page.count("| selected |") == 2 and "lr 0.003 | 20.0 ± 0.0 | selected" in page
+    with pytest.raises(ValueError, match="overlap"):
+        summary.validate({**tunings[0], "report_seeds": [100]})
+
+
+def test_reward_section_finds_each_optimum_and_the_precision_rule():
+    rows = [{"hold_m": h, "reward": r, "seeds": [0, 1], "return": ret, "accuracy": [0.5, 0.5],
+             "median_distance_m": [h, h]}
+            for h, r, ret in ((70.0, "shaped", [-50.0, -70.0]), (80.0, "shaped", [-10.0, -30.0]),
+                              (70.0, "paper", [-880.0, -900.0]), (80.0, "paper", [-900.0, -900.0]))]
+    cell = {"kind": "reward", "name": "reward_test", "command": "x", "commit": "abc",
+            "machine": {}, "date": "2000-01-01", "wall_seconds": 1.0, "peak_rss_bytes": 1,
+            "scenario": "4v2", "current": False, "episodes": 2, "episode_length": 600,
+            "best_track_distance_m": 80.0,
+            "rewards": {"shaped": {"precision_weight": 5.0, "reshape_weight": 1.0},
+                        "paper": {"precision_weight": 0.0, "reshape_weight": 1.0}}, "rows": rows}
+    text = "\n".join(docs.reward_section(summary.validate(cell), ""))
+    assert "80 m under the shaped reward, 70 m under the paper reward" in text
+    # paired differences 70 m - 80 m: shaped [-40, -40]; paper [20, 0]: mean 10, standard
+    # error 10, t(0.975, 1) = 12.706 -> 10.0 ± 127.1
+    assert "| 70 | -40.0 ± 0.0 | 10.0 ± 127.1 |" in text
+    # |R_paper(80 m)| / (T / 2) = 900 / 300 = 3.00, rounded down to the 1-2-5 series: 2
+    assert "= 3.00, rounded down" in text and ": 2 (the budgets" in text

@@ -323,3 +323,24 @@ def test_maddpg_with_dsr_takes_a_second_critic_step_on_the_top_half(tiny):
     assert float(metrics["critic_loss_d2"]) > 0
     np.testing.assert_allclose(metrics["critic_loss"], plain_metrics["critic_loss"], rtol=1e-6)
     assert _changed(new.critic, plain.critic)
+
+
+def test_straight_through_actor_step_moves_each_policy_toward_the_critics_best_action(tiny):
+    """With a critic that pays agent i for action 3 only, repeated actor steps (the
+    deterministic policy gradient through the straight-through Gumbel sample) raise every
+    agent's probability of action 3."""
+    ac, state = _ac("maddpg"), tiny("maddpg")[3]
+    batch = _batch(64)
+    pay = jax.nn.one_hot(3, 7)
+
+    def q_fn(obs, actions, world):  # actions [N(critic), B, N, A]: critic i pays a_i = 3
+        own = actions[jnp.arange(3), :, jnp.arange(3)]  # [N, B, A]
+        return jnp.einsum("nba,a->bn", own, pay)
+
+    params, opt = state.actor, state.actor_opt
+    before = jax.nn.softmax(ac.logits(params, batch.obs))[..., 3].mean(0)
+    step = jax.jit(lambda p, o, k: ac.actor_step(q_fn, p, o, batch, k, jnp.float32(1e-2))[:2])
+    for t in range(30):
+        params, opt = step(params, opt, jax.random.PRNGKey(t))
+    after = jax.nn.softmax(ac.logits(params, batch.obs))[..., 3].mean(0)
+    assert (np.asarray(after) > np.asarray(before) + 0.2).all(), (before, after)
