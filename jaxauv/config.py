@@ -48,7 +48,9 @@ CRITIC_STATE_CHOICES: dict[str, tuple[str, ...]] = {
 #: the knobs each algorithm's tuning grid varies besides lr and tau: traced HParams leaves
 #: (``HParams.knobs``), so one compiled sweep trains every configuration of a grid
 TUNABLE_KNOBS: dict[str, tuple[str, ...]] = {
-    "dsbm": ("weight_temperature",),
+    # DSBM's Eq. 50 temperature has no effect on 4v2 (one AUV remains outside the selected
+    # three), so its knob is the actor's logit regulariser, as MADDPG's
+    "dsbm": ("logit_reg",),
     "maddpg": ("logit_reg",),
     "matd3": ("target_noise",),
     "masac": ("target_entropy_ratio",),

@@ -50,7 +50,7 @@ A MADDPG-style actor-critic over the 7 discrete actions, read top to bottom:
    (Eq. 23) and all targets soft-updated (Eq. 21).
 
 Adam with gradient clipping per network (each stacked actor or critic head on its own, the
-shared feature map as one); the learning rate, tau and ``weight_temperature`` are traced
+shared feature map as one); the learning rate, tau and ``logit_reg`` are traced
 :class:`HParams` leaves.
 """
 
@@ -426,17 +426,17 @@ def make_dsbm(cfg: AlgoConfig, spec: EnvSpec, total_steps: int) -> Algorithm:
         shared MLP on every o_i)."""
         return apply_actors(actor_net, params, obs, cfg.share_actor)
 
-    def selections(key, rewards, formation, temperature):
+    def selections(key, rewards, formation):
         """Selections for every sample and critic: leaves ``[B, N, ...]``; each critic's scope
-        is the sample's formation (``formation [B, N]``, see :func:`jaxauv.hsarl.critic_mask`);
-        ``temperature`` the Eq. 50 softmax's (a traced knob)."""
+        is the sample's formation (``formation [B, N]``, see :func:`jaxauv.hsarl.critic_mask`)."""
         b = rewards.shape[0]
         noise = jax.random.uniform(key, (b, n, n))
         scopes = critic_mask(formation, cfg.critic_scope)
         if not cfg.attention:
             per_critic = jax.vmap(static_selection)
             return jax.vmap(per_critic, in_axes=(None, 0))(jnp.arange(n), scopes)
-        per_critic = jax.vmap(partial(select_auvs, mode=cfg.weights, temperature=temperature),
+        per_critic = jax.vmap(partial(select_auvs, mode=cfg.weights,
+                                      temperature=cfg.weight_temperature),
                               in_axes=(0, None, 0, 0))
         return jax.vmap(per_critic, in_axes=(0, 0, None, 0))(noise, rewards, jnp.arange(n), scopes)
 
@@ -490,7 +490,7 @@ def make_dsbm(cfg: AlgoConfig, spec: EnvSpec, total_steps: int) -> Algorithm:
             relaxed = gumbel_softmax(key, logits, cfg.gumbel_temperature)
             # Q_i with a_i from pi_i, the others' actions from the buffer (Eq. 23)
             q = q_values(state.critic, batch.obs, one_hot, sel, own_actions=relaxed)
-            return -jnp.sum(jnp.mean(q, 0)) + cfg.logit_reg * jnp.mean(jnp.square(logits))
+            return -jnp.sum(jnp.mean(q, 0)) + hp.knobs["logit_reg"] * jnp.mean(jnp.square(logits))
 
         loss, grads = jax.value_and_grad(loss_fn)(state.actor)
         actor, opt = apply_updates(actor_optimizer, state.actor, state.actor_opt, grads, hp.lr)
@@ -500,11 +500,10 @@ def make_dsbm(cfg: AlgoConfig, spec: EnvSpec, total_steps: int) -> Algorithm:
         k_batch, k_sel, k_next_sel, k_next, k_actor = jax.random.split(key, 5)
         d1 = buffer_sample(state.buffer, k_batch, cfg.batch_size)
         before, before_next = selection_rewards(d1, cfg.best_auv, spec.layout)
-        temperature = hp.knobs["weight_temperature"]
         # Q(o', a') keeps the step's formation: the next step's is not stored with it
-        sel = selections(k_sel, before, d1.formation, temperature)
+        sel = selections(k_sel, before, d1.formation)
         sel_next = sel if cfg.best_auv == "outcome" else selections(
-            k_next_sel, before_next, d1.formation, temperature)
+            k_next_sel, before_next, d1.formation)
         next_actions = gumbel_softmax(k_next, actor_logits(state.target_actor, d1.next_obs),
                                       cfg.gumbel_temperature)
         q_next = q_values(state.target_critic, d1.next_obs, next_actions, sel_next)
