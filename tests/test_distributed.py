@@ -43,6 +43,7 @@ def two_process_run(tmp_path_factory):
     return out, logs
 
 
+@pytest.mark.slow  # two training processes and a single-process twin: `make test-all`
 def test_two_processes_equal_one(two_process_run, tmp_path):
     out, logs = two_process_run
     assert "results in" in logs[0] and "results in" not in logs[1], "process 0 reports"
