@@ -233,7 +233,9 @@ def comparison_section(pairs: Sequence[tuple[Mapping, Mapping]], base: str) -> l
     if first["budget"] == "smoke":
         lines += [f"**{SMOKE_NOTE}**", ""]
     lines += [f"Report seeds {seeds[0]} (the references on the same keys); every algorithm "
-              f"selected on tuning seeds {tuning_seeds}.", ""]
+              f"selected on tuning seeds {tuning_seeds}.", "",
+              f"![the tuned algorithms' accuracy beside the references](figures/"
+              f"{comparison_figure_name(first)})", ""]
     lines += _table(header, rows)
     lines += ["", f"Ranking by mean steady-state accuracy (%) on the report seeds, as measured: "
                   f"{ranking}.", "", "Tuning: every configuration's steady-state accuracy on "
@@ -333,6 +335,28 @@ def ablation_section(pairs: Sequence[tuple[Mapping, Mapping]], cells: Sequence[M
     lines += _table(["policy", "accuracy %", r"\|d - 80 m\| (m)",
                      "critic steps / samples per update", "layout", "configuration"], rows)
     return lines + ["", "Data:", *(_provenance(c, base) for c in found), ""]
+
+
+def comparison_figure_name(cell: Mapping[str, Any]) -> str:
+    return (f"comparison_{cell['scenario']}_current-{'on' if cell['current'] else 'off'}_"
+            f"{cell['reward']}_{cell['budget']}.png")
+
+
+def comparison_figures(cells: Sequence[Mapping[str, Any]], directory: Path) -> list[Path]:
+    """One bar chart per condition of the comparison (``docs/figures/comparison_*.png``)."""
+    from jaxauv import plots
+
+    out = []
+    for pairs in tuned_pairs(cells).values():
+        first = pairs[0][1]
+        rows = [(LABELS.get(r["algo"], r["algo"]),
+                 100 * np.asarray([np.nan if v is None else v for v in r["accuracy"]]))
+                for _, r in pairs]
+        refs = {LABELS[ref]: 100 * np.asarray(first[ref]["accuracy"], np.float64)
+                for ref in summary.REFERENCES}
+        out.append(plots.comparison_bars(rows, refs, directory / comparison_figure_name(first),
+                                         f"tuned, report seeds: {condition(first)}"))
+    return out
 
 
 def comparison_page(cells: Sequence[Mapping[str, Any]]) -> str:
@@ -470,6 +494,8 @@ def main(argv: list[str] | None = None) -> int:
         if not path.exists() or path.read_text() != content:
             path.write_text(content)
             print(f"wrote {path}")
+    for path in comparison_figures(cells, args.root / "docs" / "figures"):
+        print(f"drew {path}")
     return 0
 
 

@@ -202,3 +202,43 @@ def _save(fig, path: str | Path, plt) -> Path:
     fig.savefig(path, dpi=120)
     plt.close(fig)
     return path
+
+
+def comparison_bars(rows: list[tuple[str, np.ndarray]], references: dict[str, np.ndarray],
+                    path: str | Path, title: str) -> Path:
+    """A horizontal bar per algorithm: the mean steady-state accuracy (%) over its seeds with the
+    95% t-interval as an error bar and every seed as a dot; ``references`` (e.g. the scripted
+    controller) as shaded bands at their mean ± interval. ``rows``: ``(label, per-seed values
+    in %)`` from the top."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from jaxauv.metrics import t_interval
+
+    fig, ax = plt.subplots(figsize=(6.5, 0.45 * len(rows) + 1.8))
+    y = np.arange(len(rows))[::-1]
+    for k, (_, values) in enumerate(rows):
+        values = np.asarray([v for v in values if np.isfinite(v)], np.float64)
+        mean, half = t_interval(values)
+        ax.barh(y[k], mean, color="tab:blue", alpha=0.6)
+        ax.errorbar(mean, y[k], xerr=0 if np.isnan(half) else half, color="k", capsize=3)
+        ax.plot(values, np.full_like(values, y[k]), ".", color="k", ms=3)
+    colours = iter(("tab:green", "tab:red", "tab:grey"))
+    for name, values in references.items():
+        mean, half = t_interval(np.asarray(values, np.float64))
+        colour = next(colours)
+        ax.axvspan(mean - half, mean + half, color=colour, alpha=0.2)
+        ax.axvline(mean, color=colour, lw=1, label=f"{name} ({mean:.1f}%)")
+    ax.set_yticks(y, [label for label, _ in rows])
+    ax.set_xlim(0, 100)
+    ax.set_xlabel("steady-state tracking accuracy (%), mean ± 95% interval, dots: seeds")
+    ax.set_title(title, fontsize=10, pad=22)
+    ax.legend(loc="lower left", bbox_to_anchor=(0.0, 1.0), ncol=3, fontsize=8, frameon=False)
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
