@@ -23,21 +23,23 @@ def mean_interval(values: np.ndarray, confidence: float = 0.95) -> tuple[np.ndar
 def learning_curves(metrics: dict[str, np.ndarray], members: Any, path: str | Path,
                     title: str = "") -> None:
     """Episode return and final AUV-target distance vs environment steps: one line per
-    (lr, tau) group, mean over its seeds with a shaded 95% t-interval. Iterations before the
-    first finished episode are left out."""
+    configuration (lr, tau and swept knobs), mean over its seeds with a shaded 95% t-interval.
+    Iterations before the first finished episode are left out."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(1, 2, figsize=(11, 4))
-    groups = sorted({(float(lr), float(tau)) for lr, tau in zip(members.lr, members.tau, strict=True)})
-    for lr, tau in groups:
-        rows = (members.lr == np.float32(lr)) & (members.tau == np.float32(tau))
+    configs = [tuple(members.configuration(k).items()) for k in range(len(members))]
+    groups = list(dict.fromkeys(configs))
+    varied = [i for i in range(len(groups[0])) if len({g[i][1] for g in groups}) > 1]
+    for group in groups:
+        rows = np.asarray([c == group for c in configs])
         started = metrics["episodes"][rows].min(0) > 0
         steps = metrics["env_steps"][rows][0][started]
-        label = f"lr={lr:.0e} tau={tau:g} (n={rows.sum()})" if len(groups) > 1 else \
-            f"n={rows.sum()} seeds"
+        label = " ".join(f"{group[i][0]}={group[i][1]:g}" for i in varied) \
+            + f" (n={rows.sum()})" if len(groups) > 1 else f"n={rows.sum()} seeds"
         for ax, name, ylabel in ((axes[0], "episode_return", "episode return per AUV"),
                                  (axes[1], "final_distance", "final AUV-target distance (m)")):
             mean, half = mean_interval(metrics[name][rows][:, started])

@@ -276,10 +276,10 @@ def sweep_members(cfg: TrainConfig) -> tuple[Members, jax.Array, HParams]:
     names = list(defaults.knobs)
     axes += [tuple(swept.get(name, (float(defaults.knobs[name]),))) for name in names]
     seeds = range(cfg.sweep.seed, cfg.sweep.seed + cfg.sweep.seeds)
-    grid = [(*values, s) for values in itertools.product(*axes) for s in seeds]
-    column = lambda i: np.asarray([g[i] for g in grid], np.float32)  # noqa: E731
-    members = Members(np.asarray([g[-1] for g in grid]), column(0), column(1),
-                      {name: column(2 + i) for i, name in enumerate(names)})
+    grid = np.asarray([(*values, s) for values in itertools.product(*axes) for s in seeds])
+    columns = grid[:, :-1].astype(np.float32).T  # lr, tau, then the knobs
+    members = Members(grid[:, -1].astype(np.int64), columns[0], columns[1],
+                      dict(zip(names, columns[2:], strict=True)))
     base = jax.random.PRNGKey(0)
     keys = jax.vmap(lambda s: jax.random.fold_in(base, s))(jnp.asarray(members.seed))
     return members, keys, HParams(lr=jnp.asarray(members.lr), tau=jnp.asarray(members.tau),
@@ -508,10 +508,13 @@ def summary_table(results: Results) -> str:
     tracking accuracy (second half of each episode, |d - 80 m| <= 5 m), mean |d - 80 m| there,
     final distance, mean arrival step (first step within 100 m) and return per AUV."""
     ev, mem = results.evaluation, results.members
-    lines = [f"{'member':>6} {'seed':>4} {'lr':>9} {'tau':>7} {'accuracy %':>10} "
-             f"{'|d-80| m':>9} {'dist m':>8} {'arrival':>8} {'return':>9}"]
+    swept = [name for name, _ in results.config.sweep.knobs]
+    lines = [f"{'member':>6} {'seed':>4} {'lr':>9} {'tau':>7} "
+             + "".join(f"{name[:12]:>13}" for name in swept)
+             + f"{'accuracy %':>11} {'|d-80| m':>9} {'dist m':>8} {'arrival':>8} {'return':>9}"]
     for k in range(len(mem)):
-        lines.append(f"{k:>6} {mem.seed[k]:>4} {mem.lr[k]:>9.2e} {mem.tau[k]:>7.3f} "
+        knobs = "".join(f"{mem.knobs[name][k]:>13.4g}" for name in swept)
+        lines.append(f"{k:>6} {mem.seed[k]:>4} {mem.lr[k]:>9.2e} {mem.tau[k]:>7.3f} {knobs}"
                      f"{100 * ev['accuracy'][k]:>10.1f} {ev['error'][k]:>9.1f} "
                      f"{ev['distance'][k]:>8.1f} {ev['arrival'][k]:>8.0f} {ev['return'][k]:>9.1f}")
     lines.append("")
