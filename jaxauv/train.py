@@ -138,6 +138,8 @@ def algorithm_for(cfg: TrainConfig, env: Any) -> Algorithm:
     spec = env_spec(env)
     storage = {"num_envs": cfg.num_envs, "rollout_length": cfg.update_every} \
         if cfg.algo.on_policy else {}
+    if not cfg.algo.on_policy:  # a replay buffer that stores each observation once
+        spec = spec.replace(num_envs=cfg.num_envs, episode_length=cfg.episode_length)
     return REGISTRY[cfg.algo.name](cfg.algo, spec, cfg.total_steps, **storage)
 
 

@@ -158,8 +158,7 @@ def test_policy_only_restore_reads_no_experience(hsarl_run):
     """Evaluations restore the carry without its replay buffer: every other leaf equals the
     full restore, the buffer's leaves are zeros with only the member axis."""
     from jaxauv import results
-    from jaxauv.algos import Transition
-    from jaxauv.algos.common import example_transition
+    from jaxauv.algos.common import EnvSpec, buffer_init, example_transition
 
     out, _ = hsarl_run
     run = results.load_run(out)
@@ -174,6 +173,8 @@ def test_policy_only_restore_reads_no_experience(hsarl_run):
             assert b.shape == a.shape[:1] and not np.asarray(b).any()
         else:
             np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
-    # one leaf per stored transition field (DSBM stores no world states), size, pos
-    assert buffers == len(jax.tree.leaves(example_transition(2, 3))) + 2 \
-        == len(Transition._fields) - 2 + 2
+    # every leaf of DSBM's compact buffer (no world states): the stored fields, size, pos, the
+    # tail and ring of next observations, their slots and position
+    compact = jax.eval_shape(lambda: buffer_init(8, example_transition(2, 3),
+                                                 EnvSpec(2, 3, 7, num_envs=2, episode_length=5)))
+    assert buffers == len(jax.tree.leaves(compact)) == 7 + 2 + 4

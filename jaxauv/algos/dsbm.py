@@ -459,7 +459,7 @@ def make_dsbm(cfg: AlgoConfig, spec: EnvSpec, total_steps: int) -> Algorithm:
             critic["f"] = feature_net.init(k_features, jnp.zeros((1, d + a)))
         return DSBMState(actor, critic, actor, critic, actor_optimizer.init(actor),
                          critic_optimizer.init(critic),
-                         buffer_init(cfg.buffer_size, example_transition(n, d)),
+                         buffer_init(cfg.buffer_size, example_transition(n, d), spec),
                          jnp.zeros((), jnp.int32))
 
     def act(state: DSBMState, obs: jax.Array, key: jax.Array, explore: bool,

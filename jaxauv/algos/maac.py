@@ -207,7 +207,7 @@ def make_maac(cfg: AlgoConfig, spec: EnvSpec, total_steps: int) -> Algorithm:
         return MAACState(actor, critic, actor, critic, actor_optimizer.init(actor),
                          critic_optimizer.init(critic),
                          buffer_init(cfg.buffer_size, example_transition(
-                             n, d, spec.state_dim if world_state else None)),
+                             n, d, spec.state_dim if world_state else None), spec),
                          jnp.zeros((), jnp.int32))
 
     def act(state: MAACState, obs: jax.Array, key: jax.Array, explore: bool,

@@ -174,7 +174,7 @@ class ActorCritic:
             else self.init_critic(k_critic)
         state_dim = self.spec.state_dim if self.world_state else None
         buffer = buffer_init(self.cfg.buffer_size, example_transition(
-            self.spec.num_agents, self.spec.obs_dim, state_dim))
+            self.spec.num_agents, self.spec.obs_dim, state_dim), self.spec)
         return cls(actor, critic, actor, critic, self.actor_optimizer.init(actor),
                    self.critic_optimizer(twin).init(critic), buffer, jnp.zeros((), jnp.int32),
                    **extra)

@@ -228,7 +228,7 @@ def make_masac(cfg: AlgoConfig, spec: EnvSpec, total_steps: int) -> Algorithm:
         return MASACState(actor, critic, critic, log_alpha, actor_optimizer.init(actor),
                           critic_optimizer.init(critic), alpha_optimizer.init(log_alpha),
                           buffer_init(cfg.buffer_size, example_transition(
-                              n, d, spec.state_dim if world_state else None)),
+                              n, d, spec.state_dim if world_state else None), spec),
                           jnp.zeros((), jnp.int32))
 
     def act(state: MASACState, obs: jax.Array, key: jax.Array, explore: bool,
