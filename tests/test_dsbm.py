@@ -97,7 +97,7 @@ def test_resampling_keeps_exactly_the_top_half(team):
     batch = Transition(jnp.arange(b)[:, None, None] * jnp.ones((b, 4, 3)),
                        jnp.zeros((b, 4), jnp.int32), rewards, jnp.zeros((b, 4, 3)),
                        jnp.zeros(b), jnp.zeros(b), jnp.zeros((b, 4)), jnp.zeros((b, 4), jnp.int32))
-    d2, idx = dsbm.resample_top_half(batch, team)
+    d2, idx = common.resample_top_half(batch, team)
     score = np.asarray(rewards.mean(-1) if team == "mean" else rewards.sum(-1))
     top = set(np.argsort(-score)[: b // 2])
     assert set(np.asarray(idx).tolist()) == top and d2.rewards.shape == (b // 2, 4)

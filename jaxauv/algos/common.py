@@ -368,6 +368,15 @@ def buffer_sample(buffer: ReplayBuffer, key: jax.Array, batch_size: int) -> Tran
     return buffer_gather(buffer, idx)
 
 
+def resample_top_half(batch: Transition, team: str = "mean") -> tuple[Transition, jax.Array]:
+    """Dynamic-Switching Resampling (DSBM's; MADDPG's ablation): the ``B // 2`` samples of
+    ``batch`` (D1) with the highest team reward (``"mean"`` or ``"sum"`` of ``rewards`` over
+    AUVs). Returns ``(D2, indices)``."""
+    score = batch.rewards.mean(-1) if team == "mean" else batch.rewards.sum(-1)
+    _, idx = jax.lax.top_k(score, batch.rewards.shape[0] // 2)
+    return jax.tree.map(lambda x: x[idx], batch), idx
+
+
 # ------------------------------------------------------------------------------ utilities
 def gumbel_softmax(key: jax.Array, logits: jax.Array, temperature: jax.Array | float,
                    hard: bool = True) -> jax.Array:

@@ -82,9 +82,11 @@ from jaxauv.algos.common import (
     gumbel_softmax,
     init_actors,
     make_optimizer,
+    resample_top_half,
     soft_update,
 )
 from jaxauv.config import AlgoConfig
+from jaxauv.env.observation import POSITION_SCALE, TARGET_FIELDS
 from jaxauv.hsarl import critic_mask
 
 SELECTED = 3  # |AUV_ad|: i itself plus two more (Eq. 16), fixed so shapes are static
@@ -200,8 +202,6 @@ def measured_errors(obs: jax.Array, layout) -> jax.Array:
     [..., N]``: ``d`` is the range of the target flagged is-my-target in the observation's
     ``targets`` block (the sonar echo: relative position in km, detected flag, is-my-target
     flag; present in both observation layouts), :data:`UNDETECTED_ERROR_M` when undetected."""
-    from jaxauv.env.observation import POSITION_SCALE, TARGET_FIELDS
-
     targets = obs[..., layout.slice("targets")]
     targets = targets.reshape(*targets.shape[:-1], layout.num_targets, TARGET_FIELDS)
     mine = targets[..., 7] > 0.5
@@ -237,14 +237,6 @@ def selection_rewards(batch: Transition, best_auv: str, layout=None
                 -measured_errors(batch.next_obs, layout) / 10.0)
     raise ValueError(f"best_auv={best_auv!r} is invalid: must be 'previous', 'measured' or "
                      f"'outcome'")
-
-
-def resample_top_half(batch: Transition, team: str = "mean") -> tuple[Transition, jax.Array]:
-    """Dynamic-Switching Resampling: the ``B // 2`` samples of ``batch`` (D1) with the highest
-    team reward (``"mean"`` or ``"sum"`` of ``rewards`` over AUVs). Returns ``(D2, indices)``."""
-    score = batch.rewards.mean(-1) if team == "mean" else batch.rewards.sum(-1)
-    _, idx = jax.lax.top_k(score, batch.rewards.shape[0] // 2)
-    return jax.tree.map(lambda x: x[idx], batch), idx
 
 
 # ------------------------------------------------------------------------------ networks

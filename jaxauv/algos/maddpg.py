@@ -30,8 +30,8 @@ NeurIPS; paper ref. [37]), over the 7 discrete actions. Read top to bottom:
 
 With ``AlgoConfig.resample`` (an ablation, off by default) MADDPG takes DSBM's second critic
 step of Dynamic-Switching Resampling: after the step on the batch D1, one more on D2, the half
-of D1 with the highest team reward, toward the same targets (:func:`jaxauv.algos.dsbm.
-resample_top_half`).
+of D1 with the highest team reward, toward the same targets
+(:func:`jaxauv.algos.common.resample_top_half`).
 
 Adam with per-network gradient clipping (``cfg.max_grad_norm``: each AUV's actor and critic
 on its own); the learning rate, tau and ``logit_reg`` are traced :class:`HParams` leaves. Updates are skipped (``lax.cond``) until the buffer holds ``min_buffer``.
@@ -76,6 +76,7 @@ from jaxauv.algos.common import (
     init_stacked,
     make_optimizer,
     needs_world_state,
+    resample_top_half,
     soft_update,
 )
 from jaxauv.config import AlgoConfig
@@ -292,8 +293,6 @@ def make_maddpg(cfg: AlgoConfig, spec: EnvSpec, total_steps: int) -> Algorithm:
                                                             state.critic_opt, batch, y, hp.lr)
         extra = {}
         if cfg.resample:  # DSR: a second critic step on the top half of D1, same targets
-            from jaxauv.algos.dsbm import resample_top_half
-
             top, idx = resample_top_half(batch, cfg.team_reward)
             critic, critic_opt, extra["critic_loss_d2"], _ = ac.critic_step(
                 ac.q, critic, critic_opt, top, y[idx], hp.lr)
