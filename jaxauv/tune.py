@@ -30,6 +30,7 @@ from typing import Any
 
 import numpy as np
 
+from jaxauv import results, summary, train
 from jaxauv.config import TUNABLE_KNOBS, SweepConfig, TrainConfig, budget
 from jaxauv.metrics import t_interval
 
@@ -125,17 +126,14 @@ def tune(algo: str, scenario: str, current: bool, budget_name: str, out: str | P
     the report's learning summary and the tuning summary). Each stage's run directory is
     ``out/tuning`` and ``out/report``; ``resume`` continues them from their checkpoints (a
     finished stage is read back, not rerun)."""
-    from jaxauv import results as results_io
-    from jaxauv import summary, train
-
     out = Path(out)
     spec = load_grids()
     cfg = tuning_config(algo, scenario, current, budget_name, precision, **overrides)
-    members, evaluation = _run_stage(cfg, out / "tuning", resume, progress, train, results_io)
+    members, evaluation = _run_stage(cfg, out / "tuning", resume, progress)
     scores = score_configurations(members, evaluation)
     selected = select(scores)
     report_members, report_evaluation = _run_stage(report_config(cfg, selected), out / "report",
-                                                   resume, progress, train, results_io)
+                                                   resume, progress)
     record = {"algo": algo, "scenario": scenario, "current": current, "budget": budget_name,
               "reward": summary.reward_of(cfg), "grid": configurations(spec["grids"][algo]),
               "scores": scores, "selected": selected,
@@ -151,12 +149,12 @@ def tune(algo: str, scenario: str, current: bool, budget_name: str, out: str | P
     return record
 
 
-def _run_stage(cfg: TrainConfig, run_dir: Path, resume: bool, progress: bool, train,
-               results_io) -> tuple[Any, dict[str, np.ndarray]]:
+def _run_stage(cfg: TrainConfig, run_dir: Path, resume: bool, progress: bool
+               ) -> tuple[Any, dict[str, np.ndarray]]:
     """``(members, evaluation)`` of one finished stage: read back if ``run_dir`` holds them,
     else trained (continued from its checkpoint with ``resume``)."""
     if (run_dir / "evaluation.json").exists():
-        loaded = results_io.load_run(run_dir)
+        loaded = results.load_run(run_dir)
         if loaded.config != cfg:
             raise ValueError(f"{run_dir} holds a finished run of another config; remove it or "
                              f"choose another --out")
