@@ -94,6 +94,8 @@ class Trainer(NamedTuple):
             unscaled). :func:`run` scores them with :func:`jaxauv.metrics.steady_state` on the
             keys of :func:`jaxauv.metrics.evaluation_key`.
         hparams: the config's :class:`HParams` (one member).
+        member_axis: the name the functions expect for the sweep's member ``vmap`` axis
+            (``jax.vmap(fn, axis_name=member_axis)``), or ``None`` if they run on their own.
     """
 
     init: Any
@@ -101,6 +103,12 @@ class Trainer(NamedTuple):
     train: Any
     evaluate: Any
     hparams: HParams
+    member_axis: str | None = None
+
+
+#: the name of a sweep's member ``vmap`` axis: the environments' auto-reset is reduced over it,
+#: so that it runs only at steps where some environment of some member finished
+MEMBER_AXIS = "members"
 
 
 def env_for(cfg: TrainConfig):
@@ -134,45 +142,38 @@ def env_spec(env: Any) -> EnvSpec:
 def algorithm_for(cfg: TrainConfig, env: Any) -> Algorithm:
     """The pure functions of ``cfg.algo`` for environment ``env`` (as :func:`env_for` makes it),
     with rollout storage of ``update_every`` steps of ``num_envs`` environments for an
-    on-policy algorithm."""
-    spec = env_spec(env)
+    on-policy algorithm. The spec carries the number of environments and the episode length:
+    a replay buffer then stores each observation once, and MAPPO bounds the truncations in a
+    rollout."""
+    spec = env_spec(env).replace(num_envs=cfg.num_envs, episode_length=cfg.episode_length)
     storage = {"num_envs": cfg.num_envs, "rollout_length": cfg.update_every} \
         if cfg.algo.on_policy else {}
-    if not cfg.algo.on_policy:  # a replay buffer that stores each observation once
-        spec = spec.replace(num_envs=cfg.num_envs, episode_length=cfg.episode_length)
     return REGISTRY[cfg.algo.name](cfg.algo, spec, cfg.total_steps, **storage)
 
 
-def make_train(cfg: TrainConfig) -> Trainer:
-    """Build the trainer of ``cfg`` (validated here, on the host, before anything is traced)."""
+def make_train(cfg: TrainConfig, member_axis: str | None = None) -> Trainer:
+    """Build the trainer of ``cfg`` (validated here, on the host, before anything is traced).
+
+    The ``num_envs`` environments of a member step as one :class:`jaxauv.env.VecEnv`, whose
+    auto-reset runs only at steps where an episode ended. ``member_axis`` (see
+    :data:`MEMBER_AXIS`): the functions will run ``vmap``-ped over members under that axis name,
+    and the reset's condition is taken over all members, so that it stays a condition (without
+    it, a vmapped condition runs the reset at every step; the results are the same)."""
     cfg.validate()
     base_env, params = env_for(cfg)
     e = cfg.num_envs
     shared_currents = cfg.current and cfg.num_currents is not None
-    if shared_currents:  # groups of environments share a realisation; VecEnv batches itself
-        env = LogWrapper(VecEnv(base_env, e, cfg.num_currents))
-        reset_envs, step_envs = env.reset, env.step
+    env = LogWrapper(VecEnv(base_env, e, cfg.num_currents if shared_currents else None,
+                            member_axis=member_axis))
 
-        def env_states(log_state):
-            return tracking_state(log_state.env_state.envs)
-    else:
-        env = LogWrapper(base_env)
-        v_reset = jax.vmap(env.reset, in_axes=(0, None))
-        v_step = jax.vmap(env.step, in_axes=(0, 0, 0, None))
+    def env_states(log_state):
+        return tracking_state(log_state.env_state.envs)
 
-        def reset_envs(key, p):
-            return v_reset(jax.random.split(key, e), p)
-
-        def step_envs(key, log_state, actions, p):
-            return v_step(jax.random.split(key, e), log_state, actions, p)
-
-        def env_states(log_state):
-            return tracking_state(log_state.env_state)
     algo = algorithm_for(cfg, base_env)
 
     def init(key: jax.Array, hp: HParams) -> Carry:
         k_algo, k_env, key = jax.random.split(key, 3)
-        obs, env_state = reset_envs(k_env, params)
+        obs, env_state = env.reset(k_env, params)
         states = env_states(env_state)
         start = jnp.linalg.norm(states.auv_pos - states.target_pos[
             jnp.arange(e)[:, None], states.assignment], axis=-1).mean(-1)
@@ -183,7 +184,7 @@ def make_train(cfg: TrainConfig) -> Trainer:
     def env_step(carry: Carry, _):
         key, k_act, k_env = jax.random.split(carry.key, 3)
         actions = algo.act(carry.algo, carry.obs, k_act, True, carry.step)
-        obs, env_state, rewards, done, info = step_envs(k_env, carry.env_state, actions, params)
+        obs, env_state, rewards, done, info = env.step(k_env, carry.env_state, actions, params)
         scaled = rewards * cfg.reward_scale
         # the formation this step was taken in (under HSARL it changes at a re-plan)
         formation = jnp.where(info["alive"], info["assignment"], -1).astype(jnp.int32)
@@ -243,7 +244,7 @@ def make_train(cfg: TrainConfig) -> Trainer:
         return {"distance": record["distance"], "alive": record["alive"],
                 "return": record["reward"].sum(1)}
 
-    return Trainer(init, chunk, train, evaluate, hparams_of(cfg.algo))
+    return Trainer(init, chunk, train, evaluate, hparams_of(cfg.algo), member_axis)
 
 
 # ------------------------------------------------------------------------------ sweeps
@@ -325,7 +326,7 @@ def jit_sweep(trainer: Trainer, sharding: NamedSharding | None = None) -> SweepF
         add collectives across devices (a vmapped while-loop's predicate is reduced over the
         whole batch; XLA partitions ``top_k`` with an all-gather), which cost a gloo round
         trip each between processes."""
-        batched = jax.vmap(fn)
+        batched = jax.vmap(fn, axis_name=trainer.member_axis)
         if sharding is None:
             return batched
         # every input and output is split along the members (nothing replicated to check)
@@ -345,7 +346,7 @@ def compiled_sweep(cfg: TrainConfig, shard: bool = True) -> SweepFunctions:
     runs in one process (resume, tests, notebooks) reuse the compiled chunk function. With
     ``shard`` and several devices the member axis is sharded over them."""
     sharding = member_sharding(cfg.num_members) if shard and len(jax.devices()) > 1 else None
-    return jit_sweep(make_train(cfg), sharding)
+    return jit_sweep(make_train(cfg, MEMBER_AXIS), sharding)
 
 
 # ------------------------------------------------------------------------------ runs

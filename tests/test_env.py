@@ -228,6 +228,54 @@ def test_vec_env_auto_reset_matches_single_env_wrapper(env4_short):
         jaxauv.VecEnv(env, 0)
 
 
+def test_vec_env_is_the_vmapped_auto_reset_key_for_key(env4_short):
+    """Without shared currents VecEnv(env, B) steps exactly as vmap(AutoResetWrapper(env)) over
+    split(key, B): the same keys, so the same draws, through an episode end (5-step episodes)."""
+    env, params = env4_short.env, env4_short.params
+    b = 3
+    vec, single = jaxauv.VecEnv(env, b), jaxauv.AutoResetWrapper(env)
+    v_step = jax.jit(vec.step)
+    s_step = jax.jit(jax.vmap(single.step, in_axes=(0, 0, 0, None)))
+    obs_v, state_v = jax.jit(vec.reset)(KEY, params)
+    obs_s, state_s = jax.jit(jax.vmap(single.reset, in_axes=(0, None)))(
+        jax.random.split(KEY, b), params)
+    np.testing.assert_array_equal(obs_v, obs_s)
+    actions = jax.random.randint(jax.random.PRNGKey(5), (7, b, 4), 0, 7)
+    for i in range(7):
+        key = jax.random.PRNGKey(10 + i)
+        obs_v, state_v, rew_v, done_v, info_v = v_step(key, state_v, actions[i], params)
+        obs_s, state_s, rew_s, done_s, info_s = s_step(jax.random.split(key, b), state_s,
+                                                       actions[i], params)
+        assert bool(jnp.all(done_v)) == (i == 4)
+        for got, want in ((obs_v, obs_s), (rew_v, rew_s), (done_v, done_s),
+                          (info_v["final_observation"], info_s["final_observation"])):
+            np.testing.assert_array_equal(got, want)
+        for got, want in zip(jax.tree.leaves(state_v.envs), jax.tree.leaves(state_s),
+                             strict=True):
+            np.testing.assert_array_equal(got, want)
+
+
+def test_vec_env_reset_stays_a_condition_under_a_named_member_vmap(env4_short):
+    """Under vmap over members the reset's predicate is batched, so its cond becomes a select
+    (the reset at every step); with member_axis it is reduced over the members and stays a
+    cond. Both compute the same steps."""
+    env, params = env4_short.env, env4_short.params
+    keys = jax.random.split(KEY, 2)
+    plain, named = jaxauv.VecEnv(env, 2), jaxauv.VecEnv(env, 2, member_axis="members")
+    _, states = jax.vmap(plain.reset, in_axes=(0, None))(keys, params)
+    actions = jnp.zeros((2, 2, 4), jnp.int32)
+    programs = {}
+    for name, vec, axis in (("plain", plain, None), ("named", named, "members")):
+        fn = jax.jit(jax.vmap(vec.step, in_axes=(0, 0, 0, None), axis_name=axis))
+        programs[name] = (fn.lower(keys, states, actions, params).as_text(), fn)
+    assert "stablehlo.case" in programs["named"][0]
+    assert "stablehlo.case" not in programs["plain"][0]
+    a = programs["plain"][1](keys, states, actions, params)
+    b = programs["named"][1](keys, states, actions, params)
+    for x, y in zip(jax.tree.leaves(a), jax.tree.leaves(b), strict=True):
+        np.testing.assert_array_equal(x, y)
+
+
 def test_drop_diagonal_matches_index_gather():
     from jaxauv.env.observation import drop_diagonal
     for n in (1, 2, 5):

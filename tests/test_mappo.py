@@ -142,6 +142,55 @@ def test_factored_centralised_value_equals_the_direct_critic(world_dim):
         np.testing.assert_allclose(a, b, rtol=2e-3, atol=2e-4)
 
 
+def test_factored_actor_equals_the_direct_actor():
+    """The actor's input LayerNorm folded into its first layer (no one-hot concatenation) is
+    the actor applied to [o_i, one_hot(i)]."""
+    n, d = 3, 5
+    net = mappo.PPONet(16, 7, 0.01)
+    k = jax.random.split(jax.random.PRNGKey(1), 3)
+    params = net.init(k[0], mappo.actor_inputs(jnp.zeros((1, n, d))))
+    params = jax.tree.map(lambda x: x + 0.3 * jax.random.normal(k[1], x.shape), params)
+    obs = jax.random.normal(k[2], (4, 2, n, d)) * jnp.asarray([0.1, 1.0, 5.0, 0.0, 2.0])
+    direct = net.apply(params, mappo.actor_inputs(obs))
+    np.testing.assert_allclose(mappo.factored_apply(net, params, obs), direct, rtol=2e-4,
+                               atol=2e-5)
+
+
+def test_bootstrap_values_equal_the_critic_on_every_next_observation():
+    """V(next_obs_t) taken from V(obs_{t+1}), with the critic re-run only on truncated and last
+    steps, equals the critic on every next observation wherever GAE uses it (everywhere but
+    terminated steps): truncations at the first, a middle and the last step, two in one
+    environment, a termination, and an environment that never ends."""
+    t_len, e, n, d = 6, 4, 2, 3
+    rng = np.random.default_rng(0)
+    obs = rng.normal(size=(t_len + 1, e, n, d)).astype(np.float32)  # obs[t+1]: the next one
+    next_obs = obs[1:].copy()
+    truncated = np.zeros((t_len, e), bool)
+    terminated = np.zeros((t_len, e), bool)
+    truncated[[0, 3], 0] = True  # twice in environment 0
+    truncated[5, 1] = True  # at the last step
+    terminated[2, 2] = True
+    for t, env in zip(*np.nonzero(truncated | terminated), strict=True):  # final observations
+        next_obs[t, env] = rng.normal(size=(n, d))
+    w = rng.normal(size=(d,)).astype(np.float32)
+
+    def critic(x):
+        return jnp.tanh(jnp.asarray(x) @ w)  # [..., N]
+
+    values = critic(obs[:-1])
+    got = mappo.bootstrap_values(
+        values, lambda steps: critic(jnp.asarray(next_obs)[steps, jnp.arange(e)]),
+        jnp.asarray(truncated), max_truncations=2)
+    want = critic(next_obs)
+    used = ~terminated
+    np.testing.assert_allclose(np.asarray(got)[used], np.asarray(want)[used], rtol=1e-6)
+    # a bound that is too small misses a truncation (so the trainer's bound must hold)
+    short = mappo.bootstrap_values(
+        values, lambda steps: critic(jnp.asarray(next_obs)[steps, jnp.arange(e)]),
+        jnp.asarray(truncated), max_truncations=1)
+    assert not np.allclose(np.asarray(short)[3, 0], np.asarray(want)[3, 0])
+
+
 T, E, N, D = 3, 2, 3, 5
 
 
@@ -177,6 +226,12 @@ def test_rollout_index_wraps_over_several_rollouts_and_update_learns(tiny):
         # after each rollout, slot t holds step t of this rollout, not an older one
         np.testing.assert_allclose(state.rollout.rewards[:, 0, 0],
                                    [-0.1 * (rollout * T + t) for t in range(T)], rtol=1e-6)
+        # the stored behaviour log-probs are those of the policy that acted (no update since)
+        logits = mappo.PPONet(16, 7, 0.01).apply(state.actor,
+                                                 mappo.actor_inputs(state.rollout.obs))
+        want = jnp.take_along_axis(jax.nn.log_softmax(logits),
+                                   state.rollout.actions[..., None], -1)[..., 0]
+        np.testing.assert_allclose(state.behaviour_logp, want, rtol=1e-5, atol=1e-6)
         before = state
         state, metrics = update(state, jax.random.PRNGKey(rollout), hp)
         assert int(state.updates) == rollout + 1

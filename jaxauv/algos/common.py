@@ -36,7 +36,8 @@ class EnvSpec:
     state_dim: int = struct.field(pytree_node=False, default=0)
     #: environments of one vectorised step (every ``observe`` call brings one step of each, in
     #: the same order) and decisions per episode: with both (the trainer sets them) a replay
-    #: buffer stores each observation once (:class:`ReplayBuffer`); 0: unknown
+    #: buffer stores each observation once (:class:`ReplayBuffer`), and MAPPO bounds the
+    #: truncated episodes of a rollout (:func:`jaxauv.algos.mappo.bootstrap_values`); 0: unknown
     num_envs: int = struct.field(pytree_node=False, default=0)
     episode_length: int = struct.field(pytree_node=False, default=0)
 

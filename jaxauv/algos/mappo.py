@@ -33,9 +33,13 @@ other algorithm here), read top to bottom:
    sweep members deadlock this CPU jaxlib (observed with 2 seeds; see :func:`kernel_init`).
 5. **Rollout storage.** ``observe`` writes each vectorised step into ``[T, E, ...]`` arrays at
    a write index that wraps every ``T = rollout_length`` steps; the trainer calls ``update``
-   exactly once after each rollout's last ``observe``. The parameters have not changed since
-   the rollout was collected, so ``update`` recomputes the behaviour log-probs and values in
-   one batched pass instead of storing them step by step.
+   exactly once after each rollout's last ``observe``. ``observe`` also stores the behaviour
+   log-probabilities of the actions: the policy it evaluates is the one ``act`` just sampled
+   from, on the same observations, so under one ``jit`` XLA computes it once for both. The
+   parameters have not changed since the rollout was collected, so ``update`` computes the
+   values ``V(obs_t)`` in one batched pass, and takes ``V(next_obs_t)`` from them
+   (:func:`bootstrap_values`): the critic runs again only on the final observations of
+   truncated episodes and on the rollout's last next observation.
 6. **GAE** (Schulman et al. 2016) over the rollout, per agent on its own reward:
    ``delta_t = r_t + gamma (1 - terminated_t) V(next_obs_t) - V(obs_t)``,
    ``A_t = delta_t + gamma lambda (1 - done_t) A_{t+1}`` (a reverse ``lax.scan``); the recursion
@@ -65,6 +69,7 @@ actions, ``S = T * E`` samples, ``B = S / num_minibatches``.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import distrax
 import flax.linen as nn
@@ -210,41 +215,85 @@ def critic_inputs(obs: jax.Array, world: jax.Array | None = None) -> jax.Array:
                            -1)
 
 
-def centralised_value(net: PPONet, params: dict, obs: jax.Array,
-                      world: jax.Array | None = None) -> jax.Array:
-    """``net.apply(params, critic_inputs(obs, world))`` without building the ``N`` copies of
-    the global part: the input LayerNorm and first Dense layer are linear in the input pieces,
-    so the shared block ``g`` is multiplied by its kernel rows once per sample instead of once
-    per agent (``N`` times less of the critic's largest matmul with ``g`` every observation;
-    12v4: 2,004 of the 2,183 inputs). The same function up to float32 round-off (tested
-    against the direct form).
+def factored_apply(net: PPONet, params: dict, obs: jax.Array,
+                   shared: jax.Array | None = None) -> jax.Array:
+    """``net.apply(params, [o_i, g, one_hot(i)])`` for every agent ``i`` without building those
+    inputs: the input LayerNorm and the first Dense layer are linear in the input pieces, so
+    each piece is multiplied by its own kernel rows (the one-hot picks agent ``i``'s row) and
+    the LayerNorm's statistics are summed piece by piece. The shared block ``g`` (``None``: no
+    shared block, the actor's ``[o_i, one_hot(i)]``) passes the first layer once per sample
+    instead of once per agent (12v4 critic: 2,004 of its 2,183 inputs). The same function up to
+    float32 round-off (tested against the direct form).
 
     Args:
-        net: the critic :class:`PPONet`; params: its parameters; obs: ``[..., N, D]``;
-        world: ``[..., W]`` the world state, or ``None`` for every observation as ``g``.
+        net: a :class:`PPONet`; params: its parameters; obs: ``[..., N, D]``;
+        shared: ``[..., G]`` or ``None``.
     Returns:
         ``[..., N, net.out]``.
     """
     p = params["params"]
     n, d = obs.shape[-2:]
-    g = global_block(obs, world)
-    width = d + g.shape[-1] + n  # the size of s_i
     norm, first = p["LayerNorm_0"], p["Dense_0"]
     kernel = norm["scale"][:, None] * first["kernel"]  # LayerNorm's scale folded in
-    end = d + g.shape[-1]
+    end = kernel.shape[0] - n  # where the one-hot rows start
     # s_i @ kernel, piece by piece: own o_i, the shared block, one_hot(i)
-    mixed = obs @ kernel[:d] + (g @ kernel[d:end])[..., None, :] + kernel[end:]
-    # LayerNorm statistics of s_i (flax: var = E[x^2] - E[x]^2, eps 1e-6); one_hot adds 1 to both
-    total = obs.sum(-1) + g.sum(-1)[..., None] + 1.0
-    total_sq = jnp.square(obs).sum(-1) + jnp.square(g).sum(-1)[..., None] + 1.0
-    mean = total / width
-    var = jnp.maximum(total_sq / width - jnp.square(mean), 0.0)
+    mixed = obs @ kernel[:d] + kernel[end:]
+    total = obs.sum(-1) + 1.0  # one_hot adds 1 to the sum and to the sum of squares
+    total_sq = jnp.square(obs).sum(-1) + 1.0
+    if shared is not None:
+        mixed = mixed + (shared @ kernel[d:end])[..., None, :]
+        total = total + shared.sum(-1)[..., None]
+        total_sq = total_sq + jnp.square(shared).sum(-1)[..., None]
+    # LayerNorm statistics of the whole input (flax: var = E[x^2] - E[x]^2, eps 1e-6)
+    mean = total / kernel.shape[0]
+    var = jnp.maximum(total_sq / kernel.shape[0] - jnp.square(mean), 0.0)
     x = ((mixed - mean[..., None] * kernel.sum(0)) * jax.lax.rsqrt(var + 1e-6)[..., None]
          + norm["bias"] @ first["kernel"] + first["bias"])
     x = nn.LayerNorm().apply({"params": p["LayerNorm_1"]}, nn.relu(x))
     x = nn.Dense(net.hidden).apply({"params": p["Dense_1"]}, x)
     x = nn.LayerNorm().apply({"params": p["LayerNorm_2"]}, nn.relu(x))
     return nn.Dense(net.out).apply({"params": p["Dense_2"]}, x)
+
+
+def centralised_value(net: PPONet, params: dict, obs: jax.Array,
+                      world: jax.Array | None = None) -> jax.Array:
+    """The critic on ``critic_inputs(obs, world)`` in factored form (:func:`factored_apply`
+    with the global block ``g`` of :func:`global_block` shared): ``[..., N, net.out]``."""
+    return factored_apply(net, params, obs, global_block(obs, world))
+
+
+def bootstrap_values(values: jax.Array, value_of: Callable[[jax.Array], jax.Array],
+                     truncated: jax.Array, max_truncations: int) -> jax.Array:
+    """``V(next_obs_t)`` for a rollout, from the values of its own observations.
+
+    The next observation of step ``t`` is the observation of step ``t + 1`` unless the episode
+    ended at ``t``; then it is the final observation. After a termination its value is
+    multiplied by 0 in GAE, so only steps that were truncated and the rollout's last step need
+    the critic again: at most ``max_truncations`` truncated steps before the last one per
+    environment (fixed-length episodes truncate once every ``episode_length`` steps).
+
+    Args:
+        values: ``[T, E, N]`` ``V(obs_t)``.
+        value_of: ``(steps int32 [K, E]) -> [K, E, N]``, the critic on the next observations
+            of those steps (environment ``e``'s step ``steps[k, e]``).
+        truncated: ``[T, E]`` bool.
+        max_truncations: static bound on the truncated steps among the first ``T - 1`` of an
+            environment; more would be missed, so it must hold.
+    Returns:
+        ``[T, E, N]``: ``V(obs_{t+1})``, or the critic on step ``t``'s next observation where
+        ``t`` was truncated or is the last step (and ``V(obs_{t+1})`` after a termination, where
+        GAE ignores it).
+    """
+    t_len = values.shape[0]
+    last = jnp.full((1, values.shape[1]), t_len - 1, jnp.int32)
+    # the truncated steps before the last, padded with the last step (which is needed anyway;
+    # its duplicates carry the same value, so the scatter's order does not matter)
+    found = jax.vmap(lambda col: jnp.nonzero(col, size=max_truncations, fill_value=t_len - 1)[0],
+                     in_axes=1, out_axes=1)(truncated[:-1]).astype(jnp.int32)
+    steps = jnp.concatenate([found, last], 0)  # [K + 1, E]
+    shifted = jnp.concatenate([values[1:], jnp.zeros_like(values[:1])], 0)
+    envs = jnp.broadcast_to(jnp.arange(values.shape[1]), steps.shape)
+    return shifted.at[steps, envs].set(value_of(steps))
 
 
 # ------------------------------------------------------------------------------ state
@@ -258,6 +307,7 @@ class MAPPOState:
     critic_opt: tuple
     value_norm: ValueNorm
     rollout: Transition  # leaves [T, E, ...]
+    behaviour_logp: jax.Array  # [T, E, N] log pi(a_t | o_t) of the policy that acted
     index: jax.Array  # int32 [] next write position in the rollout
     updates: jax.Array  # int32 [] PPO updates done
 
@@ -303,13 +353,17 @@ def make_mappo(cfg: AlgoConfig, spec: EnvSpec, total_steps: int, *, num_envs: in
 
     def policy(params, obs):
         """``obs [..., N, D]`` -> categorical over ``[..., N]`` agents' actions."""
-        return distrax.Categorical(logits=actor_net.apply(params, actor_inputs(obs)))
+        return distrax.Categorical(logits=factored_apply(actor_net, params, obs))
 
     world_states = cfg.critic_state == "world"
     if world_states and spec.state_dim < 1:
         raise ValueError("critic_state='world' needs the environment's world-state size "
                          "(EnvSpec.state_dim)")
     state_dim = spec.state_dim if world_states else None
+    # truncated steps among a rollout's first T - 1 per environment: at most one every
+    # episode_length steps (unknown length: any step may be one)
+    max_truncations = rollout_length - 1 if spec.episode_length < 1 else min(
+        rollout_length - 1, -(-(rollout_length - 1) // spec.episode_length))
 
     def value(params, obs, world):
         """``obs [..., N, D]``, ``world [..., W]`` or None -> normalised ``V(s_i)`` ``[..., N]``."""
@@ -325,7 +379,8 @@ def make_mappo(cfg: AlgoConfig, spec: EnvSpec, total_steps: int, *, num_envs: in
         rollout = jax.tree.map(lambda x: jnp.zeros((rollout_length, num_envs, *x.shape), x.dtype),
                                example_transition(n, d, state_dim))
         return MAPPOState(actor, critic, optimizer.init(actor), optimizer.init(critic),
-                          value_norm_init(), rollout, jnp.zeros((), jnp.int32),
+                          value_norm_init(), rollout,
+                          jnp.zeros((rollout_length, num_envs, n)), jnp.zeros((), jnp.int32),
                           jnp.zeros((), jnp.int32))
 
     def act(state: MAPPOState, obs: jax.Array, key: jax.Array, explore: bool,
@@ -338,14 +393,23 @@ def make_mappo(cfg: AlgoConfig, spec: EnvSpec, total_steps: int, *, num_envs: in
     def observe(state: MAPPOState, items: Transition) -> MAPPOState:
         rollout = jax.tree.map(lambda store, x: store.at[state.index].set(x), state.rollout,
                                items)
-        return state.replace(rollout=rollout, index=(state.index + 1) % rollout_length)
+        logp = policy(state.actor, items.obs).log_prob(items.actions)
+        return state.replace(rollout=rollout,
+                             behaviour_logp=state.behaviour_logp.at[state.index].set(logp),
+                             index=(state.index + 1) % rollout_length)
 
     def prepare(state: MAPPOState) -> tuple[ValueNorm, Batch]:
-        """Behaviour log-probs and values, GAE, new ValueNorm statistics, flattened batch."""
+        """Behaviour values, GAE, new ValueNorm statistics, flattened batch."""
         roll = state.rollout
-        old_logp = policy(state.actor, roll.obs).log_prob(roll.actions)  # [T, E, N]
-        old_values = value(state.critic, roll.obs, roll.state)
-        next_values = value(state.critic, roll.next_obs, roll.next_state)
+        old_values = value(state.critic, roll.obs, roll.state)  # [T, E, N]
+
+        def next_value(steps):  # [K, E] -> the critic on those steps' next observations
+            envs = jnp.arange(num_envs)
+            world = None if roll.next_state is None else roll.next_state[steps, envs]
+            return value(state.critic, roll.next_obs[steps, envs], world)
+
+        truncated = (roll.done > 0.5) & (roll.terminated < 0.5)
+        next_values = bootstrap_values(old_values, next_value, truncated, max_truncations)
         advantages, returns = gae(roll.rewards, denorm(state.value_norm, old_values),
                                   denorm(state.value_norm, next_values),
                                   roll.terminated[..., None], roll.done[..., None], cfg.gamma,
@@ -353,8 +417,8 @@ def make_mappo(cfg: AlgoConfig, spec: EnvSpec, total_steps: int, *, num_envs: in
         stats = value_norm_update(state.value_norm, returns) if cfg.value_norm \
             else state.value_norm
         advantages = (advantages - advantages.mean()) / (advantages.std() + ADV_EPS)
-        batch = Batch(roll.obs, roll.state, roll.actions, old_logp, old_values, advantages,
-                      norm(stats, returns))
+        batch = Batch(roll.obs, roll.state, roll.actions, state.behaviour_logp, old_values,
+                      advantages, norm(stats, returns))
         return stats, jax.tree.map(lambda x: x.reshape(samples, *x.shape[2:]), batch)
 
     def actor_loss_fn(params, b: Batch, hp: HParams):

@@ -69,10 +69,16 @@ class VecEnv(Wrapper):
     ``step(key, vstate, actions [B, N], params) -> (obs, vstate, rewards [B, N], dones [B], info)``.
     Finished environments restart exactly as with :class:`AutoResetWrapper`
     (``info["final_observation"]`` and ``info["final_state"]`` hold their last observation and
-    state), but the reset is computed under a
-    ``lax.cond`` on "any environment done", so the steps of an episode don't pay for it. (Under an
-    outer ``vmap`` with a batched predicate the cond becomes a select and both branches run; that
-    is correct, only slower.)
+    state), but the reset is computed under a ``lax.cond`` on "any environment done", so the
+    steps of an episode don't pay for it. Without shared currents ``VecEnv(env, B)`` is
+    ``jax.vmap`` of :class:`AutoResetWrapper` over ``jax.random.split(key, B)``, step for step
+    and key for key.
+
+    Under an outer ``vmap`` the predicate is batched and the cond becomes a select that runs
+    the reset at every step. ``member_axis`` names that outer vmap axis (``jax.vmap(...,
+    axis_name=member_axis)``, as the trainer's sweeps do): the predicate is then reduced over it
+    ("any environment of any member done", a ``pmax``), so the cond stays a cond. The steps
+    computed are the same either way; ``step`` may then only be traced under that axis.
 
     ``num_currents=K`` lets groups of ``B / K`` environments share one current realisation: the
     ocean does not depend on the vehicles, so the solver then runs ``K`` times per step instead of
@@ -81,7 +87,8 @@ class VecEnv(Wrapper):
     the ocean simply flows on into the next episodes.
     """
 
-    def __init__(self, env: Environment, num_envs: int, num_currents: int | None = None):
+    def __init__(self, env: Environment, num_envs: int, num_currents: int | None = None,
+                 member_axis: str | None = None):
         super().__init__(env)
         if not isinstance(num_envs, int) or num_envs < 1:
             raise ValueError(f"num_envs={num_envs!r} must be a positive integer")
@@ -93,10 +100,12 @@ class VecEnv(Wrapper):
                 shared_current=num_currents is not None)
         self.num_envs = num_envs
         self.num_currents = num_currents
+        self.member_axis = member_axis
         self.batch_size, self.resets_itself = num_envs, True
 
     def __repr__(self) -> str:
-        return f"VecEnv({self.env!r}, {self.num_envs}, num_currents={self.num_currents})"
+        return (f"VecEnv({self.env!r}, {self.num_envs}, num_currents={self.num_currents}, "
+                f"member_axis={self.member_axis!r})")
 
     # Grouped views [K, B/K, ...] of the batch, for environments sharing a realisation.
     def _grouped(self, tree):
@@ -141,23 +150,41 @@ class VecEnv(Wrapper):
             self._grouped(keys), self._grouped(vstate.envs), self._grouped(actions), params, nxt)
         return (*self._flat(out), nxt)
 
-    def step(self, key, vstate: VecState, actions, params):
+    def _keys(self, key):
+        """Step keys ``[B, 2]`` and reset keys: per environment as :class:`AutoResetWrapper`
+        splits its own key, or with shared currents one reset key for the batch."""
+        if self.num_currents is None:
+            pairs = jax.vmap(jax.random.split)(jax.random.split(key, self.num_envs))
+            return pairs[:, 0], pairs[:, 1]
         k_step, k_reset = jax.random.split(key)
-        obs, envs, rewards, dones, info, currents = self._step_envs(
-            jax.random.split(k_step, self.num_envs), vstate, actions, params)
+        return jax.random.split(k_step, self.num_envs), k_reset
+
+    def _any(self, dones):
+        """Whether a reset is due: any environment done (in any member, with ``member_axis``)."""
+        due = jnp.any(dones)
+        if self.member_axis is None:
+            return due
+        return jax.lax.pmax(due.astype(jnp.int32), self.member_axis) > 0
+
+    def step(self, key, vstate: VecState, actions, params):
+        k_steps, k_reset = self._keys(key)
+        obs, envs, rewards, dones, info, currents = self._step_envs(k_steps, vstate, actions,
+                                                                    params)
 
         def restart(carry):
             obs, envs, currents = carry
-            k_cur, k_env = jax.random.split(k_reset)
-            if currents is not None:
-                fresh = self._draw_currents(k_cur, params)
-                currents = _select(jnp.all(dones), fresh, currents)
-            fresh_obs, fresh_envs = self._reset_envs(k_env, params, currents)
+            if currents is None:
+                fresh_obs, fresh_envs = jax.vmap(self.env.reset, in_axes=(0, None))(k_reset,
+                                                                                    params)
+            else:
+                k_cur, k_env = jax.random.split(k_reset)
+                currents = _select(jnp.all(dones), self._draw_currents(k_cur, params), currents)
+                fresh_obs, fresh_envs = self._reset_envs(k_env, params, currents)
             select = jax.vmap(_select)
             return select(dones, fresh_obs, obs), select(dones, fresh_envs, envs), currents
 
         envs_before_reset = envs
-        obs_out, envs, currents = jax.lax.cond(jnp.any(dones), restart, lambda carry: carry,
+        obs_out, envs, currents = jax.lax.cond(self._any(dones), restart, lambda carry: carry,
                                                (obs, envs, currents))
         return obs_out, VecState(envs, currents), rewards, dones, {
             **info, "final_observation": obs, "final_state": envs_before_reset}
