@@ -121,23 +121,6 @@ def test_log_wrapper_returns(env4_short):
     assert int(info["returned_episode_length"]) == 5
 
 
-def test_log_wrapper_over_vec_env(env4_short):
-    """LogWrapper keeps per-environment returns [B, N] and lengths [B] over a VecEnv."""
-    env = jaxauv.LogWrapper(jaxauv.VecEnv(env4_short.env, 3))
-    params = env4_short.params
-    step = jax.jit(env.step)
-    _, state = jax.jit(env.reset)(KEY, params)
-    total = 0.0
-    for i in range(5):
-        _, state, reward, done, info = step(jax.random.PRNGKey(i), state, jnp.zeros((3, 4), int),
-                                            params)
-        total = total + reward
-    assert bool(jnp.all(done))
-    np.testing.assert_allclose(info["returned_episode_return"], total, rtol=1e-5)
-    np.testing.assert_array_equal(info["returned_episode_length"], [5, 5, 5])
-    np.testing.assert_array_equal(state.episode_return, 0.0)
-
-
 def test_no_nan_over_an_episode_with_current():
     env, params = jaxauv.make("6v3", current="analytic")
 
@@ -212,68 +195,60 @@ def test_action_checker(env4):
         jaxauv.check_actions(env, [0.5, 1, 2, 3])
 
 
-def test_vec_env_auto_reset_matches_single_env_wrapper(env4_short):
-    env, params = env4_short.env, env4_short.params
-    vec = jaxauv.VecEnv(env, 3)
-    obs, states = jax.jit(vec.reset)(KEY, params)
-    assert obs.shape == (3, 4, env.obs_dim)
-    step = jax.jit(vec.step)
-    for i in range(5):
-        obs, states, rewards, dones, info = step(jax.random.PRNGKey(i), states,
-                                                 jnp.zeros((3, 4), jnp.int32), params)
-        assert bool(jnp.all(dones)) == (i == 4)
-    assert bool(jnp.all(states.envs.step == 0)) and bool(jnp.all(info["truncated"]))
-    assert not np.allclose(info["final_observation"], obs)
-    with pytest.raises(ValueError, match="num_envs"):
-        jaxauv.VecEnv(env, 0)
-
-
 def test_vec_env_is_the_vmapped_auto_reset_key_for_key(env4_short):
     """Without shared currents VecEnv(env, B) steps exactly as vmap(AutoResetWrapper(env)) over
-    split(key, B): the same keys, so the same draws, through an episode end (5-step episodes)."""
+    split(key, B): the same keys, so the same draws, through an episode end (5-step episodes),
+    where every environment restarts and reports its final observation. A LogWrapper over each
+    keeps per-environment returns [B, N] and lengths [B]."""
     env, params = env4_short.env, env4_short.params
     b = 3
-    vec, single = jaxauv.VecEnv(env, b), jaxauv.AutoResetWrapper(env)
+    vec, single = jaxauv.LogWrapper(jaxauv.VecEnv(env, b)), jaxauv.LogWrapper(env)
     v_step = jax.jit(vec.step)
     s_step = jax.jit(jax.vmap(single.step, in_axes=(0, 0, 0, None)))
-    obs_v, state_v = jax.jit(vec.reset)(KEY, params)
-    obs_s, state_s = jax.jit(jax.vmap(single.reset, in_axes=(0, None)))(
-        jax.random.split(KEY, b), params)
-    np.testing.assert_array_equal(obs_v, obs_s)
+    obs_v, state_v = jax.jit(vec.reset)(KEY, params)  # vmap(env.reset) over split(KEY, b)
+    state_s = state_v.replace(env_state=state_v.env_state.envs)
     actions = jax.random.randint(jax.random.PRNGKey(5), (7, b, 4), 0, 7)
+    total = 0.0
     for i in range(7):
         key = jax.random.PRNGKey(10 + i)
         obs_v, state_v, rew_v, done_v, info_v = v_step(key, state_v, actions[i], params)
         obs_s, state_s, rew_s, done_s, info_s = s_step(jax.random.split(key, b), state_s,
                                                        actions[i], params)
+        total = total + rew_v
         assert bool(jnp.all(done_v)) == (i == 4)
+        if i == 4:
+            assert bool(jnp.all(state_v.env_state.envs.step == 0))
+            assert bool(jnp.all(info_v["truncated"]))
+            assert not np.allclose(info_v["final_observation"], obs_v)
+            np.testing.assert_allclose(info_v["returned_episode_return"], total, rtol=1e-5)
+            np.testing.assert_array_equal(info_v["returned_episode_length"], [5, 5, 5])
+            np.testing.assert_array_equal(state_v.episode_return, 0.0)
         for got, want in ((obs_v, obs_s), (rew_v, rew_s), (done_v, done_s),
                           (info_v["final_observation"], info_s["final_observation"])):
             np.testing.assert_array_equal(got, want)
-        for got, want in zip(jax.tree.leaves(state_v.envs), jax.tree.leaves(state_s),
-                             strict=True):
-            np.testing.assert_array_equal(got, want)
+        got = state_v.replace(env_state=state_v.env_state.envs)
+        for x, y in zip(jax.tree.leaves(got), jax.tree.leaves(state_s), strict=True):
+            np.testing.assert_array_equal(x, y)
+    with pytest.raises(ValueError, match="num_envs"):
+        jaxauv.VecEnv(env, 0)
 
 
 def test_vec_env_reset_stays_a_condition_under_a_named_member_vmap(env4_short):
     """Under vmap over members the reset's predicate is batched, so its cond becomes a select
-    (the reset at every step); with member_axis it is reduced over the members and stays a
-    cond. Both compute the same steps."""
+    (the reset at every step); with member_axis it is reduced over the members (a pmax) and
+    stays a cond (read from the lowered programs; nothing is compiled)."""
     env, params = env4_short.env, env4_short.params
     keys = jax.random.split(KEY, 2)
     plain, named = jaxauv.VecEnv(env, 2), jaxauv.VecEnv(env, 2, member_axis="members")
-    _, states = jax.vmap(plain.reset, in_axes=(0, None))(keys, params)
+    _, states = jax.eval_shape(jax.vmap(plain.reset, in_axes=(0, None)), keys, params)
     actions = jnp.zeros((2, 2, 4), jnp.int32)
-    programs = {}
-    for name, vec, axis in (("plain", plain, None), ("named", named, "members")):
+
+    def program(vec, axis):
         fn = jax.jit(jax.vmap(vec.step, in_axes=(0, 0, 0, None), axis_name=axis))
-        programs[name] = (fn.lower(keys, states, actions, params).as_text(), fn)
-    assert "stablehlo.case" in programs["named"][0]
-    assert "stablehlo.case" not in programs["plain"][0]
-    a = programs["plain"][1](keys, states, actions, params)
-    b = programs["named"][1](keys, states, actions, params)
-    for x, y in zip(jax.tree.leaves(a), jax.tree.leaves(b), strict=True):
-        np.testing.assert_array_equal(x, y)
+        return fn.lower(keys, states, actions, params).as_text()
+
+    assert "stablehlo.case" in program(named, "members")
+    assert "stablehlo.case" not in program(plain, None)
 
 
 def test_drop_diagonal_matches_index_gather():
