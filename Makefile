@@ -4,7 +4,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: install test test-all demo train sweep tune paper bench bench-train bench-gpu check-learning docs lint clean
+.PHONY: install test test-all demo train sweep tune paper bench bench-train bench-gpu gpu-wheels check-learning docs lint clean
 
 ALGO ?= dsbm
 SCENARIO ?= 4v2
@@ -57,8 +57,13 @@ bench-train: $(STAMP)  ## training throughput, 4v2/12v4, and where an iteration'
 	$(PY) experiments/bench_train.py --scenarios 12v4 --seeds 8 --out results/bench/train_12v4.json
 	$(PY) experiments/profile_train.py --out results/bench/profile_train.json
 
-bench-gpu:  ## on a GPU machine whose PYTHON has jaxauv and a CUDA jaxlib: env + training throughput (results/bench/gpu)
-	experiments/bench_gpu.sh
+bench-gpu:  ## on a GPU machine (its python3 with a CUDA jax; .whl/ from gpu-wheels): 12v4 env at 1k-16k envs, DSBM and MAPPO with 8 seeds, one table
+	bash experiments/bench_gpu.sh
+
+gpu-wheels: $(STAMP)  ## the wheels bench-gpu needs beside a GPU image's own jax, flax and optax (Python 3.12, into .whl/)
+	$(PY) -m pip download -q --no-deps --only-binary=:all: --python-version 3.12 --implementation cp \
+	    --platform manylinux_2_28_x86_64 --platform manylinux_2_17_x86_64 -d .whl \
+	    distrax==0.1.9 tfp-nightly==0.26.0.dev20261128 dm-tree==0.1.10 gast==0.7.0 decorator==5.3.2
 
 check-learning: $(STAMP)  ## every algorithm, SEEDS seeds, 4v2 and 12v4 with and without current, small budget; steady-state table vs scripted and random
 	$(PY) experiments/check_learning.py --seeds $(SEEDS)
