@@ -143,6 +143,20 @@ def test_comparison_ranks_tuned_reports_and_marks_the_selection():
         summary.validate({**tunings[0], "report_seeds": [100]})
 
 
+def test_ablations_are_labelled_paired_with_their_tuned_row_and_kept_off_the_glance():
+    tuned = _cell("maddpg", [0.6, 0.7, 0.8], name="learning_maddpg_4v2_tuned", scenario="4v2")
+    ablation = _cell("maddpg", [0.3, 0.5, 0.5],
+                     name="learning_maddpg_4v2_ablation-maddpg-critic-per-auv", scenario="4v2")
+    assert docs.algo_label(ablation) == "MADDPG, one critic per AUV"
+    assert docs.algo_label({**ablation, "name": "learning_dsbm_x_ablation-new"}) == "MADDPG, new"
+    # seed by seed: -0.3, -0.2, -0.3 -> mean -26.7 points, t(0.975, 2) * s / sqrt(3)
+    half = 4.302653 * np.std([-30.0, -20.0, -30.0], ddof=1) / np.sqrt(3)
+    assert docs.paired_change(ablation, tuned) == f"-26.7 ± {half:.1f}"
+    assert docs.paired_change(ablation, {**tuned, "seeds": [5, 6, 7]}) == "-"
+    glance = docs.glance_table([summary.validate(c) for c in (tuned, ablation)])
+    assert "MADDPG (tuned)" in glance and "one critic per AUV" not in glance
+
+
 def test_reward_section_finds_each_optimum_and_the_precision_rule():
     rows = [{"hold_m": h, "reward": r, "seeds": [0, 1], "return": ret, "accuracy": [0.5, 0.5],
              "median_distance_m": [h, h]}
