@@ -1,17 +1,37 @@
 """Orbax checkpoints of the full training carry (plus the metrics recorded so far).
 
-A checkpoint step is the number of chunks completed. ``restore`` takes the live carry as the
-target, so arrays come back with its shapes, dtypes and shardings, bit for bit.
+A checkpoint step is the number of chunks completed. ``restore`` takes the live carry (or its
+``jax.ShapeDtypeStruct`` template) as the target, so arrays come back with its shapes, dtypes
+and shardings, bit for bit.
+
+Large arrays (a sweep's replay buffers: one leaf of a 16-member 12v4 sweep holds 12.8 GB) are
+written apart from orbax, one slice along their leading (member) axis per file, in
+``<directory>-arrays/<step>/``. Orbax restores an array through a second copy of its size, so a
+resumed sweep would need twice its buffers' memory; read slice by slice into the target, a
+restore needs one slice more than the carry itself. The folder of step ``k`` is complete before
+orbax commits step ``k`` and is removed only after a newer step is committed, so the latest
+committed step always has its arrays.
 """
 
 from __future__ import annotations
 
+import json
+import shutil
 from pathlib import Path
 from typing import Any
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 import orbax.checkpoint as ocp
+from jax.sharding import SingleDeviceSharding
+
+#: arrays of at least this many bytes are written apart, piece by piece (see the module doc)
+APART_BYTES = 256 * 2**20
+#: the most bytes of one piece: a row (one member) is cut along its second axis into pieces of
+#: about this size, so that writing or reading one needs little memory beside the array
+PIECE_BYTES = 64 * 2**20
+MANIFEST = "manifest.json"
 
 
 def _manager(directory: Path) -> ocp.CheckpointManager:
@@ -21,11 +41,26 @@ def _manager(directory: Path) -> ocp.CheckpointManager:
     return ocp.CheckpointManager(Path(directory).absolute(), options=options)
 
 
-def save(directory: Path, step: int, carry: Any, metrics: dict[str, np.ndarray]) -> None:
-    """Write checkpoint ``step`` (chunks done) of ``carry`` and ``metrics``; blocks until done."""
+def save(directory: Path, step: int, carry: Any, metrics: dict[str, np.ndarray],
+         apart_bytes: int = APART_BYTES) -> None:
+    """Write checkpoint ``step`` (chunks done) of ``carry`` and ``metrics``; blocks until done.
+    Leaves of at least ``apart_bytes`` bytes that this process holds whole, split (if at all)
+    along their leading axis only, are written apart, one leading-axis slice at a time."""
+    directory = Path(directory)
+    tree = {"carry": carry, "metrics": metrics}
+    apart = [(path, leaf) for path, leaf in _flat(tree)
+             if isinstance(leaf, jax.Array) and leaf.ndim >= 1 and leaf.nbytes >= apart_bytes
+             and _split_by_rows(leaf)]
+    folder = _arrays_dir(directory, step)
+    if apart:
+        _write_apart(folder, apart)
+    kept = _with_placeholders(tree, {path for path, _ in apart})
     with _manager(directory) as manager:
-        manager.save(step, args=ocp.args.StandardSave({"carry": carry, "metrics": metrics}))
+        manager.save(step, args=ocp.args.StandardSave(kept))
         manager.wait_until_finished()
+    for old in _arrays_dir(directory, 0).parent.glob("*"):  # the older steps' arrays
+        if old.name != str(step):
+            shutil.rmtree(old, ignore_errors=True)
 
 
 def restore(directory: Path, carry: Any, metrics: dict[str, np.ndarray]
@@ -38,22 +73,24 @@ def restore(directory: Path, carry: Any, metrics: dict[str, np.ndarray]
         step = manager.latest_step()
         if step is None:
             return None
-        target = jax.tree.map(ocp.utils.to_shape_dtype_struct, {"carry": carry,
-                                                                "metrics": metrics})
+        full = {"carry": carry, "metrics": metrics}
+        apart = _manifest(directory, step)
+        template = _with_placeholders(full, set(apart))
+        target = jax.tree.map(ocp.utils.to_shape_dtype_struct, template)
         try:
             tree = manager.restore(step, args=ocp.args.StandardRestore(target))
         except ValueError as err:
             # the same leaves under a tree that differs only by empty nodes (e.g. an optional
             # field added as None since it was written) restore leaf by leaf
             try:
-                tree = _restore_paths(directory, step, {"carry": carry, "metrics": metrics}, [],
-                                      exact=True)
+                tree = _restore_paths(directory, step, template, [], exact=True)
             except (ValueError, KeyError):
                 raise ValueError(
                     f"the checkpoint in {directory} does not match this run's training state "
                     "(its structure differs: written by another jaxauv version or config); "
                     "resume it with the version that wrote it, or start a fresh run in another "
                     "output directory") from err
+    tree = _read_apart(_arrays_dir(directory, step), full, tree, apart)
     return step, tree["carry"], {k: np.asarray(v) for k, v in tree["metrics"].items()}
 
 
@@ -66,7 +103,11 @@ def restore_without(directory: Path, carry: Any, skip: list[tuple[str, ...]]) ->
         step = manager.latest_step()
     if step is None:
         raise ValueError(f"{directory} holds no checkpoint to restore")
-    return _restore_paths(directory, step, {"carry": carry}, skip)["carry"]
+    full = {"carry": carry}
+    apart = {path: entry for path, entry in _manifest(directory, step).items()
+             if path[0] == "carry" and not any(path[:len(p)] == p for p in skip)}
+    tree = _restore_paths(directory, step, _with_placeholders(full, set(apart)), skip)
+    return _read_apart(_arrays_dir(directory, step), full, tree, apart)["carry"]
 
 
 def _restore_paths(directory: Path, step: int, tree: dict, skip: list[tuple[str, ...]],
@@ -118,3 +159,152 @@ def _without(tree: dict, path: tuple[str, ...]) -> dict:
     if len(path) == 1:
         return {k: v for k, v in tree.items() if k != path[0]}
     return {**tree, path[0]: _without(tree[path[0]], path[1:])}
+
+
+# ------------------------------------------------------------------------------ arrays apart
+def _arrays_dir(directory: Path, step: int) -> Path:
+    directory = Path(directory).absolute()
+    return directory.parent / f"{directory.name}-arrays" / str(step)
+
+
+def _flat(tree: Any) -> list[tuple[tuple[str, ...], Any]]:
+    """``(key path as strings, leaf)`` for every leaf, orbax's naming."""
+    return [(tuple(_key_name(k) for k in path), leaf)
+            for path, leaf in jax.tree_util.tree_flatten_with_path(tree)[0]]
+
+
+def _with_placeholders(tree: Any, paths: set[tuple[str, ...]]) -> Any:
+    """``tree`` with a 0-d numpy placeholder of the same dtype at each of ``paths``."""
+    flat, treedef = jax.tree_util.tree_flatten_with_path(tree)
+    return jax.tree.unflatten(treedef, [
+        np.zeros((), leaf.dtype) if tuple(_key_name(k) for k in path) in paths else leaf
+        for path, leaf in flat])
+
+
+def _split_by_rows(leaf: jax.Array) -> bool:
+    """Whether this process holds every row of ``leaf`` whole, each on some device (a sweep's
+    member-sharded arrays), so that rows can be written and read one at a time."""
+    return leaf.is_fully_addressable and all(
+        shard.data.shape[1:] == leaf.shape[1:] for shard in leaf.addressable_shards)
+
+
+def _piece_rows(shape: tuple[int, ...], itemsize: int) -> int:
+    """How many entries along the second axis one piece of a row holds."""
+    if len(shape) < 2:
+        return 1
+    per_entry = itemsize * int(np.prod(shape[2:], dtype=np.int64))
+    return max(1, min(shape[1], PIECE_BYTES // max(per_entry, 1)))
+
+
+def _pieces(shape: tuple[int, ...], itemsize: int) -> list[tuple[int, int]]:
+    """``(start, stop)`` along the second axis of each piece of a row (one piece for 1-D)."""
+    if len(shape) < 2:
+        return [(0, 1)]
+    step = _piece_rows(shape, itemsize)
+    return [(start, min(start + step, shape[1])) for start in range(0, shape[1], step)]
+
+
+def _write_apart(folder: Path, leaves: list[tuple[tuple[str, ...], jax.Array]]) -> None:
+    """Each leaf as ``.npy`` pieces (rows along the leading axis, each cut along the second),
+    taken from the device that holds them, and a manifest; the folder appears complete
+    (renamed from a partial one) or not at all."""
+    partial = folder.with_name(folder.name + ".partial")
+    shutil.rmtree(partial, ignore_errors=True)
+    partial.mkdir(parents=True)
+    entries = []
+    for number, (path, leaf) in enumerate(leaves):
+        pieces = _pieces(leaf.shape, leaf.dtype.itemsize)
+        written = set()
+        for shard in leaf.addressable_shards:
+            first = shard.index[0].start or 0 if shard.index else 0
+            for row in range(shard.data.shape[0]):
+                if first + row in written:  # a replicated row is written once
+                    continue
+                for k, (start, stop) in enumerate(pieces):
+                    piece = shard.data[row] if leaf.ndim < 2 else shard.data[row, start:stop]
+                    np.save(partial / f"{number}.{first + row}.{k}.npy", np.asarray(piece))
+                written.add(first + row)
+        entries.append({"path": list(path), "file": str(number), "shape": list(leaf.shape),
+                        "dtype": str(leaf.dtype)})
+    (partial / MANIFEST).write_text(json.dumps(entries))
+    shutil.rmtree(folder, ignore_errors=True)
+    partial.rename(folder)
+
+
+def _manifest(directory: Path, step: int) -> dict[tuple[str, ...], dict]:
+    """The leaves of checkpoint ``step`` written apart, by key path (none for a checkpoint
+    without arrays apart)."""
+    path = _arrays_dir(directory, step) / MANIFEST
+    if not path.exists():
+        return {}
+    return {tuple(e["path"]): e for e in json.loads(path.read_text())}
+
+
+def _set_piece(array: jax.Array, piece: jax.Array, row: jax.Array, start: jax.Array
+               ) -> jax.Array:
+    """``array[row, start:start + len(piece)] = piece`` (``array[row] = piece`` for 1-D rows)."""
+    if array.ndim < 2:
+        return array.at[row].set(piece)
+    return jax.lax.dynamic_update_slice(
+        array, piece[None], (row, start, *([0] * (array.ndim - 2))))
+
+
+#: writes one piece into a donated single-device array: in place, no second copy of the array
+_set_piece_in_place = jax.jit(_set_piece, donate_argnums=0)
+
+
+def _zeros_on(device: Any, shape: tuple[int, ...], dtype: np.dtype) -> jax.Array:
+    """Zeros made on ``device`` itself (no host copy)."""
+    return jax.jit(lambda: jnp.zeros(shape, dtype), out_shardings=SingleDeviceSharding(device))()
+
+
+def _read_rows(folder: Path, entry: dict, like: Any) -> jax.Array | np.ndarray:
+    """The leaf of manifest ``entry``, placed like the template ``like``: each device's part
+    (rows along the leading axis) is filled piece by piece in place, then the parts are joined
+    without a copy; a template without a sharding gives a numpy array."""
+    shape, dtype = tuple(like.shape), np.dtype(like.dtype)
+    pieces = _pieces(shape, dtype.itemsize)
+
+    def piece(i: int, k: int) -> np.ndarray:
+        return np.load(folder / f"{entry['file']}.{i}.{k}.npy")
+
+    sharding = getattr(like, "sharding", None)
+    if sharding is None:
+        out = np.empty(shape, dtype)
+        for i in range(shape[0]):
+            for k, (start, stop) in enumerate(pieces):
+                if len(shape) < 2:
+                    out[i] = piece(i, k)
+                else:
+                    out[i, start:stop] = piece(i, k)
+        return out
+    parts = []
+    for device, index in sharding.addressable_devices_indices_map(shape).items():
+        rows = range(*index[0].indices(shape[0]))
+        part = _zeros_on(device, (len(rows), *shape[1:]), dtype)
+        for local, i in enumerate(rows):
+            for k, (start, _) in enumerate(pieces):
+                part = _set_piece_in_place(part, piece(i, k), np.int32(local), np.int32(start))
+        parts.append(part)
+    return jax.make_array_from_single_device_arrays(shape, sharding, parts)
+
+
+def _read_apart(folder: Path, template: Any, tree: Any, apart: dict[tuple[str, ...], dict]
+                ) -> Any:
+    """``tree`` (restored with placeholders) with the leaves written apart read back, shaped,
+    typed and placed like ``template``'s."""
+    if not apart:
+        return tree
+    wanted = dict(_flat(template))
+    flat, treedef = jax.tree_util.tree_flatten_with_path(tree)
+    leaves = []
+    for path, leaf in flat:
+        key = tuple(_key_name(k) for k in path)
+        if key in apart:
+            entry, like = apart[key], wanted[key]
+            if tuple(entry["shape"]) != tuple(like.shape) or entry["dtype"] != str(like.dtype):
+                raise ValueError(f"the checkpoint's {'/'.join(key)} is {entry['dtype']}"
+                                 f"{entry['shape']}, the run's {like.dtype}{list(like.shape)}")
+            leaf = _read_rows(folder, entry, like)
+        leaves.append(leaf)
+    return jax.tree.unflatten(treedef, leaves)
