@@ -45,7 +45,7 @@ def save(directory: Path, step: int, carry: Any, metrics: dict[str, np.ndarray],
          apart_bytes: int = APART_BYTES) -> None:
     """Write checkpoint ``step`` (chunks done) of ``carry`` and ``metrics``; blocks until done.
     Leaves of at least ``apart_bytes`` bytes that this process holds whole, split (if at all)
-    along their leading axis only, are written apart, one leading-axis slice at a time."""
+    along their leading axis only, are written apart, in pieces of about :data:`PIECE_BYTES`."""
     directory = Path(directory)
     tree = {"carry": carry, "metrics": metrics}
     apart = [(path, leaf) for path, leaf in _flat(tree)
@@ -58,8 +58,8 @@ def save(directory: Path, step: int, carry: Any, metrics: dict[str, np.ndarray],
     with _manager(directory) as manager:
         manager.save(step, args=ocp.args.StandardSave(kept))
         manager.wait_until_finished()
-    for old in _arrays_dir(directory, 0).parent.glob("*"):  # the older steps' arrays
-        if old.name != str(step):
+    for old in _arrays_dir(directory, 0).parent.glob("*"):  # every other step's arrays
+        if old.name != str(step) or not apart:
             shutil.rmtree(old, ignore_errors=True)
 
 
