@@ -197,11 +197,11 @@ def resilience(series: dict[str, dict], path: str | Path, title: str = "") -> Pa
     return _save(fig, path, plt)
 
 
-def _save(fig, path: str | Path, plt) -> Path:
+def _save(fig, path: str | Path, plt, dpi: int = 120) -> Path:
     fig.tight_layout()
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
+    fig.savefig(path, dpi=dpi)
     plt.close(fig)
     return path
 
@@ -238,9 +238,4 @@ def comparison_bars(rows: list[tuple[str, np.ndarray]], references: dict[str, np
     ax.set_xlabel("steady-state tracking accuracy (%), mean ± 95% interval, dots: seeds")
     ax.set_title(title, fontsize=10, pad=22)
     ax.legend(loc="lower left", bbox_to_anchor=(0.0, 1.0), ncol=3, fontsize=8, frameon=False)
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path, plt, dpi=110)
