@@ -216,7 +216,7 @@ def _write_apart(folder: Path, leaves: list[tuple[tuple[str, ...], jax.Array]]) 
         pieces = _pieces(leaf.shape, leaf.dtype.itemsize)
         written = set()
         for shard in leaf.addressable_shards:
-            first = shard.index[0].start or 0 if shard.index else 0
+            first = (shard.index[0].start or 0) if shard.index else 0
             for row in range(shard.data.shape[0]):
                 if first + row in written:  # a replicated row is written once
                     continue
