@@ -10,6 +10,9 @@ configuration (``jaxauv tune``'s ``tuning.json``) on the report seeds:
   shared own-first critic every algorithm defaults to.
 
     python experiments/cross_ablations.py --scenario 4v2 --tuned runs/tune --summary-dir results/summary
+
+``--tuned-on 4v2`` takes the 4v2 selection for another scenario (the selection its tuned row
+retrained with ``jaxauv tune --selected-from``).
 """
 
 from __future__ import annotations
@@ -38,6 +41,9 @@ def main() -> None:
                         help="precision weight (0: the paper's reward; default: the budget's)")
     parser.add_argument("--tuned", type=Path, default=Path("runs/tune"),
                         help="the directory holding the algorithms' tuning directories")
+    parser.add_argument("--tuned-on", default=None,
+                        help="the scenario whose tuning.json holds the selection "
+                             "(default: --scenario)")
     parser.add_argument("--out", type=Path, default=Path("runs/ablations"))
     parser.add_argument("--only", nargs="*", default=list(ABLATIONS), choices=list(ABLATIONS))
     parser.add_argument("--summary-dir", type=Path, default=summary.SUMMARY_DIR)
@@ -50,10 +56,11 @@ def main() -> None:
     for name in args.only:
         algo, changes = ABLATIONS[name]
         cell = f"{algo}_{args.scenario}_current-off_{reward}_{args.budget}"
-        record_path = args.tuned / cell / "tuning.json"
+        source = f"{algo}_{args.tuned_on or args.scenario}_current-off_{reward}_{args.budget}"
+        record_path = args.tuned / source / "tuning.json"
         if not record_path.exists():
             raise SystemExit(f"{record_path} is missing: run `jaxauv tune --algo {algo} "
-                             f"--scenario {args.scenario}` first")
+                             f"--scenario {args.tuned_on or args.scenario}` first")
         selected = json.loads(record_path.read_text())["selected"]
         tuning = tune.tuning_config(algo, args.scenario, False, args.budget, args.precision)
         cfg = tune.report_config(tuning, selected)

@@ -12,6 +12,8 @@ Examples::
     jaxauv plot --run runs/x                                    # figures, GIF, CSV
     jaxauv summarise --run runs/x                               # results/summary/<cell>.json
     jaxauv tune --algo maddpg --scenario 4v2 --precision 0      # equal grid, held-out seeds
+    jaxauv tune --algo maddpg --scenario 12v4 --precision 0 \
+        --selected-from runs/tune/maddpg_4v2_current-off_paper_small   # retrain 4v2's selection
 """
 
 from __future__ import annotations
@@ -229,6 +231,9 @@ class TuneArgs:
     """continue an interrupted tuning in --out (finished stages are read back)"""
     summary_dir: Path = Path("results/summary")
     """where the report's learning summary and the tuning summary go"""
+    selected_from: Path | None = None
+    """a finished tuning (its tuning.json or directory) of the same algorithm, reward and budget
+    in another condition: retrain its selection here instead of tuning (e.g. 12v4 from 4v2)"""
     cpu_devices: int = 1
     """CPU devices to shard the members over"""
     progress: bool = True
@@ -247,7 +252,10 @@ def tune_command(args: TuneArgs) -> None:
     out = args.run_dir()
     record = tune.tune(args.algo, args.scenario, args.current == "on", args.budget, out,
                        precision=args.precision, summary_dir=args.summary_dir,
-                       resume=args.resume, progress=args.progress)
+                       resume=args.resume, progress=args.progress,
+                       selected_from=args.selected_from)
+    if "tuned_on" in record:
+        print(f"\nselection tuned on {record['tuned_on']} ({args.selected_from})")
     print(f"\n{args.algo} {args.scenario} current={args.current} reward={record['reward']}: "
           f"{len(record['scores'])} configurations x {len(record['tuning_seeds'])} tuning "
           f"seeds (mean steady-state accuracy ± 95% t-interval)")

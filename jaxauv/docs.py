@@ -210,17 +210,27 @@ def glance_table(cells: Sequence[Mapping[str, Any]]) -> str:
 # ------------------------------------------------------------------------------ comparison
 def tuned_pairs(cells: Sequence[Mapping[str, Any]]) -> dict[tuple, list[tuple[dict, dict]]]:
     """``condition key -> [(tuning cell, its report's learning cell), ...]``: every algorithm
-    tuned by ``jaxauv tune`` whose report has been summarised, grouped by condition."""
+    tuned by ``jaxauv tune`` whose report has been summarised, grouped by the report's
+    condition. A report names its tuning cell (``tuning``; one retrained in another condition
+    names that condition's); older reports without the name pair by their coordinates."""
     coords = ("algo", "scenario", "current", "reward", "budget")
-    reports = {tuple(c[k] for k in coords): c for c in cells
-               if c["kind"] == "learning" and c["name"].endswith("_tuned")}
+    tunings = {c["name"]: c for c in cells if c["kind"] == "tuning"}
+    by_coords = {tuple(c[k] for k in coords): c for c in tunings.values()}
     groups: dict[tuple, list] = {}
-    for cell in cells:
-        if cell["kind"] == "tuning" and tuple(cell[k] for k in coords) in reports:
-            report = reports[tuple(cell[k] for k in coords)]
-            groups.setdefault(_group_key(cell), []).append((cell, report))
+    for report in cells:
+        if report["kind"] != "learning" or not report["name"].endswith("_tuned"):
+            continue
+        tuning = tunings.get(report.get("tuning", ""),
+                             by_coords.get(tuple(report[k] for k in coords)))
+        if tuning is not None:
+            groups.setdefault(_group_key(report), []).append((tuning, report))
     return {k: sorted(v, key=lambda pair: -mean_of(pair[1]["accuracy"]))
             for k, v in sorted(groups.items())}
+
+
+def tuned_elsewhere(pairs: Sequence[tuple[Mapping, Mapping]]) -> bool:
+    """Whether the reports of ``pairs`` retrain selections tuned in another condition."""
+    return any(_group_key(t) != _group_key(r) for t, r in pairs)
 
 
 def update_text(cell: Mapping[str, Any]) -> str:
@@ -248,22 +258,30 @@ def comparison_section(pairs: Sequence[tuple[Mapping, Mapping]], base: str) -> l
     ranking = " > ".join(f"{LABELS.get(r['algo'], r['algo'])} ({100 * mean_of(r['accuracy']):.1f})"
                          for _, r in pairs)
     tuning_seeds = sorted({s for t, _ in pairs for s in t["tuning_seeds"]})
+    sources = sorted({condition(t) for t, _ in pairs})
     lines = [f"## {condition(first)}", ""]
     if first["budget"] == "smoke":
         lines += [f"**{SMOKE_NOTE}**", ""]
-    lines += [f"Report seeds {seeds[0]} (the references on the same keys); every algorithm "
-              f"selected on tuning seeds {tuning_seeds}.", "",
+    if tuned_elsewhere(pairs):
+        where = (f"every algorithm's configuration as selected in {' / '.join(sources)} "
+                 f"(tuning seeds {tuning_seeds}; its grid's scores are in that section), "
+                 f"retrained here")
+    else:
+        where = f"every algorithm selected on tuning seeds {tuning_seeds}"
+    lines += [f"Report seeds {seeds[0]} (the references on the same keys); {where}.", "",
               f"![the tuned algorithms' accuracy beside the references](figures/"
               f"{comparison_figure_name(first)})", ""]
     lines += _table(header, rows)
     lines += ["", f"Ranking by mean steady-state accuracy (%) on the report seeds, as measured: "
-                  f"{ranking}.", "", "Tuning: every configuration's steady-state accuracy on "
-                  "the tuning seeds (mean ± 95% t-interval), the selected one marked:", ""]
-    grid_rows = [[LABELS.get(t["algo"], t["algo"]), config_text(score["config"]),
-                  interval(score["accuracy"], 100),
-                  "selected" if score["config"] == t["selected"] else ""]
-                 for t, _ in pairs for score in t["scores"]]
-    lines += _table(["algorithm", "configuration", "tuning accuracy %", ""], grid_rows)
+                  f"{ranking}."]
+    if not tuned_elsewhere(pairs):
+        lines += ["", "Tuning: every configuration's steady-state accuracy on the tuning seeds "
+                      "(mean ± 95% t-interval), the selected one marked:", ""]
+        grid_rows = [[LABELS.get(t["algo"], t["algo"]), config_text(score["config"]),
+                      interval(score["accuracy"], 100),
+                      "selected" if score["config"] == t["selected"] else ""]
+                     for t, _ in pairs for score in t["scores"]]
+        lines += _table(["algorithm", "configuration", "tuning accuracy %", ""], grid_rows)
     lines += ["", "Data:", *(_provenance(c, base) for pair in pairs for c in pair), ""]
     return lines
 

@@ -211,7 +211,8 @@ def policy_values(seeds: Sequence[int], accuracy: Sequence[float],
     return out
 
 
-def learning_summaries(run_dir: str | Path, label: str = "") -> list[dict[str, Any]]:
+def learning_summaries(run_dir: str | Path, label: str = "", tuning: str | None = None
+                       ) -> list[dict[str, Any]]:
     """The learning summaries of a finished run directory, one per configuration of its sweep
     (lr, tau and swept knobs).
 
@@ -219,7 +220,8 @@ def learning_summaries(run_dir: str | Path, label: str = "") -> list[dict[str, A
     tau and ``knob_*`` columns), ``evaluation.json`` (the trainer's final evaluation of the learned, scripted and
     random policies on the same keys) and ``provenance.json`` (command, commit, machine, date,
     wall time, peak memory of the training process; ``None`` fields where it is missing).
-    ``label`` is appended to the names (e.g. an ablation).
+    ``label`` is appended to the names (e.g. an ablation). ``tuning``: the name of the tuning
+    cell whose selection the run retrained (:func:`jaxauv.tune.tune`), kept in the summary.
     """
     run_dir = Path(run_dir)
     if not (run_dir / "evaluation.json").exists():
@@ -251,7 +253,8 @@ def learning_summaries(run_dir: str | Path, label: str = "") -> list[dict[str, A
                 "reward": reward, "budget": budget_name, "layout": layout_of(cfg),
                 "config": config_of(cfg, configuration), "update": update_cost(cfg),
                 "eval_episodes": cfg.eval_envs,
-                "episode_length": cfg.episode_length}
+                "episode_length": cfg.episode_length,
+                **({} if tuning is None else {"tuning": tuning})}
         for prefix, name in (("", None), ("scripted_", "scripted"), ("random_", "random")):
             values = policy_values(seeds[members],
                                    [evaluation[prefix + "accuracy"][m] for m in members],

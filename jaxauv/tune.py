@@ -120,33 +120,70 @@ def select(scores: list[dict[str, Any]]) -> dict[str, float]:
 
 def tune(algo: str, scenario: str, current: bool, budget_name: str, out: str | Path,
          precision: float | None = None, summary_dir: str | Path | None = None,
-         resume: bool = False, progress: bool = True, **overrides: Any) -> dict[str, Any]:
+         resume: bool = False, progress: bool = True, selected_from: str | Path | None = None,
+         **overrides: Any) -> dict[str, Any]:
     """Tune ``algo`` on its grid, select on the tuning seeds, retrain and evaluate the selected
     configuration on the report seeds; write ``out/tuning.json`` (and, with ``summary_dir``,
     the report's learning summary and the tuning summary). Each stage's run directory is
     ``out/tuning`` and ``out/report``; ``resume`` continues them from their checkpoints (a
-    finished stage is read back, not rerun)."""
+    finished stage is read back, not rerun).
+
+    ``selected_from`` (the ``tuning.json`` of the same algorithm, reward and budget in another
+    condition, e.g. 4v2 without current) skips the tuning stage: its selection is retrained on
+    the report seeds of this condition. ``tuning.json`` then records where it was tuned
+    (``tuned_on``) and only the report's learning summary is written."""
     out = Path(out)
     spec = load_grids()
     cfg = tuning_config(algo, scenario, current, budget_name, precision, **overrides)
-    members, evaluation = _run_stage(cfg, out / "tuning", resume, progress)
-    scores = score_configurations(members, evaluation)
-    selected = select(scores)
-    report_members, report_evaluation = _run_stage(report_config(cfg, selected), out / "report",
-                                                   resume, progress)
+    if selected_from is None:
+        members, evaluation = _run_stage(cfg, out / "tuning", resume, progress)
+        scores = score_configurations(members, evaluation)
+        source = {"grid": configurations(spec["grids"][algo]), "scores": scores,
+                  "selected": select(scores), "tuning_seeds": seeds_of(spec["tuning_seeds"])}
+    else:
+        source = load_selection(selected_from, cfg)
+    report_members, report_evaluation = _run_stage(report_config(cfg, source["selected"]),
+                                                   out / "report", resume, progress)
     record = {"algo": algo, "scenario": scenario, "current": current, "budget": budget_name,
-              "reward": summary.reward_of(cfg), "grid": configurations(spec["grids"][algo]),
-              "scores": scores, "selected": selected,
-              "tuning_seeds": seeds_of(spec["tuning_seeds"]),
+              "reward": summary.reward_of(cfg), **source,
               "report_seeds": [int(s) for s in report_members.seed],
               "report_accuracy": [float(v) for v in report_evaluation["accuracy"]]}
     out.mkdir(parents=True, exist_ok=True)
     (out / "tuning.json").write_text(json.dumps(record, indent=1) + "\n")
     if summary_dir is not None:
-        for cell in summary.learning_summaries(out / "report", label="tuned"):
+        tuned_on = record.get("tuned_on", {"scenario": scenario, "current": current})
+        tuning_cell = summary.cell_name("tuning", algo, tuned_on["scenario"],
+                                        tuned_on["current"], record["reward"], budget_name)
+        for cell in summary.learning_summaries(out / "report", label="tuned",
+                                               tuning=tuning_cell):
             summary.write(cell, summary_dir)
-        summary.write(summary.tuning_summary(record, out / "tuning"), summary_dir)
+        if selected_from is None:
+            summary.write(summary.tuning_summary(record, out / "tuning"), summary_dir)
     return record
+
+
+def load_selection(path: str | Path, cfg: TrainConfig) -> dict[str, Any]:
+    """The selection of a finished tuning (``path``: its ``tuning.json`` or directory) for
+    retraining under ``cfg``: ``grid``, ``scores``, ``selected``, ``tuning_seeds`` and
+    ``tuned_on`` (the condition it was tuned in). Refused when the algorithm, reward or budget
+    differ from ``cfg``'s, or when the selection was itself transferred."""
+    path = Path(path)
+    path = path / "tuning.json" if path.is_dir() else path
+    if not path.exists():
+        raise ValueError(f"{path} does not exist: run `jaxauv tune` in the condition to tune "
+                         f"on first")
+    record = json.loads(path.read_text())
+    wanted = {"algo": cfg.algo.name, "reward": summary.reward_of(cfg),
+              "budget": summary.budget_of(cfg)}
+    differing = {k: record.get(k) for k, v in wanted.items() if record.get(k) != v}
+    if differing:
+        raise ValueError(f"{path} was tuned with {differing}, not {wanted}: a selection is "
+                         f"retrained only for the same algorithm, reward and budget")
+    if "tuned_on" in record:
+        raise ValueError(f"{path} was itself retrained from {record['tuned_on']}: give the "
+                         f"tuning.json of that condition")
+    return {"tuned_on": {"scenario": record["scenario"], "current": record["current"]},
+            **{k: record[k] for k in ("grid", "scores", "selected", "tuning_seeds")}}
 
 
 def _run_stage(cfg: TrainConfig, run_dir: Path, resume: bool, progress: bool

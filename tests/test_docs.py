@@ -136,9 +136,16 @@ def test_comparison_ranks_tuned_reports_and_marks_the_selection():
                         "grid": [{"lr": 0.001}, {"lr": 0.003}], "scores": scores,
                         "selected": {"lr": 0.003}, "tuning_seeds": [100, 101],
                         "report_seeds": [0, 1, 2]})
-    page = docs.comparison_page([summary.validate(c) for c in (report, other, *tunings)])
+    # a 12v4 report retraining the 4v2 selection names the 4v2 tuning cell
+    elsewhere = {**_cell("maddpg", [0.1, 0.1, 0.4], name="learning_maddpg_12v4_tuned",
+                         scenario="12v4"), "tuning": "tuning_maddpg"}
+    page = docs.comparison_page([summary.validate(c)
+                                 for c in (report, other, elsewhere, *tunings)])
     assert "DSBM (90.0) > MADDPG (30.0)" in page
     assert page.count("| selected |") == 2 and "lr 0.003 | 20.0 ± 0.0 | selected" in page
+    section = page[page.index("## 12v4"):]
+    assert "as selected in 4v2, current off" in section and "MADDPG (20.0)" in section
+    assert "| lr 0.003 |" in section and "tuning accuracy" not in section
     with pytest.raises(ValueError, match="overlap"):
         summary.validate({**tunings[0], "report_seeds": [100]})
 

@@ -4,6 +4,7 @@ same defaults, every tuning grid has the same size, and tuning and report seeds 
 from __future__ import annotations
 
 import dataclasses
+import json
 
 import jax
 import jax.numpy as jnp
@@ -70,6 +71,24 @@ def test_every_algorithm_has_a_tunable_knob_and_an_equal_grid():
     reported = tune.report_config(cfg, chosen)
     assert (reported.algo.lr, reported.algo.tau, reported.algo.logit_reg) == (1e-3, 1e-3, 1e-2)
     assert reported.num_members == 8 and reported.sweep.seed == report[0]
+
+
+def test_a_selection_is_retrained_only_for_its_own_algorithm_reward_and_budget(tmp_path):
+    cfg = tune.tuning_config("maddpg", "12v4", False, "smoke")
+    record = {"algo": "maddpg", "scenario": "4v2", "current": False, "budget": "smoke",
+              "reward": "shaped", "grid": [{"lr": 1e-3}], "scores": [], "selected": {"lr": 1e-3},
+              "tuning_seeds": [100, 101]}
+    (tmp_path / "tuning.json").write_text(json.dumps(record))
+    loaded = tune.load_selection(tmp_path, cfg)
+    assert loaded["tuned_on"] == {"scenario": "4v2", "current": False}
+    assert loaded["selected"] == {"lr": 1e-3}
+    for change in ({"reward": "paper"}, {"algo": "matd3"}, {"budget": "small"},
+                   {"tuned_on": {"scenario": "4v2", "current": True}}):
+        (tmp_path / "tuning.json").write_text(json.dumps({**record, **change}))
+        with pytest.raises(ValueError, match="tuned with|retrained from"):
+            tune.load_selection(tmp_path / "tuning.json", cfg)
+    with pytest.raises(ValueError, match="does not exist"):
+        tune.load_selection(tmp_path / "missing.json", cfg)
 
 
 def test_selection_takes_the_best_mean_then_the_lower_error():
