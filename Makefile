@@ -38,8 +38,8 @@ train: $(STAMP)  ## one seed of ALGO on SCENARIO (default: DSBM 4v2, small budge
 sweep: $(STAMP)  ## SEEDS seeds in one vmapped program, members sharded over the CPU cores
 	$(VENV)/bin/jaxauv train --algo $(ALGO) --scenario $(SCENARIO) --current $(CURRENT) --budget $(BUDGET) --seeds $(SEEDS) --cpu-devices $(CORES) --out $(RUN_DIR)
 
-tune: $(STAMP)  ## tune ALGO on SCENARIO: its grid (jaxauv/data/tuning_grids.json) on held-out seeds, the selected config on 8 report seeds; PRECISION=0 for the paper's reward
-	$(VENV)/bin/jaxauv tune --algo $(ALGO) --scenario $(SCENARIO) --current $(CURRENT) --budget $(BUDGET) $(if $(PRECISION),--precision $(PRECISION)) --cpu-devices $(CORES)
+tune: $(STAMP)  ## tune ALGO on SCENARIO: its grid (jaxauv/data/tuning_grids.json) on held-out seeds, the selected config on 8 report seeds; PRECISION=0 for the paper's reward; FROM=<tuning summary> retrains its selection instead
+	$(VENV)/bin/jaxauv tune --algo $(ALGO) --scenario $(SCENARIO) --current $(CURRENT) --budget $(BUDGET) $(if $(PRECISION),--precision $(PRECISION)) $(if $(FROM),--selected-from $(FROM)) --cpu-devices $(CORES)
 
 paper: $(STAMP)  ## the paper's Sec. VI: all algorithms x scenarios x current + ablations, report in results/paper/BUDGET (resumable)
 	$(PY) experiments/paper.py --budget $(BUDGET) --seeds $(SEEDS)

@@ -232,8 +232,8 @@ class TuneArgs:
     summary_dir: Path = Path("results/summary")
     """where the report's learning summary and the tuning summary go"""
     selected_from: Path | None = None
-    """a finished tuning (its tuning.json or directory) of the same algorithm, reward and budget
-    in another condition: retrain its selection here instead of tuning (e.g. 12v4 from 4v2)"""
+    """a finished tuning (its tuning.json, directory or tuning summary) of the same algorithm,
+    reward and budget in another condition: retrain its selection here (e.g. 12v4 from 4v2)"""
     cpu_devices: int = 1
     """CPU devices to shard the members over"""
     progress: bool = True

@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from jaxauv import summary
-from jaxauv.config import PRECISION_WEIGHT, SMOKE_NOTE
+from jaxauv.config import PRECISION_WEIGHT, SMOKE_NOTE, algo_config
 from jaxauv.metrics import t_interval
 from jaxauv.paper_numbers import paper_value
 
@@ -86,9 +86,12 @@ def layout_text(layout: Mapping[str, Any]) -> str:
     return f"{actor}, {critic}{state}"
 
 
-def config_text(config: Mapping[str, Any]) -> str:
+def config_text(config: Mapping[str, Any], algo: str | None = None) -> str:
+    """``config`` as ``"name value, ..."``; tau is left out for an on-policy ``algo`` (MAPPO
+    has no target networks, so the tau its members carry is unused)."""
+    unused = {"tau"} if algo is not None and algo_config(algo).on_policy else set()
     return ", ".join(f"{k} {v:g}" if isinstance(v, float) else f"{k} {v}"
-                     for k, v in config.items())
+                     for k, v in config.items() if k not in unused)
 
 
 def condition(cell: Mapping[str, Any]) -> str:
@@ -145,7 +148,7 @@ def learning_section(group: Sequence[Mapping[str, Any]], base: str) -> list[str]
     for cell in group:
         value = paper_value("accuracy", cell["algo"], cell["current"]) if paper else None
         rows.append([algo_label(cell), layout_text(cell["layout"]),
-                     config_text(cell["config"]), str(len(cell["seeds"])),
+                     config_text(cell["config"], cell["algo"]), str(len(cell["seeds"])),
                      interval(cell["accuracy"], 100), interval(cell["distance_error_m"]),
                      interval(cell["arrival_step"], fmt=".0f")]
                     + (["-" if value is None else f"{value:.2f}"] if paper else []))
@@ -246,7 +249,7 @@ def comparison_section(pairs: Sequence[tuple[Mapping, Mapping]], base: str) -> l
               "critic steps / samples per update", "layout", "selected configuration"]
     rows = [[LABELS.get(r["algo"], r["algo"]), interval(r["accuracy"], 100),
              interval(r["distance_error_m"]), interval(r["arrival_step"], fmt=".0f"),
-             update_text(r), layout_text(r["layout"]), config_text(t["selected"])]
+             update_text(r), layout_text(r["layout"]), config_text(t["selected"], t["algo"])]
             for t, r in pairs]
     seeds = [r["seeds"] for _, r in pairs]
     same = all(s == seeds[0] for s in seeds)
@@ -277,7 +280,7 @@ def comparison_section(pairs: Sequence[tuple[Mapping, Mapping]], base: str) -> l
     if not tuned_elsewhere(pairs):
         lines += ["", "Tuning: every configuration's steady-state accuracy on the tuning seeds "
                       "(mean ± 95% t-interval), the selected one marked:", ""]
-        grid_rows = [[LABELS.get(t["algo"], t["algo"]), config_text(score["config"]),
+        grid_rows = [[LABELS.get(t["algo"], t["algo"]), config_text(score["config"], t["algo"]),
                       interval(score["accuracy"], 100),
                       "selected" if score["config"] == t["selected"] else ""]
                      for t, _ in pairs for score in t["scores"]]
@@ -371,7 +374,7 @@ def ablation_section(pairs: Sequence[tuple[Mapping, Mapping]], cells: Sequence[M
             rows.append([row_label, interval(row["accuracy"], 100),
                          paired_change(row, reference), interval(row["distance_error_m"]),
                          update_text(row), layout_text(row["layout"]),
-                         config_text(row["config"])])
+                         config_text(row["config"], row["algo"])])
     lines = ["### Cross-ablations", "",
              "Each from the tuned configuration, on the report seeds "
              "(`experiments/cross_ablations.py`). The change is the ablation's accuracy minus "

@@ -163,7 +163,8 @@ def tune(algo: str, scenario: str, current: bool, budget_name: str, out: str | P
 
 
 def load_selection(path: str | Path, cfg: TrainConfig) -> dict[str, Any]:
-    """The selection of a finished tuning (``path``: its ``tuning.json`` or directory) for
+    """The selection of a finished tuning (``path``: its ``tuning.json``, its directory, or its
+    tuning summary, e.g. ``results/summary/tuning_dsbm_4v2_current-off_shaped_small.json``) for
     retraining under ``cfg``: ``grid``, ``scores``, ``selected``, ``tuning_seeds`` and
     ``tuned_on`` (the condition it was tuned in). Refused when the algorithm, reward or budget
     differ from ``cfg``'s, or when the selection was itself transferred."""

@@ -121,6 +121,12 @@ def test_budget_reward_and_config_coordinates():
     assert summary.config_of(tuned, {"lr": 1e-3, "tau": 0.01})["algo.batch_size"] == 64
 
 
+def test_config_text_leaves_tau_out_only_for_on_policy_algorithms():
+    config = {"lr": 3e-4, "tau": 0.01, "clip_eps": 0.2}
+    assert docs.config_text(config, "mappo") == "lr 0.0003, clip_eps 0.2"
+    assert docs.config_text(config, "maddpg") == "lr 0.0003, tau 0.01, clip_eps 0.2"
+
+
 def test_comparison_ranks_tuned_reports_and_marks_the_selection():
     report = _cell("maddpg", [0.2, 0.3, 0.4], name="learning_maddpg_4v2_tuned", scenario="4v2")
     other = _cell("dsbm", [0.8, 0.9, 1.0], name="learning_dsbm_4v2_tuned", scenario="4v2")

@@ -82,6 +82,9 @@ def test_a_selection_is_retrained_only_for_its_own_algorithm_reward_and_budget(t
     loaded = tune.load_selection(tmp_path, cfg)
     assert loaded["tuned_on"] == {"scenario": "4v2", "current": False}
     assert loaded["selected"] == {"lr": 1e-3}
+    summary_file = tmp_path / "tuning_maddpg_4v2_current-off_shaped_smoke.json"
+    summary_file.write_text(json.dumps({**record, "kind": "tuning", "report_seeds": [0]}))
+    assert tune.load_selection(summary_file, cfg) == loaded
     for change in ({"reward": "paper"}, {"algo": "matd3"}, {"budget": "small"},
                    {"tuned_on": {"scenario": "4v2", "current": True}}):
         (tmp_path / "tuning.json").write_text(json.dumps({**record, **change}))
