@@ -192,22 +192,37 @@ def results_page(cells: Sequence[Mapping[str, Any]]) -> str:
 
 
 def glance_table(cells: Sequence[Mapping[str, Any]]) -> str:
-    """The README's at-a-glance table: steady-state accuracy of every learning cell but the
-    ablations (in the comparison and results pages) beside the scripted controller and the
-    random policy on the same keys."""
-    rows = []
-    for group in learning_groups(cells):
-        for cell in group:
-            if ablation_of(cell) is not None:
-                continue
-            rows.append([condition(cell), algo_label(cell),
-                         str(len(cell["seeds"])), interval(cell["accuracy"], 100),
-                         interval(cell["scripted"]["accuracy"], 100),
-                         interval(cell["random"]["accuracy"], 100)])
-    if not rows:
+    """The README's at-a-glance table: one row per policy, one column per condition, each entry
+    the steady-state accuracy of a learning cell (every cell but the ablations, which are in the
+    comparison and results pages), with the scripted controller and the random policy on the
+    keys of the condition's first cell."""
+    groups = [[c for c in group if ablation_of(c) is None] for group in learning_groups(cells)]
+    groups = [group for group in groups if group]
+    if not groups:
         return "No learning summary has been committed yet."
-    return "\n".join(_table(["condition", "algorithm", "seeds", "accuracy %",
-                             "scripted controller %", "random policy %"], rows))
+    labels: list[str] = []
+    entries: dict[tuple[str, int], str] = {}
+    header = ["policy"]
+    for column, group in enumerate(groups):
+        first = group[0]
+        counts = {len(c["seeds"]) for c in group}
+        name = (f"{first['scenario']}, current {'on' if first['current'] else 'off'}, "
+                f"{first['reward']} reward, budget {first['budget']}")
+        header.append(name + (f" ({counts.pop()} seeds)" if len(counts) == 1 else ""))
+        for cell in group:
+            label = algo_label(cell)
+            labels += [] if label in labels else [label]
+            entries[(label, column)] = interval(cell["accuracy"], 100) + (
+                "" if len({len(c["seeds"]) for c in group}) == 1
+                else f" ({len(cell['seeds'])} seeds)")
+        same = all(c["seeds"] == first["seeds"] for c in group)
+        for ref in summary.REFERENCES:
+            entries[(LABELS[ref], column)] = interval(first[ref]["accuracy"], 100) + (
+                "" if same else f" (seeds of {algo_label(first)})")
+    labels += [LABELS[ref] for ref in summary.REFERENCES]
+    rows = [[label, *(entries.get((label, j), "-") for j in range(len(groups)))]
+            for label in labels]
+    return "\n".join(_table(header, rows))
 
 
 # ------------------------------------------------------------------------------ comparison

@@ -75,8 +75,15 @@ def test_results_page_and_readme_block_from_summaries(tmp_path):
     out = docs.pages(cells, root)
     readme = out[root / "README.md"]
     assert readme.startswith("intro\n") and readme.endswith("end\n") and "old" not in readme
-    assert "| 12v4, current off, shaped reward, budget small | DSBM | 3 | 90.0 ± 24.8 | " \
-           "90.0 ± 0.0 | 0.0 ± 0.0 |" in readme
+    header = "| policy | 12v4, current off, shaped reward, budget small (3 seeds) |"
+    assert header in readme and "| DSBM | 90.0 ± 24.8 |" in readme
+    assert "| scripted controller | 90.0 ± 0.0 |" in readme
+    # one column per condition; a policy absent from a condition shows "-"
+    paper = _cell("maddpg", [0.1, 0.1, 0.1], reward="paper")
+    glance = docs.glance_table([*cells, paper])
+    assert "| 12v4, current off, paper reward, budget small (3 seeds) |" in glance
+    assert "| DSBM | 90.0 ± 24.8 | - |" in glance and "| MADDPG | 20.0 ± 24.8 | 10.0 ± 0.0 |" \
+        in glance
     smoke = docs.results_page([_cell("dsbm", [0.0] * 3, budget="smoke")])
     assert "checks the pipeline only" in smoke
 
