@@ -369,6 +369,10 @@ def paired_change(cell: Mapping[str, Any], base: Mapping[str, Any] | None) -> st
     return interval(diffs, 100)
 
 
+#: the tuned row the cross-ablations' gap column is measured from
+GAP_BASE = "maddpg"
+
+
 def ablation_section(pairs: Sequence[tuple[Mapping, Mapping]], cells: Sequence[Mapping],
                      base: str) -> list[str]:
     """The cross-ablations of one condition beside the tuned rows they change, with each
@@ -387,14 +391,21 @@ def ablation_section(pairs: Sequence[tuple[Mapping, Mapping]], cells: Sequence[M
             if row is None or any(r[0] == row_label for r in rows):
                 continue
             rows.append([row_label, interval(row["accuracy"], 100),
-                         paired_change(row, reference), interval(row["distance_error_m"]),
+                         paired_change(row, reference),
+                         paired_change(row, tuned.get(GAP_BASE)),
+                         interval(row["distance_error_m"]),
                          update_text(row), layout_text(row["layout"]),
                          config_text(row["config"], row["algo"])])
     lines = ["### Cross-ablations", "",
              "Each from the tuned configuration, on the report seeds "
-             "(`experiments/cross_ablations.py`). The change is the ablation's accuracy minus "
-             "its tuned row's, seed by seed (the same seeds and evaluation keys):", ""]
-    lines += _table(["policy", "accuracy %", "change (points)", r"\|d - 80 m\| (m)",
+             "(`experiments/cross_ablations.py`). The change is the row's accuracy minus its "
+             f"tuned row's, and the gap the row's minus {LABELS[GAP_BASE]} (tuned)'s, both "
+             "seed by seed (the same seeds and evaluation keys). The gap column reads where "
+             f"DSBM's lead over {LABELS[GAP_BASE]} comes from: how much of it an ablation of "
+             f"DSBM keeps, and how much a part of DSBM added to {LABELS[GAP_BASE]} recovers.",
+             ""]
+    lines += _table(["policy", "accuracy %", "change (points)",
+                     f"gap to {LABELS[GAP_BASE]} (points)", r"\|d - 80 m\| (m)",
                      "critic steps / samples per update", "layout", "configuration"], rows)
     return lines + ["", "Data:", *(_provenance(c, base) for c in found), ""]
 

@@ -134,21 +134,23 @@ def test_config_text_leaves_tau_out_only_for_on_policy_algorithms():
     assert docs.config_text(config, "maddpg") == "lr 0.0003, tau 0.01, clip_eps 0.2"
 
 
+def _tuning(cell: dict) -> dict:
+    """A tuning cell of two configurations for the tuned report ``cell``."""
+    scores = [{"config": {"lr": lr}, "seeds": [100, 101], "accuracy": [acc, acc],
+               "distance_error_m": [5.0, 5.0], "mean": acc, "interval": 0.0}
+              for lr, acc in ((0.001, 0.1), (0.003, 0.2))]
+    return {**{k: cell[k] for k in ("algo", "scenario", "current", "reward", "budget", "layout",
+                                    "command", "commit", "machine", "date", "wall_seconds",
+                                    "peak_rss_bytes")},
+            "kind": "tuning", "name": f"tuning_{cell['algo']}", "config": {},
+            "grid": [{"lr": 0.001}, {"lr": 0.003}], "scores": scores, "selected": {"lr": 0.003},
+            "tuning_seeds": [100, 101], "report_seeds": [0, 1, 2]}
+
+
 def test_comparison_ranks_tuned_reports_and_marks_the_selection():
     report = _cell("maddpg", [0.2, 0.3, 0.4], name="learning_maddpg_4v2_tuned", scenario="4v2")
     other = _cell("dsbm", [0.8, 0.9, 1.0], name="learning_dsbm_4v2_tuned", scenario="4v2")
-    tunings = []
-    for cell in (report, other):
-        scores = [{"config": {"lr": lr}, "seeds": [100, 101], "accuracy": [acc, acc],
-                   "distance_error_m": [5.0, 5.0], "mean": acc, "interval": 0.0}
-                  for lr, acc in ((0.001, 0.1), (0.003, 0.2))]
-        tunings.append({**{k: cell[k] for k in ("algo", "scenario", "current", "reward", "budget",
-                                                "layout", "command", "commit", "machine",
-                                                "date", "wall_seconds", "peak_rss_bytes")},
-                        "kind": "tuning", "name": f"tuning_{cell['algo']}", "config": {},
-                        "grid": [{"lr": 0.001}, {"lr": 0.003}], "scores": scores,
-                        "selected": {"lr": 0.003}, "tuning_seeds": [100, 101],
-                        "report_seeds": [0, 1, 2]})
+    tunings = [_tuning(cell) for cell in (report, other)]
     # a 12v4 report retraining the 4v2 selection names the 4v2 tuning cell
     elsewhere = {**_cell("maddpg", [0.1, 0.1, 0.4], name="learning_maddpg_12v4_tuned",
                          scenario="12v4"), "tuning": "tuning_maddpg"}
@@ -175,6 +177,17 @@ def test_ablations_are_labelled_paired_with_their_tuned_row_and_kept_off_the_gla
     assert docs.paired_change(ablation, {**tuned, "seeds": [5, 6, 7]}) == "-"
     glance = docs.glance_table([summary.validate(c) for c in (tuned, ablation)])
     assert "MADDPG (tuned)" in glance and "one critic per AUV" not in glance
+    # the gap column: each row minus MADDPG (tuned), seed by seed
+    dsbm = _cell("dsbm", [0.9, 0.9, 1.0], name="learning_dsbm_4v2_tuned", scenario="4v2")
+    plain = _cell("dsbm", [0.6, 0.8, 0.8], name="learning_dsbm_4v2_ablation-dsbm-no-dsa-dsr",
+                  scenario="4v2")
+    page = docs.comparison_page([summary.validate(c) for c in
+                                 (tuned, ablation, dsbm, plain, _tuning(tuned), _tuning(dsbm))])
+    gap = 4.302653 * np.std([30.0, 20.0, 20.0], ddof=1) / np.sqrt(3)
+    change = 4.302653 * np.std([-30.0, -10.0, -20.0], ddof=1) / np.sqrt(3)
+    assert f"| DSBM (tuned) | 93.3 ± {gap:.1f} | - | 23.3 ± {gap:.1f} |" in page
+    # without DSA and DSR: [0.6, 0.8, 0.8] minus DSBM's and minus MADDPG's
+    assert f"| -20.0 ± {change:.1f} | 3.3 ± {gap:.1f} |" in page
 
 
 def test_reward_section_finds_each_optimum_and_the_precision_rule():
