@@ -4,7 +4,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: install test test-all demo train sweep tune paper bench bench-train bench-gpu gpu-wheels check-learning docs lint clean
+.PHONY: install test test-all demo train sweep tune comparison paper bench bench-train bench-gpu gpu-wheels check-learning docs lint clean
 
 ALGO ?= dsbm
 SCENARIO ?= 4v2
@@ -40,6 +40,9 @@ sweep: $(STAMP)  ## SEEDS seeds in one vmapped program, members sharded over the
 
 tune: $(STAMP)  ## tune ALGO on SCENARIO: its grid (jaxauv/data/tuning_grids.json) on held-out seeds, the selected config on 8 report seeds; PRECISION=0 for the paper's reward; FROM=<tuning summary> retrains its selection instead
 	$(VENV)/bin/jaxauv tune --algo $(ALGO) --scenario $(SCENARIO) --current $(CURRENT) --budget $(BUDGET) $(if $(PRECISION),--precision $(PRECISION)) $(if $(FROM),--selected-from $(FROM)) --cpu-devices $(CORES)
+
+comparison: $(STAMP)  ## every cell of the fair comparison, one run at a time (tune on 4v2; 12v4, cross-ablations, current from the 4v2 selections; resumable); then make docs
+	$(PY) experiments/comparison.py --budget $(BUDGET) --cpu-devices $(CORES)
 
 paper: $(STAMP)  ## the paper's Sec. VI: all algorithms x scenarios x current + ablations, report in results/paper/BUDGET (resumable)
 	$(PY) experiments/paper.py --budget $(BUDGET) --seeds $(SEEDS)

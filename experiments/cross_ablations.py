@@ -9,17 +9,18 @@ configuration (``jaxauv tune``'s ``tuning.json``) on the report seeds:
 * ``maddpg-critic-per-auv``: MADDPG with one critic per AUV (its paper's layout) instead of the
   shared own-first critic every algorithm defaults to.
 
-    python experiments/cross_ablations.py --scenario 4v2 --tuned runs/tune --summary-dir results/summary
+    python experiments/cross_ablations.py --scenario 4v2 --summary-dir results/summary
 
-``--tuned-on 4v2`` takes the 4v2 selection for another scenario (the selection its tuned row
-retrained with ``jaxauv tune --selected-from``).
+The selections are read from ``--tuned``: the committed tuning summaries (``results/summary``,
+the default) or a directory of ``jaxauv tune`` directories (``runs/tune``). ``--tuned-on 4v2``
+takes the 4v2 selection for another scenario (the selection its tuned row retrained with
+``jaxauv tune --selected-from``).
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 from pathlib import Path
 
 from jaxauv import summary, train, tune
@@ -39,8 +40,9 @@ def main() -> None:
     parser.add_argument("--budget", default="small")
     parser.add_argument("--precision", type=float, default=None,
                         help="precision weight (0: the paper's reward; default: the budget's)")
-    parser.add_argument("--tuned", type=Path, default=Path("runs/tune"),
-                        help="the directory holding the algorithms' tuning directories")
+    parser.add_argument("--tuned", type=Path, default=summary.SUMMARY_DIR,
+                        help="the tuning summaries (tuning_<cell>.json) or a directory of "
+                             "tuning directories (<cell>/tuning.json)")
     parser.add_argument("--tuned-on", default=None,
                         help="the scenario whose tuning.json holds the selection "
                              "(default: --scenario)")
@@ -57,12 +59,13 @@ def main() -> None:
         algo, changes = ABLATIONS[name]
         cell = f"{algo}_{args.scenario}_current-off_{reward}_{args.budget}"
         source = f"{algo}_{args.tuned_on or args.scenario}_current-off_{reward}_{args.budget}"
-        record_path = args.tuned / source / "tuning.json"
-        if not record_path.exists():
-            raise SystemExit(f"{record_path} is missing: run `jaxauv tune --algo {algo} "
-                             f"--scenario {args.tuned_on or args.scenario}` first")
-        selected = json.loads(record_path.read_text())["selected"]
         tuning = tune.tuning_config(algo, args.scenario, False, args.budget, args.precision)
+        paths = [args.tuned / source / "tuning.json", args.tuned / f"tuning_{source}.json"]
+        found = [p for p in paths if p.exists()]
+        if not found:
+            raise SystemExit(f"neither of {[str(p) for p in paths]} exists: run `jaxauv tune "
+                             f"--algo {algo} --scenario {args.tuned_on or args.scenario}` first")
+        selected = tune.load_selection(found[0], tuning)["selected"]
         cfg = tune.report_config(tuning, selected)
         cfg = dataclasses.replace(cfg, algo=dataclasses.replace(cfg.algo, **changes)).validate()
         out = args.out / f"{cell}_{name}"

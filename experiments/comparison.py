@@ -1,0 +1,118 @@
+"""Every cell of the fair comparison, one run at a time, in the order that gives the most for the
+machine time spent (``make comparison``):
+
+1. ``tune``: every algorithm tuned on 4v2 without current, under the shaped reward and under the
+   paper's (``jaxauv tune``);
+2. ``12v4``: 12v4 without current under both rewards, each algorithm retraining its 4v2 selection
+   (``jaxauv tune --selected-from``: the same tuning budget for every algorithm);
+3. ``ablations``: the cross-ablations on 4v2 and on 12v4 (with the 4v2 selections), shaped reward
+   (``experiments/cross_ablations.py``);
+4. ``current``: 4v2 and 12v4 with current, shaped reward, from the 4v2 selections.
+
+Each run is its own process, so its summary records the command that made it. A cell whose
+result exists is skipped, and one that was interrupted continues from its checkpoint, so the
+whole comparison can be stopped and started again. Then ``make docs``.
+
+    python experiments/comparison.py [--stages tune 12v4 ablations current] [--algos dsbm ...]
+        [--budget small] [--cpu-devices 2] [--dry-run]
+"""
+
+from __future__ import annotations
+
+import argparse
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from cross_ablations import ABLATIONS  # noqa: E402  (this directory is on sys.path)
+
+from jaxauv import summary
+
+ALGORITHMS = ("dsbm", "maac", "matd3", "maddpg", "mappo", "maddpg_sac", "masac")
+STAGES = ("tune", "12v4", "ablations", "current")
+REWARDS = ("shaped", "paper")
+#: the condition every algorithm is tuned in
+TUNED_ON = "4v2"
+
+#: a run: (its command, the summary whose presence means it is done)
+Run = tuple[list[str], Path]
+
+
+def cell(algo: str, scenario: str, current: bool, reward: str, budget: str) -> str:
+    return f"{algo}_{scenario}_current-{'on' if current else 'off'}_{reward}_{budget}"
+
+
+def tune_run(args: argparse.Namespace, algo: str, scenario: str, current: bool,
+             reward: str) -> Run:
+    """One ``jaxauv tune``: tuning in the 4v2 current-off condition, else retraining that
+    condition's selection."""
+    name = cell(algo, scenario, current, reward, args.budget)
+    out = args.runs / "tune" / name
+    command = [str(Path(sys.executable).parent / "jaxauv"), "tune", "--algo", algo,
+               "--scenario", scenario, "--current", "on" if current else "off",
+               "--budget", args.budget, "--out", str(out), "--summary-dir", str(args.summary_dir),
+               "--cpu-devices", str(args.cpu_devices), "--no-progress"]
+    command += ["--precision", "0"] if reward == "paper" else []
+    if (scenario, current) != (TUNED_ON, False):
+        source = cell(algo, TUNED_ON, False, reward, args.budget)
+        command += ["--selected-from", str(args.summary_dir / f"tuning_{source}.json")]
+    command += ["--resume"] if out.exists() else []
+    return command, args.summary_dir / f"learning_{name}_tuned.json"
+
+
+def ablation_run(args: argparse.Namespace, scenario: str, ablation: str) -> Run:
+    """One cross-ablation from the 4v2 selection, shaped reward."""
+    algo = ABLATIONS[ablation][0]
+    command = [sys.executable, str(Path(__file__).with_name("cross_ablations.py")),
+               "--scenario", scenario, "--tuned-on", TUNED_ON, "--budget", args.budget,
+               "--tuned", str(args.summary_dir), "--only", ablation,
+               "--out", str(args.runs / "ablations"), "--summary-dir", str(args.summary_dir),
+               "--cpu-devices", str(args.cpu_devices)]
+    name = cell(algo, scenario, False, "shaped", args.budget)
+    return command, args.summary_dir / f"learning_{name}_ablation-{ablation}.json"
+
+
+def runs_of(args: argparse.Namespace) -> list[Run]:
+    """Every run of the chosen stages, in stage order (a selection before its retraining)."""
+    runs: list[Run] = []
+    for stage in (s for s in STAGES if s in args.stages):
+        if stage in ("tune", "12v4"):
+            scenario = TUNED_ON if stage == "tune" else "12v4"
+            runs += [tune_run(args, algo, scenario, False, reward)
+                     for reward in REWARDS for algo in args.algos]
+        elif stage == "ablations":
+            runs += [ablation_run(args, scenario, ablation)
+                     for scenario in (TUNED_ON, "12v4") for ablation in ABLATIONS
+                     if ABLATIONS[ablation][0] in args.algos]
+        else:
+            runs += [tune_run(args, algo, scenario, True, "shaped")
+                     for scenario in (TUNED_ON, "12v4") for algo in args.algos]
+    return runs
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--stages", nargs="+", default=list(STAGES), choices=STAGES)
+    parser.add_argument("--algos", nargs="+", default=list(ALGORITHMS), choices=ALGORITHMS)
+    parser.add_argument("--budget", default="small", choices=("smoke", "small", "paper"))
+    parser.add_argument("--cpu-devices", type=int, default=1)
+    parser.add_argument("--runs", type=Path, default=Path("runs"),
+                        help="where the run directories go (tune/, ablations/)")
+    parser.add_argument("--summary-dir", type=Path, default=summary.SUMMARY_DIR)
+    parser.add_argument("--dry-run", action="store_true", help="print the commands only")
+    args = parser.parse_args()
+    runs = runs_of(args)
+    todo = [command for command, done in runs if not done.exists()]
+    print(f"{len(runs) - len(todo)} of {len(runs)} runs already done; {len(todo)} to run")
+    start = time.perf_counter()
+    for k, command in enumerate(todo, 1):
+        shown = " ".join(command).replace(str(Path(sys.executable).parent) + "/", "")
+        print(f"[{k}/{len(todo)}, {(time.perf_counter() - start) / 60:.0f} min] {shown}",
+              flush=True)
+        if not args.dry_run:
+            subprocess.run(command, check=True)
+
+
+if __name__ == "__main__":
+    main()
