@@ -339,6 +339,18 @@ def reward_section(cell: Mapping[str, Any], base: str) -> list[str]:
     lines += _table(["held distance (m)", *(f"{n} reward" for n in names)], paired)
     lines += ["", "The return is highest at: " + ", ".join(
         f"{best[n]:g} m under the {n} reward" for n in names) + ".", ""]
+    margins = []
+    for name in names:
+        index = holds.index(best[name])
+        near = [holds[j] for j in (index - 1, index + 1) if 0 <= j < len(holds)]
+        top = mean_of(by[(best[name], name)]["return"])
+        closest = max(near, key=lambda h, n=name: mean_of(by[(h, n)]["return"]))
+        gap = 100 * (top - mean_of(by[(closest, name)]["return"])) / abs(top)
+        margins.append(f"{gap:.1f}% under the {name} reward ({closest:g} m)")
+    lines += ["How sharply each reward marks its optimum: the better neighbouring hold's "
+              "return falls short of the optimum's by " + ", ".join(margins) + ", in percent "
+              "of the optimum's return. A small margin means the reward barely tells holding "
+              "the optimum from holding a neighbour (compare their accuracy above).", ""]
     if "paper" in names and "episode_length" in cell:
         d_be = cell["best_track_distance_m"]
         paper_return = abs(mean_of(by[(d_be, "paper")]["return"]))

@@ -208,3 +208,5 @@ def test_reward_section_finds_each_optimum_and_the_precision_rule():
     assert "| 70 | -40.0 ± 0.0 | 10.0 ± 127.1 |" in text
     # |R_paper(80 m)| / (T / 2) = 900 / 300 = 3.00, rounded down to the 1-2-5 series: 2
     assert "= 3.00, rounded down" in text and ": 2 (the budgets" in text
+    # margins: shaped (-20 - -60) / 20 = 200%; paper (-890 - -900) / 890 = 1.1%
+    assert "by 200.0% under the shaped reward (70 m), 1.1% under the paper reward (80 m)" in text
