@@ -11,7 +11,10 @@ machine time spent (``make comparison``):
 
 Each run is its own process, so its summary records the command that made it. A cell whose
 result exists is skipped, and one that was interrupted continues from its checkpoint, so the
-whole comparison can be stopped and started again. Then ``make docs``.
+whole comparison can be stopped and started again. When a cell finishes, the replay buffers
+of its checkpoints are released (:func:`jaxauv.checkpoint.release`; about 6 GB for an 8-seed
+12v4 cell): the runs can still be evaluated and plotted, not continued (``--keep-buffers``
+keeps them). Then ``make docs``.
 
     python experiments/comparison.py [--stages tune 12v4 ablations current] [--algos dsbm ...]
         [--budget small] [--cpu-devices 2] [--dry-run]
@@ -27,7 +30,8 @@ from pathlib import Path
 
 from cross_ablations import ABLATIONS  # noqa: E402  (this directory is on sys.path)
 
-from jaxauv import summary
+from jaxauv import checkpoint, summary
+from jaxauv.results import EXPERIENCE
 
 ALGORITHMS = ("dsbm", "maac", "matd3", "maddpg", "mappo", "maddpg_sac", "masac")
 STAGES = ("tune", "12v4", "ablations", "current")
@@ -35,8 +39,8 @@ REWARDS = ("shaped", "paper")
 #: the condition every algorithm is tuned in
 TUNED_ON = "4v2"
 
-#: a run: (its command, the summary whose presence means it is done)
-Run = tuple[list[str], Path]
+#: a run: (its command, the summary whose presence means it is done, its run directories)
+Run = tuple[list[str], Path, list[Path]]
 
 
 def cell(algo: str, scenario: str, current: bool, reward: str, budget: str) -> str:
@@ -58,7 +62,8 @@ def tune_run(args: argparse.Namespace, algo: str, scenario: str, current: bool,
         source = cell(algo, TUNED_ON, False, reward, args.budget)
         command += ["--selected-from", str(args.summary_dir / f"tuning_{source}.json")]
     command += ["--resume"] if out.exists() else []
-    return command, args.summary_dir / f"learning_{name}_tuned.json"
+    return command, args.summary_dir / f"learning_{name}_tuned.json", [out / "tuning",
+                                                                       out / "report"]
 
 
 def ablation_run(args: argparse.Namespace, scenario: str, ablation: str) -> Run:
@@ -70,7 +75,8 @@ def ablation_run(args: argparse.Namespace, scenario: str, ablation: str) -> Run:
                "--out", str(args.runs / "ablations"), "--summary-dir", str(args.summary_dir),
                "--cpu-devices", str(args.cpu_devices)]
     name = cell(algo, scenario, False, "shaped", args.budget)
-    return command, args.summary_dir / f"learning_{name}_ablation-{ablation}.json"
+    return (command, args.summary_dir / f"learning_{name}_ablation-{ablation}.json",
+            [args.runs / "ablations" / f"{name}_{ablation}"])
 
 
 def runs_of(args: argparse.Namespace) -> list[Run]:
@@ -100,18 +106,32 @@ def main() -> None:
     parser.add_argument("--runs", type=Path, default=Path("runs"),
                         help="where the run directories go (tune/, ablations/)")
     parser.add_argument("--summary-dir", type=Path, default=summary.SUMMARY_DIR)
+    parser.add_argument("--keep-buffers", action="store_true",
+                        help="keep the replay buffers in finished cells' checkpoints")
     parser.add_argument("--dry-run", action="store_true", help="print the commands only")
     args = parser.parse_args()
     runs = runs_of(args)
-    todo = [command for command, done in runs if not done.exists()]
+    todo = [(command, directories) for command, done, directories in runs if not done.exists()]
     print(f"{len(runs) - len(todo)} of {len(runs)} runs already done; {len(todo)} to run")
     start = time.perf_counter()
-    for k, command in enumerate(todo, 1):
+    for k, (command, directories) in enumerate(todo, 1):
         shown = " ".join(command).replace(str(Path(sys.executable).parent) + "/", "")
         print(f"[{k}/{len(todo)}, {(time.perf_counter() - start) / 60:.0f} min] {shown}",
               flush=True)
-        if not args.dry_run:
-            subprocess.run(command, check=True)
+        if args.dry_run:
+            continue
+        subprocess.run(command, check=True)
+        if not args.keep_buffers:
+            freed = sum(release_buffers(d) for d in directories)
+            print(f"released {freed / 2**30:.1f} GiB of replay buffers", flush=True)
+
+
+def release_buffers(run_dir: Path) -> int:
+    """Free a finished run's checkpointed experience (bytes freed; 0 if it has none)."""
+    if not (run_dir / "checkpoints").exists():
+        return 0
+    return checkpoint.release(run_dir / "checkpoints",
+                              [("carry", "algo", name) for name in EXPERIENCE])
 
 
 if __name__ == "__main__":

@@ -63,6 +63,39 @@ def save(directory: Path, step: int, carry: Any, metrics: dict[str, np.ndarray],
             shutil.rmtree(old, ignore_errors=True)
 
 
+def release(directory: Path, prefixes: list[tuple[str, ...]]) -> int:
+    """Delete, from the latest checkpoint, the arrays written apart under the key paths
+    ``prefixes`` (e.g. ``("carry", "algo", "buffer")``: a finished run's replay buffers, only
+    needed to continue training); return the bytes freed. The checkpoint can still be read with
+    :func:`restore_without` skipping them (evaluation, plots); :func:`restore` refuses it."""
+    with _manager(directory) as manager:
+        step = manager.latest_step()
+    if step is None:
+        return 0
+    folder = _arrays_dir(directory, step)
+    entries = list(_manifest(directory, step).values())
+    freed = 0
+    for entry in entries:
+        if entry.get("released") or not any(
+                tuple(entry["path"][:len(p)]) == tuple(p) for p in prefixes):
+            continue
+        for piece in folder.glob(f"{entry['file']}.*.npy"):
+            freed += piece.stat().st_size
+            piece.unlink()
+        entry["released"] = True
+    if freed:
+        (folder / MANIFEST).write_text(json.dumps(entries))
+    return freed
+
+
+def _refuse_released(directory: Path, apart: dict[tuple[str, ...], dict]) -> None:
+    released = ["/".join(path) for path, entry in apart.items() if entry.get("released")]
+    if released:
+        raise ValueError(f"the checkpoint in {directory} no longer holds {', '.join(released)} "
+                         "(released when its run finished, to save disk): it can be evaluated "
+                         "and plotted, but not resumed")
+
+
 def restore(directory: Path, carry: Any, metrics: dict[str, np.ndarray]
             ) -> tuple[int, Any, dict[str, np.ndarray]] | None:
     """The latest checkpoint as ``(step, carry, metrics)``, shaped like the given templates;
@@ -75,6 +108,7 @@ def restore(directory: Path, carry: Any, metrics: dict[str, np.ndarray]
             return None
         full = {"carry": carry, "metrics": metrics}
         apart = _manifest(directory, step)
+        _refuse_released(directory, apart)
         template = _with_placeholders(full, set(apart))
         target = jax.tree.map(ocp.utils.to_shape_dtype_struct, template)
         try:
@@ -106,6 +140,7 @@ def restore_without(directory: Path, carry: Any, skip: list[tuple[str, ...]]) ->
     full = {"carry": carry}
     apart = {path: entry for path, entry in _manifest(directory, step).items()
              if path[0] == "carry" and not any(path[:len(p)] == p for p in skip)}
+    _refuse_released(directory, apart)
     tree = _restore_paths(directory, step, _with_placeholders(full, set(apart)), skip)
     return _read_apart(_arrays_dir(directory, step), full, tree, apart)["carry"]
 

@@ -76,3 +76,24 @@ def test_a_template_of_another_shape_is_refused(tmp_path, small_pieces):
     other["algo"]["buffer"]["obs"] = jnp.zeros((4, 5, 3))
     with pytest.raises(ValueError, match="obs"):
         checkpoint.restore(directory, _template(other), {})
+
+
+def test_a_released_buffer_frees_its_files_and_refuses_a_resume(tmp_path, small_pieces):
+    directory = tmp_path / "checkpoints"
+    checkpoint.save(directory, 1, _carry(3.0), {}, apart_bytes=small_pieces)
+    folder = tmp_path / "checkpoints-arrays" / "1"
+    before = {p.name for p in folder.glob("*.npy")}
+    # obs [4, 6, 3] and count [4] float32/int32: 4 x 72 + 4 x 4 bytes of pieces (npy headers
+    # aside); params stays
+    freed = checkpoint.release(directory, [("carry", "algo", "buffer")])
+    after = {p.name for p in folder.glob("*.npy")}
+    entries = {e["path"][-1]: e for e in json.loads((folder / "manifest.json").read_text())}
+    assert freed >= 4 * 72 + 4 * 4 and after < before
+    assert all(name.startswith(entries["params"]["file"] + ".") for name in after)
+    assert entries["obs"]["released"] and "released" not in entries["params"]
+    assert checkpoint.release(directory, [("carry", "algo", "buffer")]) == 0  # already done
+    carry = checkpoint.restore_without(directory, _template(_carry()),
+                                       [("carry", "algo", "buffer")])
+    np.testing.assert_array_equal(carry["algo"]["params"], _carry(3.0)["algo"]["params"])
+    with pytest.raises(ValueError, match="not be resumed|but not resumed"):
+        checkpoint.restore(directory, _template(_carry()), {})

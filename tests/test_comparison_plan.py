@@ -29,10 +29,10 @@ def test_the_plan_tunes_first_and_retrains_each_algorithms_own_selection(tmp_pat
     algos = len(comparison.ALGORITHMS)
     # 2 rewards x 7 tunings, 2 x 7 on 12v4, 4 ablations x 2 scenarios, 2 x 7 with current
     assert len(runs) == 2 * algos + 2 * algos + 8 + 2 * algos
-    tunes = [c for c, _ in runs if "tune" in c and _flag(c, "--selected-from") is None]
+    tunes = [c for c, _, _ in runs if "tune" in c and _flag(c, "--selected-from") is None]
     assert len(tunes) == 2 * algos and all(_flag(c, "--scenario") == "4v2" for c in tunes)
-    assert runs.index(next(r for r in runs if r[0] == tunes[-1])) == len(tunes) - 1
-    for command, done in runs:
+    assert [r[0] for r in runs].index(tunes[-1]) == len(tunes) - 1
+    for command, done, _ in runs:
         source = _flag(command, "--selected-from")
         if source is None or "cross_ablations" in command[1]:
             continue
@@ -40,19 +40,24 @@ def test_the_plan_tunes_first_and_retrains_each_algorithms_own_selection(tmp_pat
         algo = _flag(command, "--algo")
         assert Path(source).name == f"tuning_{algo}_4v2_current-off_{reward}_small.json"
         assert done.name.startswith(f"learning_{algo}_") and done.name.endswith("_tuned.json")
-    current = [c for c, _ in runs if _flag(c, "--current") == "on"]
+    current = [c for c, _, _ in runs if _flag(c, "--current") == "on"]
     assert len(current) == 2 * algos and runs[-1][0] == current[-1]
     assert all(_flag(c, "--precision") is None for c in current)  # shaped reward only
 
 
+def out_of(command: list[str]) -> Path:
+    return Path(_flag(command, "--out"))
+
+
 def test_finished_runs_are_skipped_and_an_interrupted_one_resumes(tmp_path):
     args = _args(tmp_path, stages=["12v4"], algos=["maddpg"])
-    command, done = comparison.runs_of(args)[0]
+    command, done, directories = comparison.runs_of(args)[0]
+    assert directories == [out_of(command) / "tuning", out_of(command) / "report"]
     assert "--resume" not in command
     out = Path(_flag(command, "--out"))
     out.mkdir(parents=True)
     assert "--resume" in comparison.runs_of(args)[0][0]
     done.parent.mkdir(parents=True)
     done.write_text("{}")
-    todo = [c for c, d in comparison.runs_of(args) if not d.exists()]
+    todo = [c for c, d, _ in comparison.runs_of(args) if not d.exists()]
     assert len(todo) == 1 and _flag(todo[0], "--precision") == "0"
