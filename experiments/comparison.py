@@ -12,8 +12,8 @@ machine time spent (``make comparison``):
 Each run is its own process, so its summary records the command that made it. A cell whose
 result exists is skipped, and one that was interrupted continues from its checkpoint, so the
 whole comparison can be stopped and started again. When a cell finishes, the replay buffers
-of its checkpoints are released (:func:`jaxauv.checkpoint.release`; about 6 GB for an 8-seed
-12v4 cell): the runs can still be evaluated and plotted, not continued (``--keep-buffers``
+of its checkpoints are released (:func:`jaxauv.checkpoint.release`; gigabytes for an 8-seed 12v4
+cell): the runs can still be evaluated and plotted, not continued (``--keep-buffers``
 keeps them). Then ``make docs``.
 
     python experiments/comparison.py [--stages tune 12v4 ablations current] [--algos dsbm ...]
