@@ -11,7 +11,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxauv import tune
+from jaxauv import cli, tune
 from jaxauv.algos import REGISTRY, dsbm
 from jaxauv.algos.common import EnvSpec, Transition, clip_by_network_norm, hparams_of
 from jaxauv.config import (
@@ -92,6 +92,10 @@ def test_a_selection_is_retrained_only_for_its_own_algorithm_reward_and_budget(t
             tune.load_selection(tmp_path / "tuning.json", cfg)
     with pytest.raises(ValueError, match="does not exist"):
         tune.load_selection(tmp_path / "missing.json", cfg)
+    # the command line hands --selected-from through (refused here before anything compiles)
+    with pytest.raises(ValueError, match="tuned with"):
+        cli.main(["tune", "--algo", "masac", "--scenario", "12v4", "--budget", "smoke",
+                  "--out", str(tmp_path / "out"), "--selected-from", str(summary_file)])
 
 
 def test_selection_takes_the_best_mean_then_the_lower_error():
