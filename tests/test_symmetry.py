@@ -93,7 +93,7 @@ def test_a_selection_is_retrained_only_for_its_own_algorithm_reward_and_budget(t
     with pytest.raises(ValueError, match="does not exist"):
         tune.load_selection(tmp_path / "missing.json", cfg)
     # the command line hands --selected-from through (refused here before anything compiles)
-    with pytest.raises(ValueError, match="tuned with"):
+    with pytest.raises(SystemExit, match="error: .* was tuned with"):
         cli.main(["tune", "--algo", "masac", "--scenario", "12v4", "--budget", "smoke",
                   "--out", str(tmp_path / "out"), "--selected-from", str(summary_file)])
 
