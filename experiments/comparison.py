@@ -28,7 +28,7 @@ import sys
 import time
 from pathlib import Path
 
-from cross_ablations import ABLATIONS  # noqa: E402  (this directory is on sys.path)
+from cross_ablations import ABLATIONS  # a script beside this one (its directory is on sys.path)
 
 from jaxauv import checkpoint, summary
 from jaxauv.results import EXPERIENCE
