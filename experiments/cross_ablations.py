@@ -7,7 +7,10 @@ configuration (``jaxauv tune``'s ``tuning.json``) on the report seeds:
   rewards (no input from true positions);
 * ``maddpg-dsr``: MADDPG with DSBM's second critic step on the top half of each batch;
 * ``maddpg-critic-per-auv``: MADDPG with one critic per AUV (its paper's layout) instead of the
-  shared own-first critic every algorithm defaults to.
+  shared own-first critic every algorithm defaults to;
+* ``maddpg-world-critic``: MADDPG whose critic reads the world state and every action instead
+  of every AUV's observation (``critic_state="world"``, an option of every algorithm): whether
+  its critic's input, which grows with the number of AUVs, is what limits it.
 
     python experiments/cross_ablations.py --scenario 4v2 --summary-dir results/summary
 
@@ -31,6 +34,7 @@ ABLATIONS = {
     "dsbm-measured": ("dsbm", {"best_auv": "measured"}),
     "maddpg-dsr": ("maddpg", {"resample": True}),
     "maddpg-critic-per-auv": ("maddpg", {"share_critic": False}),
+    "maddpg-world-critic": ("maddpg", {"critic_state": "world"}),
 }
 
 

@@ -42,6 +42,7 @@ ABLATION_LABELS = {
     "dsbm-measured": "DSBM, best AUV by measured error",
     "maddpg-dsr": "MADDPG with DSR",
     "maddpg-critic-per-auv": "MADDPG, one critic per AUV",
+    "maddpg-world-critic": "MADDPG, critic on the world state",
 }
 SCENARIO_ORDER = ("1v1", "4v2", "6v3", "12v4")
 BUDGET_ORDER = ("smoke", "small", "paper", "custom")

@@ -27,8 +27,8 @@ def _flag(command: list[str], name: str) -> str | None:
 def test_the_plan_tunes_first_and_retrains_each_algorithms_own_selection(tmp_path):
     runs = comparison.runs_of(_args(tmp_path))
     algos = len(comparison.ALGORITHMS)
-    # 2 rewards x 7 tunings, 2 x 7 on 12v4, 4 ablations x 2 scenarios, 2 x 7 with current
-    assert len(runs) == 2 * algos + 2 * algos + 8 + 2 * algos
+    # 2 rewards x 7 tunings, 2 x 7 on 12v4, every ablation on 2 scenarios, 2 x 7 with current
+    assert len(runs) == 2 * algos + 2 * algos + 2 * len(comparison.ABLATIONS) + 2 * algos
     tunes = [c for c, _, _ in runs if "tune" in c and _flag(c, "--selected-from") is None]
     assert len(tunes) == 2 * algos and all(_flag(c, "--scenario") == "4v2" for c in tunes)
     assert [r[0] for r in runs].index(tunes[-1]) == len(tunes) - 1
