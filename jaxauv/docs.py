@@ -209,13 +209,13 @@ def glance_table(cells: Sequence[Mapping[str, Any]]) -> str:
         counts = {len(c["seeds"]) for c in group}
         name = (f"{first['scenario']}, current {'on' if first['current'] else 'off'}, "
                 f"{first['reward']} reward, budget {first['budget']}")
-        header.append(name + (f" ({counts.pop()} seeds)" if len(counts) == 1 else ""))
+        # the seed count goes in the header when every cell of the condition has the same
+        header.append(name + (f" ({next(iter(counts))} seeds)" if len(counts) == 1 else ""))
         for cell in group:
             label = algo_label(cell)
             labels += [] if label in labels else [label]
             entries[(label, column)] = interval(cell["accuracy"], 100) + (
-                "" if len({len(c["seeds"]) for c in group}) == 1
-                else f" ({len(cell['seeds'])} seeds)")
+                "" if len(counts) == 1 else f" ({len(cell['seeds'])} seeds)")
         same = all(c["seeds"] == first["seeds"] for c in group)
         for ref in summary.REFERENCES:
             entries[(LABELS[ref], column)] = interval(first[ref]["accuracy"], 100) + (

@@ -84,6 +84,11 @@ def test_results_page_and_readme_block_from_summaries(tmp_path):
     assert "| 12v4, current off, paper reward, budget small (3 seeds) |" in glance
     assert "| DSBM | 90.0 ± 24.8 | - |" in glance and "| MADDPG | 20.0 ± 24.8 | 10.0 ± 0.0 |" \
         in glance
+    # seed counts that differ within a condition go beside each entry, not in the header
+    fewer = _cell("matd3", [0.5, 0.7], seeds=(0, 1))
+    mixed = docs.glance_table([*cells, fewer])
+    assert "| policy | 12v4, current off, shaped reward, budget small |" in mixed
+    assert "| MATD3 | 60.0 ± 127.1 (2 seeds) |" in mixed and "90.0 ± 24.8 (3 seeds)" in mixed
     smoke = docs.results_page([_cell("dsbm", [0.0] * 3, budget="smoke")])
     assert "checks the pipeline only" in smoke
 
