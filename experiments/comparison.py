@@ -43,15 +43,11 @@ TUNED_ON = "4v2"
 Run = tuple[list[str], Path, list[Path]]
 
 
-def cell(algo: str, scenario: str, current: bool, reward: str, budget: str) -> str:
-    return f"{algo}_{scenario}_current-{'on' if current else 'off'}_{reward}_{budget}"
-
-
 def tune_run(args: argparse.Namespace, algo: str, scenario: str, current: bool,
              reward: str) -> Run:
     """One ``jaxauv tune``: tuning in the 4v2 current-off condition, else retraining that
     condition's selection."""
-    name = cell(algo, scenario, current, reward, args.budget)
+    name = summary.condition_name(algo, scenario, current, reward, args.budget)
     out = args.runs / "tune" / name
     command = [str(Path(sys.executable).parent / "jaxauv"), "tune", "--algo", algo,
                "--scenario", scenario, "--current", "on" if current else "off",
@@ -59,7 +55,7 @@ def tune_run(args: argparse.Namespace, algo: str, scenario: str, current: bool,
                "--cpu-devices", str(args.cpu_devices), "--no-progress"]
     command += ["--precision", "0"] if reward == "paper" else []
     if (scenario, current) != (TUNED_ON, False):
-        source = cell(algo, TUNED_ON, False, reward, args.budget)
+        source = summary.condition_name(algo, TUNED_ON, False, reward, args.budget)
         command += ["--selected-from", str(args.summary_dir / f"tuning_{source}.json")]
     command += ["--resume"] if out.exists() else []
     return command, args.summary_dir / f"learning_{name}_tuned.json", [out / "tuning",
@@ -74,7 +70,7 @@ def ablation_run(args: argparse.Namespace, scenario: str, ablation: str) -> Run:
                "--tuned", str(args.summary_dir), "--only", ablation,
                "--out", str(args.runs / "ablations"), "--summary-dir", str(args.summary_dir),
                "--cpu-devices", str(args.cpu_devices)]
-    name = cell(algo, scenario, False, "shaped", args.budget)
+    name = summary.condition_name(algo, scenario, False, "shaped", args.budget)
     return (command, args.summary_dir / f"learning_{name}_ablation-{ablation}.json",
             [args.runs / "ablations" / f"{name}_{ablation}"])
 

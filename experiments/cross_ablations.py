@@ -61,8 +61,9 @@ def main() -> None:
     reward = "paper" if args.precision == 0 else "shaped"
     for name in args.only:
         algo, changes = ABLATIONS[name]
-        cell = f"{algo}_{args.scenario}_current-off_{reward}_{args.budget}"
-        source = f"{algo}_{args.tuned_on or args.scenario}_current-off_{reward}_{args.budget}"
+        cell = summary.condition_name(algo, args.scenario, False, reward, args.budget)
+        source = summary.condition_name(algo, args.tuned_on or args.scenario, False, reward,
+                                        args.budget)
         tuning = tune.tuning_config(algo, args.scenario, False, args.budget, args.precision)
         paths = [args.tuned / source / "tuning.json", args.tuned / f"tuning_{source}.json"]
         found = [p for p in paths if p.exists()]

@@ -240,9 +240,11 @@ class TuneArgs:
     """show progress bars"""
 
     def run_dir(self) -> Path:
+        from jaxauv.summary import condition_name
+
         reward = "paper" if self.precision == 0 else "shaped"
-        return self.out or Path("runs") / "tune" / (
-            f"{self.algo}_{self.scenario}_current-{self.current}_{reward}_{self.budget}")
+        return self.out or Path("runs") / "tune" / condition_name(
+            self.algo, self.scenario, self.current == "on", reward, self.budget)
 
 
 def tune_command(args: TuneArgs) -> None:

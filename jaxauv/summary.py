@@ -186,12 +186,18 @@ def _plain(value: Any) -> Any:
     return list(value) if isinstance(value, tuple) else value
 
 
+def condition_name(algo: str, scenario: str, current: bool, reward: str, budget_name: str) -> str:
+    """An algorithm in a condition, as run directories and cells name it, e.g.
+    ``dsbm_4v2_current-off_shaped_small``."""
+    return "_".join([algo, scenario, f"current-{'on' if current else 'off'}", reward, budget_name])
+
+
 def cell_name(kind: str, algo: str, scenario: str, current: bool, reward: str, budget_name: str,
               suffix: str = "") -> str:
     """The file name (without ``.json``) of a cell, e.g.
     ``learning_dsbm_4v2_current-off_shaped_small``."""
-    parts = [kind, algo, scenario, f"current-{'on' if current else 'off'}", reward, budget_name]
-    return "_".join(parts) + (f"_{suffix}" if suffix else "")
+    return (f"{kind}_{condition_name(algo, scenario, current, reward, budget_name)}"
+            + (f"_{suffix}" if suffix else ""))
 
 
 # ------------------------------------------------------------------------------ values
