@@ -223,7 +223,11 @@ def glance_table(cells: Sequence[Mapping[str, Any]]) -> str:
     labels += [LABELS[ref] for ref in summary.REFERENCES]
     rows = [[label, *(entries.get((label, j), "-") for j in range(len(groups)))]
             for label in labels]
-    return "\n".join(_table(header, rows))
+    text = "\n".join(_table(header, rows))
+    if len(entries) < len(labels) * len(groups):
+        text += ("\n\n\"-\": no summary of that cell is committed (not run; `make comparison` "
+                 "runs the comparison's cells in order).")
+    return text
 
 
 # ------------------------------------------------------------------------------ comparison

@@ -84,6 +84,8 @@ def test_results_page_and_readme_block_from_summaries(tmp_path):
     assert "| 12v4, current off, paper reward, budget small (3 seeds) |" in glance
     assert "| DSBM | 90.0 ± 24.8 | - |" in glance and "| MADDPG | 20.0 ± 24.8 | 10.0 ± 0.0 |" \
         in glance
+    assert "no summary of that cell is committed" in glance  # the dash is explained
+    assert "no summary of that cell" not in readme  # and only when one is shown
     # seed counts that differ within a condition go beside each entry, not in the header
     fewer = _cell("matd3", [0.5, 0.7], seeds=(0, 1))
     mixed = docs.glance_table([*cells, fewer])
