@@ -373,9 +373,6 @@ def reward_section(cell: Mapping[str, Any], base: str) -> list[str]:
     return lines + ["Data:", _provenance(cell, base), ""]
 
 
-#: the cross-ablations of ``experiments/cross_ablations.py`` (label suffix -> description)
-
-
 def paired_change(cell: Mapping[str, Any], base: Mapping[str, Any] | None) -> str:
     """``cell``'s accuracy minus ``base``'s, seed by seed (points, mean ± 95% t), where both ran
     the same seeds; else "-"."""
@@ -386,8 +383,48 @@ def paired_change(cell: Mapping[str, Any], base: Mapping[str, Any] | None) -> st
     return interval(diffs, 100)
 
 
+def _paired(cell: Mapping[str, Any], base: Mapping[str, Any]) -> tuple[float, float]:
+    """``(mean, half)`` of ``cell``'s accuracy minus ``base``'s, seed by seed, in points."""
+    diffs = [100 * (a - b) for a, b in zip(cell["accuracy"], base["accuracy"], strict=True)
+             if a is not None and b is not None]
+    return t_interval(np.asarray(diffs, np.float64))
+
+
 #: the tuned row the cross-ablations' gap column is measured from
 GAP_BASE = "maddpg"
+
+
+def gap_reading(found: Sequence[Mapping[str, Any]], tuned: Mapping[str, Mapping[str, Any]]
+                ) -> list[str]:
+    """What the cross-ablations say about DSBM's lead over :data:`GAP_BASE`, one line each,
+    computed from the paired gaps: how much of the lead an ablation of DSBM keeps, and how
+    much of it a change to the base closes. Empty where DSBM does not lead significantly."""
+    dsbm, rival = tuned.get("dsbm"), tuned.get(GAP_BASE)
+    if dsbm is None or rival is None or dsbm["seeds"] != rival["seeds"]:
+        return []
+    lead, half = _paired(dsbm, rival)
+    name = LABELS[GAP_BASE]
+    if not lead - half > 0:
+        return [f"- DSBM does not lead {name} (tuned) here beyond the interval, so the "
+                "ablations do not split a lead."]
+    lines = [f"- DSBM (tuned) leads {name} (tuned) by {lead:.1f} ± {half:.1f} points."]
+    for cell in found:
+        if cell["seeds"] != dsbm["seeds"]:
+            continue
+        label = algo_label(cell)
+        if cell["algo"] == "dsbm":
+            gap, gap_half = _paired(cell, rival)
+            change, change_half = _paired(cell, dsbm)
+            zero = "includes" if abs(change) <= change_half else "excludes"
+            lines.append(f"- {label} keeps {gap / lead:.0%} of that lead ({gap:.1f} ± "
+                         f"{gap_half:.1f} points); its change to DSBM is {change:+.1f} ± "
+                         f"{change_half:.1f} points (the interval {zero} 0).")
+        elif cell["algo"] == GAP_BASE:
+            change, change_half = _paired(cell, rival)
+            effect = "closing" if change >= 0 else "widening"
+            lines.append(f"- {label} changes {name} by {change:+.1f} ± {change_half:.1f} "
+                         f"points, {effect} the gap by {abs(change) / lead:.0%} of the lead.")
+    return lines
 
 
 def ablation_section(pairs: Sequence[tuple[Mapping, Mapping]], cells: Sequence[Mapping],
@@ -424,6 +461,9 @@ def ablation_section(pairs: Sequence[tuple[Mapping, Mapping]], cells: Sequence[M
     lines += _table(["policy", "accuracy %", "change (points)",
                      f"gap to {LABELS[GAP_BASE]} (points)", r"\|d - 80 m\| (m)",
                      "critic steps / samples per update", "layout", "configuration"], rows)
+    reading = gap_reading(sorted(found, key=lambda c: c["name"]), tuned)
+    if reading:
+        lines += ["", "Reading (computed from the paired gaps above):", "", *reading]
     return lines + ["", "Data:", *(_provenance(c, base) for c in found), ""]
 
 

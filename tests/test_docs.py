@@ -195,6 +195,19 @@ def test_ablations_are_labelled_paired_with_their_tuned_row_and_kept_off_the_gla
     assert f"| DSBM (tuned) | 93.3 ± {gap:.1f} | - | 23.3 ± {gap:.1f} |" in page
     # without DSA and DSR: [0.6, 0.8, 0.8] minus DSBM's and minus MADDPG's
     assert f"| -20.0 ± {change:.1f} | 3.3 ± {gap:.1f} |" in page
+    # the reading under the table: the lead 23.3 points; the ablation keeps 3.3 / 23.3 of it
+    # and moves DSBM by -20.0 (its interval, +-24.8, includes 0); one critic per AUV moves
+    # MADDPG by -26.7, 114% of the lead
+    assert f"- DSBM (tuned) leads MADDPG (tuned) by 23.3 ± {gap:.1f} points." in page
+    assert f"keeps 14% of that lead (3.3 ± {gap:.1f} points); its change to DSBM is -20.0 ± " \
+        f"{change:.1f} points (the interval includes 0)." in page
+    assert f"changes MADDPG by -26.7 ± {half:.1f} points, widening the gap by 114% of the lead" \
+        in page
+    level = [summary.validate(c) for c in (tuned, ablation, _tuning(tuned),
+                                            _cell("dsbm", [0.6, 0.8, 0.8],
+                                                  name="learning_dsbm_4v2_tuned", scenario="4v2"))]
+    assert "DSBM does not lead MADDPG (tuned) here" in docs.comparison_page(
+        [*level, _tuning(level[-1])])
 
 
 def test_reward_section_finds_each_optimum_and_the_precision_rule():
