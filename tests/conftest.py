@@ -5,8 +5,12 @@ start, through the environment), so a program compiled once (e.g. the smoke trai
 not recompiled, by the notebooks and pipeline runs that use it again, and by the next session.
 
 The suite is compile-bound (small configurations, seconds of running after each compile), so it
-compiles at XLA's backend optimisation level 0, as smoke-budget runs of ``make paper`` do: that
-halves a smoke training job's CPU time and only slows the little running the tests do.
+compiles at XLA's backend optimisation level 0, as smoke-budget runs of ``make paper`` do, and
+with XLA CPU's legacy loop emitters (``--xla_cpu_use_fusion_emitters=false``), which compile
+the environment's reset and step in about half the time. Together they cut the suite's wall
+time by about a half and only slow the little running the tests do. The arithmetic is the same;
+programs compiled apart may round differently in the last bit, which tests that compare two
+programs allow for.
 """
 
 import os
@@ -15,9 +19,9 @@ from pathlib import Path
 CACHE = Path(__file__).resolve().parent.parent / ".pytest_cache" / "jax-xla"
 os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", str(CACHE))
 os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0")
-if "xla_backend_optimization_level" not in os.environ.get("XLA_FLAGS", ""):
-    os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "")
-                               + " --xla_backend_optimization_level=0").strip()
+for flag in ("--xla_backend_optimization_level=0", "--xla_cpu_use_fusion_emitters=false"):
+    if flag.split("=")[0] not in os.environ.get("XLA_FLAGS", ""):
+        os.environ["XLA_FLAGS"] = f"{os.environ.get('XLA_FLAGS', '')} {flag}".strip()
 
 import jax  # noqa: E402
 import pytest  # noqa: E402

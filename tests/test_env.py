@@ -195,6 +195,17 @@ def test_action_checker(env4):
         jaxauv.check_actions(env, [0.5, 1, 2, 3])
 
 
+def _same(got, want) -> None:
+    """Integers, flags and keys exactly; floats to float32 rounding: the two programs are
+    compiled apart, and XLA may vectorise the same elementwise arithmetic differently in each
+    (the suite compiles with the legacy loop emitters, see ``conftest``)."""
+    got, want = np.asarray(got), np.asarray(want)
+    if np.issubdtype(want.dtype, np.floating):
+        np.testing.assert_allclose(got, want, rtol=1e-5, atol=1e-5)
+    else:
+        np.testing.assert_array_equal(got, want)
+
+
 def test_vec_env_is_the_vmapped_auto_reset_key_for_key(env4_short):
     """Without shared currents VecEnv(env, B) steps exactly as vmap(AutoResetWrapper(env)) over
     split(key, B): the same keys, so the same draws, through an episode end (5-step episodes),
@@ -225,10 +236,10 @@ def test_vec_env_is_the_vmapped_auto_reset_key_for_key(env4_short):
             np.testing.assert_array_equal(state_v.episode_return, 0.0)
         for got, want in ((obs_v, obs_s), (rew_v, rew_s), (done_v, done_s),
                           (info_v["final_observation"], info_s["final_observation"])):
-            np.testing.assert_array_equal(got, want)
+            _same(got, want)
         got = state_v.replace(env_state=state_v.env_state.envs)
         for x, y in zip(jax.tree.leaves(got), jax.tree.leaves(state_s), strict=True):
-            np.testing.assert_array_equal(x, y)
+            _same(x, y)
     with pytest.raises(ValueError, match="num_envs"):
         jaxauv.VecEnv(env, 0)
 
