@@ -378,16 +378,19 @@ def paired_change(cell: Mapping[str, Any], base: Mapping[str, Any] | None) -> st
     the same seeds; else "-"."""
     if base is None or base is cell or cell["seeds"] != base["seeds"]:
         return "-"
-    diffs = [None if a is None or b is None else a - b
-             for a, b in zip(cell["accuracy"], base["accuracy"], strict=True)]
-    return interval(diffs, 100)
+    return interval(_differences(cell, base))
+
+
+def _differences(cell: Mapping[str, Any], base: Mapping[str, Any]) -> list[float | None]:
+    """``cell``'s accuracy minus ``base``'s per seed, in points (``None`` where one is missing)."""
+    return [None if a is None or b is None else 100 * (a - b)
+            for a, b in zip(cell["accuracy"], base["accuracy"], strict=True)]
 
 
 def _paired(cell: Mapping[str, Any], base: Mapping[str, Any]) -> tuple[float, float]:
     """``(mean, half)`` of ``cell``'s accuracy minus ``base``'s, seed by seed, in points."""
-    diffs = [100 * (a - b) for a, b in zip(cell["accuracy"], base["accuracy"], strict=True)
-             if a is not None and b is not None]
-    return t_interval(np.asarray(diffs, np.float64))
+    found = [d for d in _differences(cell, base) if d is not None]
+    return t_interval(np.asarray(found, np.float64))
 
 
 #: the tuned row the cross-ablations' gap column is measured from
