@@ -7,8 +7,8 @@ not recompiled, by the notebooks and pipeline runs that use it again, and by the
 The suite is compile-bound (small configurations, seconds of running after each compile), so it
 compiles at XLA's backend optimisation level 0, as smoke-budget runs of ``make paper`` do, and
 with XLA CPU's legacy loop emitters (``--xla_cpu_use_fusion_emitters=false``), which compile
-the environment's reset and step in about half the time. Together they cut the suite's wall
-time by about a half and only slow the little running the tests do. The arithmetic is the same;
+the environment's reset and step in about half the time. Together they shorten the suite's
+wall time and only slow the little running the tests do. The arithmetic is the same;
 programs compiled apart may round differently in the last bit, which tests that compare two
 programs allow for.
 """
