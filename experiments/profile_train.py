@@ -11,7 +11,9 @@ gradient update, state donated). DSBM's update is split further: ``selection`` (
 50 for a batch, run twice per update), ``q_forward`` (every critic on a batch), ``critic_grad``
 and ``actor_grad`` (value and gradient of Eq. 22 and Eq. 23). Each update also reports its
 floating-point operations (XLA cost analysis) and rate, beside a float32 matmul on the same
-device: how far the step is from what the hardware does. ``dsbm[per_critic]`` is DSBM with
+device: how far the step is from what the hardware does, and, from a profiler trace of a few
+updates, the time of the compiled update's operations by kind (``update_ops_ms``: matmuls,
+gathers and scatters, while-loops, copies, the other fusions). ``dsbm[per_critic]`` is DSBM with
 one feature map per critic (``AlgoConfig.feature_map``), the layout before the shared map;
 ``mappo[observations]`` is MAPPO whose critic reads every observation instead of the world state
 (``critic_state="observations"``).
@@ -22,9 +24,13 @@ environment-steps rate printed is ``update_every * num_envs`` over that.
 from __future__ import annotations
 
 import argparse
+import collections
 import dataclasses
+import gzip
 import json
+import re
 import statistics
+import tempfile
 import time
 from collections.abc import Callable
 from functools import partial
@@ -74,6 +80,50 @@ def gflop(fn: Callable, *args) -> float:
     cost = jax.jit(fn).lower(*args).compile().cost_analysis()
     cost = cost[0] if isinstance(cost, list) else cost  # older jax: one dict per device
     return float(cost.get("flops", float("nan"))) / 1e9
+
+
+#: an XLA:CPU operation's kind from its HLO name (numeric suffix dropped); ``ynn_fusion`` is a
+#: matmul XLA hands to XNNPACK with the element-wise work fused into it
+OP_KINDS = (("matmul", re.compile(r"^(dot|ynn_fusion|convolution)")),
+            ("gather/scatter", re.compile(r"gather|scatter")),
+            ("while-loop", re.compile(r"^while")),
+            ("copy", re.compile(r"^(copy|transpose)")))
+
+
+def op_kind(name: str) -> str | None:
+    """The kind of a trace event that is one compiled operation, ``None`` for the runtime's and
+    Python's own events (executor, thread pool, API calls)."""
+    if name.startswith(("$", "ThunkExecutor", "SlinkyThreadPool", "PjitFunction")):
+        return None
+    return next((kind for kind, pattern in OP_KINDS if pattern.search(name)), "other")
+
+
+def op_kind_ms(events: list[dict], calls: int) -> dict[str, float]:
+    """Per-call time in ms of each operation kind in perfetto trace ``events`` of ``calls``
+    calls. Operations on different threads overlap, so the kinds can sum to more than the
+    call's wall time."""
+    total: collections.Counter = collections.Counter()
+    for event in events:
+        kind = op_kind(event.get("name", "")) if event.get("ph") == "X" else None
+        if kind is not None:
+            total[kind] += event.get("dur", 0) / 1e3  # perfetto durations are in us
+    return {kind: total[kind] / calls for kind in [k for k, _ in OP_KINDS] + ["other"]}
+
+
+def traced_op_ms(fn: Callable, state, *args, calls: int = 3) -> tuple[dict[str, float], object]:
+    """:func:`op_kind_ms` of ``calls`` chained calls ``state = fn(state, *args)`` (compiled
+    beforehand), from a ``jax.profiler`` trace."""
+    state = jax.block_until_ready(fn(state, *args))
+    with tempfile.TemporaryDirectory() as trace_dir:
+        with jax.profiler.trace(trace_dir, create_perfetto_trace=True):
+            for _ in range(calls):
+                state = fn(state, *args)
+            jax.block_until_ready(state)
+        trace_file = next(Path(trace_dir).rglob("*.trace.json.gz"))
+        with gzip.open(trace_file) as f:
+            trace = json.load(f)
+    events = trace["traceEvents"] if isinstance(trace, dict) else trace
+    return op_kind_ms(events, calls), state
 
 
 def matmul_gflops(size: int = 1024, repeats: int = 7) -> float:
@@ -179,9 +229,9 @@ def profile(algo: str, scenario: str, budget_name: str, repeats: int,
                                     state.buffer, key, repeats=repeats)
     update_gflop = (ppo_update_gflop(cfg, env, state, key, hp) if cfg.algo.on_policy
                     else gflop(lambda s, k: algo_fns.update(s, k, hp)[0], state, key))
-    parts["update"], state = chained_ms(
-        jax.jit(lambda s, k: algo_fns.update(s, k, hp)[0], donate_argnums=0), state, key,
-        repeats=repeats)
+    update = jax.jit(lambda s, k: algo_fns.update(s, k, hp)[0], donate_argnums=0)
+    parts["update"], state = chained_ms(update, state, key, repeats=repeats)
+    update_ops, state = traced_op_ms(update, state, key)
     if algo == "dsbm":
         parts.update(dsbm_parts(cfg, spec, state, key, repeats))
     iteration_ms = cfg.update_every * (parts["env"] + parts["act"] + parts["observe"]) \
@@ -193,6 +243,7 @@ def profile(algo: str, scenario: str, budget_name: str, repeats: int,
             "update_share": cfg.updates_per_iter * parts["update"] / iteration_ms,
             "update_gflop": update_gflop,
             "update_gflops": update_gflop / (parts["update"] * 1e-3),
+            "update_ops_ms": update_ops,
             "device": str(jax.devices()[0])}
 
 
@@ -201,17 +252,31 @@ VARIANTS = {"dsbm": [("feature_map", "per_critic")],
             "mappo": [("critic_state", "observations")]}
 
 
+def matmul_share(ops_ms: dict[str, float]) -> float:
+    """The matmuls' share of the operation time in :func:`op_kind_ms`'s ``ops_ms``."""
+    return ops_ms["matmul"] / sum(ops_ms.values())
+
+
 def table(rows: list[dict]) -> str:
     parts = ["env", "act", "observe", "sample", "update", "selection", "q_forward",
              "critic_grad", "actor_grad"]
     lines = ["| algorithm | scenario | " + " | ".join(f"{p} ms" for p in parts)
-             + " | env-steps/s | update share | update GFLOP | update GFLOP/s |",
-             "|---|---|" + "---|" * (len(parts) + 4)]
+             + " | env-steps/s | update share | update GFLOP | update GFLOP/s"
+             + " | matmul share of the update's operations |",
+             "|---|---|" + "---|" * (len(parts) + 5)]
     for r in rows:
         cells = [f"{r['parts_ms'][p]:.2f}" if p in r["parts_ms"] else "-" for p in parts]
         lines.append(f"| {r['algo']} | {r['scenario']} | " + " | ".join(cells)
                      + f" | {r['env_steps_per_s']:,.0f} | {100 * r['update_share']:.0f}%"
-                     + f" | {r['update_gflop']:.2f} | {r['update_gflops']:.1f} |")
+                     + f" | {r['update_gflop']:.2f} | {r['update_gflops']:.1f}"
+                     + f" | {100 * matmul_share(r['update_ops_ms']):.0f}% |")
+    kinds = list(rows[0]["update_ops_ms"]) if rows else []
+    lines += ["", "Operations of one update by kind, ms (summed over threads, from a trace):", "",
+              "| algorithm | scenario | " + " | ".join(kinds) + " |",
+              "|---|---|" + "---|" * len(kinds)]
+    for r in rows:
+        lines.append(f"| {r['algo']} | {r['scenario']} | "
+                     + " | ".join(f"{r['update_ops_ms'][k]:.1f}" for k in kinds) + " |")
     return "\n".join(lines)
 
 
