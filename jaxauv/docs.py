@@ -163,13 +163,13 @@ def learning_section(group: Sequence[Mapping[str, Any]], base: str) -> list[str]
             rows.append([LABELS[ref] + tag, "-", "-", str(len(values["seeds"])),
                          interval(values["accuracy"], 100), interval(values["distance_error_m"]),
                          interval(values["arrival_step"], fmt=".0f")] + (["-"] if paper else []))
-    ranking = " > ".join(f"{algo_label(c)} ({100 * mean_of(c['accuracy']):.1f})" for c in group)
+    ranked = ranking(group, algo_label)
     lines = [f"## {condition(first)}", ""]
     if first["budget"] == "smoke":
         lines += [f"**{SMOKE_NOTE}**", ""]
     lines += _table(header, rows)
-    lines += ["", f"Ranking by mean steady-state accuracy (%), as measured: {ranking}.", "",
-              "Data:", *(_provenance(c, base) for c in group), ""]
+    lines += ["", f"Ranking by mean steady-state accuracy (%), as measured: {ranked}. "
+                  f"{RANKING_NOTE} {clear_leads(group, algo_label)}.", "", "Data:", *(_provenance(c, base) for c in group), ""]
     return lines
 
 
@@ -278,8 +278,9 @@ def comparison_section(pairs: Sequence[tuple[Mapping, Mapping]], base: str) -> l
         rows.append([LABELS[ref] + ("" if same else f" (seeds of {LABELS[first['algo']]})"),
                      interval(values["accuracy"], 100), interval(values["distance_error_m"]),
                      interval(values["arrival_step"], fmt=".0f"), "-", "-", "-"])
-    ranking = " > ".join(f"{LABELS.get(r['algo'], r['algo'])} ({100 * mean_of(r['accuracy']):.1f})"
-                         for _, r in pairs)
+    reports = [r for _, r in pairs]
+    ranked = ranking(reports, lambda r: LABELS.get(r["algo"], r["algo"]))
+    leads_text = clear_leads(reports, lambda r: LABELS.get(r["algo"], r["algo"]))
     tuning_seeds = sorted({s for t, _ in pairs for s in t["tuning_seeds"]})
     sources = sorted({condition(t) for t, _ in pairs})
     lines = [f"## {condition(first)}", ""]
@@ -296,7 +297,7 @@ def comparison_section(pairs: Sequence[tuple[Mapping, Mapping]], base: str) -> l
               f"{comparison_figure_name(first)})", ""]
     lines += _table(header, rows)
     lines += ["", f"Ranking by mean steady-state accuracy (%) on the report seeds, as measured: "
-                  f"{ranking}."]
+                  f"{ranked}. {RANKING_NOTE} {leads_text}."]
     if not tuned_elsewhere(pairs):
         lines += ["", "Tuning: every configuration's steady-state accuracy on the tuning seeds "
                       "(mean ± 95% t-interval), the selected one marked:", ""]
@@ -391,6 +392,52 @@ def _paired(cell: Mapping[str, Any], base: Mapping[str, Any]) -> tuple[float, fl
     """``(mean, half)`` of ``cell``'s accuracy minus ``base``'s, seed by seed, in points."""
     found = [d for d in _differences(cell, base) if d is not None]
     return t_interval(np.asarray(found, np.float64))
+
+
+def leads(cell: Mapping[str, Any], other: Mapping[str, Any]) -> bool:
+    """Whether ``cell``'s accuracy is above ``other``'s beyond the 95% interval: of their paired
+    per-seed difference where both ran the same seeds, else of each one's own mean (the
+    intervals do not overlap)."""
+    if cell["seeds"] == other["seeds"]:
+        mean, half = _paired(cell, other)
+        return bool(mean - half > 0)
+
+    def bounds(values):
+        found = np.asarray([v for v in values if v is not None and math.isfinite(v)], np.float64)
+        return t_interval(100 * found)
+
+    (mean, half), (other_mean, other_half) = bounds(cell["accuracy"]), bounds(other["accuracy"])
+    return bool(mean - half > other_mean + other_half)
+
+
+def ranking(cells: Sequence[Mapping[str, Any]], label) -> str:
+    """``cells`` by mean accuracy, highest first, as ``label(cell) (mean)``; neighbours are
+    joined by ">" where the first :func:`leads` the second and by "≈" where the difference is
+    within the interval."""
+    ordered = sorted(cells, key=lambda c: -mean_of(c["accuracy"]))
+    text = [f"{label(ordered[0])} ({100 * mean_of(ordered[0]['accuracy']):.1f})"]
+    for above, below in zip(ordered[:-1], ordered[1:], strict=True):
+        text += [">" if leads(above, below) else "≈",
+                 f"{label(below)} ({100 * mean_of(below['accuracy']):.1f})"]
+    return " ".join(text)
+
+
+def clear_leads(cells: Sequence[Mapping[str, Any]], label) -> str:
+    """Every pair the ranking's neighbours do not show: for each cell, highest mean first, the
+    cells below it that it :func:`leads`, as ``A leads B, C; ...`` ("none" where none)."""
+    ordered = sorted(cells, key=lambda c: -mean_of(c["accuracy"]))
+    found = []
+    for i, cell in enumerate(ordered):
+        below = [label(other) for other in ordered[i + 1:] if leads(cell, other)]
+        if below:
+            found.append(f"{label(cell)} leads {', '.join(below)}")
+    return "; ".join(found) if found else "none"
+
+
+#: how a ranking's signs read, under every ranking
+RANKING_NOTE = ('">": the left one\'s accuracy is higher beyond the 95% interval of the paired '
+                'per-seed difference (of the two intervals where the seeds differ); "≈": '
+                'within it. Every pair that differs beyond that interval:')
 
 
 #: the tuned row the cross-ablations' gap column is measured from

@@ -230,3 +230,20 @@ def test_reward_section_finds_each_optimum_and_the_precision_rule():
     assert "= 3.00, rounded down" in text and ": 2 (the budgets" in text
     # margins: shaped (-20 - -60) / 20 = 200%; paper (-890 - -900) / 890 = 1.1%
     assert "by 200.0% under the shaped reward (70 m), 1.1% under the paper reward (80 m)" in text
+
+
+def test_ranking_marks_only_the_differences_beyond_the_interval():
+    top = _cell("maac", [0.90, 0.92, 0.88, 0.90])  # seeds of four
+    below = _cell("dsbm", [0.895, 0.915, 0.875, 0.895])  # 0.5 points below on every seed
+    noisy = _cell("mappo", [0.50, 0.90, 0.10, 0.60])
+    # paired differences: top - below is 0.5 on every seed (zero width: a lead); below - noisy
+    # is 37.0 ± 50.0 points by hand (t = 3.18, sd = 31.4 over 4 seeds): within the interval
+    for cell in (top, below, noisy):
+        cell["seeds"] = [0, 1, 2, 3]
+    label = docs.algo_label
+    assert docs.ranking([noisy, below, top], label) == "MAAC (90.0) > DSBM (89.5) ≈ MAPPO (52.5)"
+    assert docs.clear_leads([noisy, below, top], label) == "MAAC leads DSBM"
+    # on other seeds the two intervals are compared: 90.0 ± 2.6 against 52.5 ± 52.6 overlap
+    assert not docs.leads(top, {**noisy, "seeds": [4, 5, 6, 7]})
+    far = {**_cell("masac", [0.10, 0.12, 0.08, 0.10]), "seeds": [4, 5, 6, 7]}
+    assert docs.leads(top, far) and not docs.leads(far, top)
