@@ -15,7 +15,7 @@ from __future__ import annotations
 import argparse
 import math
 import sys
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -52,11 +52,16 @@ BUDGET_ORDER = ("smoke", "small", "paper", "custom")
 def interval(values: Iterable[float | None], scale: float = 1.0, fmt: str = ".1f") -> str:
     """``mean ± half`` (95% t) of the finite ``values`` times ``scale``; ``mean (1 value)``
     for one value, ``n/a`` for none."""
-    finite = np.asarray([v for v in values if v is not None and math.isfinite(v)], np.float64)
+    finite = _finite(values)
     if not finite.size:
         return "n/a"
     mean, half = t_interval(finite * scale)
     return f"{mean:{fmt}} (1 value)" if math.isnan(half) else f"{mean:{fmt}} ± {half:{fmt}}"
+
+
+def _finite(values: Iterable[float | None]) -> np.ndarray:
+    """The finite ``values`` (``None`` and NaN dropped) as float64."""
+    return np.asarray([v for v in values if v is not None and math.isfinite(v)], np.float64)
 
 
 def ablation_of(cell: Mapping[str, Any]) -> str | None:
@@ -169,7 +174,8 @@ def learning_section(group: Sequence[Mapping[str, Any]], base: str) -> list[str]
         lines += [f"**{SMOKE_NOTE}**", ""]
     lines += _table(header, rows)
     lines += ["", f"Ranking by mean steady-state accuracy (%), as measured: {ranked}. "
-                  f"{RANKING_NOTE} {clear_leads(group, algo_label)}.", "", "Data:", *(_provenance(c, base) for c in group), ""]
+                  f"{RANKING_NOTE} {clear_leads(group, algo_label)}.", "",
+              "Data:", *(_provenance(c, base) for c in group), ""]
     return lines
 
 
@@ -401,16 +407,13 @@ def leads(cell: Mapping[str, Any], other: Mapping[str, Any]) -> bool:
     if cell["seeds"] == other["seeds"]:
         mean, half = _paired(cell, other)
         return bool(mean - half > 0)
-
-    def bounds(values):
-        found = np.asarray([v for v in values if v is not None and math.isfinite(v)], np.float64)
-        return t_interval(100 * found)
-
-    (mean, half), (other_mean, other_half) = bounds(cell["accuracy"]), bounds(other["accuracy"])
+    mean, half = t_interval(100 * _finite(cell["accuracy"]))
+    other_mean, other_half = t_interval(100 * _finite(other["accuracy"]))
     return bool(mean - half > other_mean + other_half)
 
 
-def ranking(cells: Sequence[Mapping[str, Any]], label) -> str:
+def ranking(cells: Sequence[Mapping[str, Any]], label: Callable[[Mapping[str, Any]], str]
+            ) -> str:
     """``cells`` by mean accuracy, highest first, as ``label(cell) (mean)``; neighbours are
     joined by ">" where the first :func:`leads` the second and by "≈" where the difference is
     within the interval."""
@@ -422,9 +425,11 @@ def ranking(cells: Sequence[Mapping[str, Any]], label) -> str:
     return " ".join(text)
 
 
-def clear_leads(cells: Sequence[Mapping[str, Any]], label) -> str:
-    """Every pair the ranking's neighbours do not show: for each cell, highest mean first, the
-    cells below it that it :func:`leads`, as ``A leads B, C; ...`` ("none" where none)."""
+def clear_leads(cells: Sequence[Mapping[str, Any]],
+                label: Callable[[Mapping[str, Any]], str]) -> str:
+    """Every pair of ``cells`` whose difference lies beyond the interval, neighbours in the
+    ranking or not: for each cell, highest mean first, the cells below it that it
+    :func:`leads`, as ``A leads B, C; ...`` ("none" where no pair does)."""
     ordered = sorted(cells, key=lambda c: -mean_of(c["accuracy"]))
     found = []
     for i, cell in enumerate(ordered):
