@@ -82,7 +82,7 @@ def gflop(fn: Callable, *args) -> float:
     return float(cost.get("flops", float("nan"))) / 1e9
 
 
-#: an XLA:CPU operation's kind from its HLO name (numeric suffix dropped); ``ynn_fusion`` is a
+#: an XLA:CPU operation's kind from its HLO name (e.g. ``dot.96``); ``ynn_fusion`` is a
 #: matmul XLA hands to XNNPACK with the element-wise work fused into it
 OP_KINDS = (("matmul", re.compile(r"^(dot|ynn_fusion|convolution)")),
             ("gather/scatter", re.compile(r"gather|scatter")),
