@@ -28,7 +28,8 @@ import sys
 import time
 from pathlib import Path
 
-from cross_ablations import ABLATIONS  # a script beside this one (its directory is on sys.path)
+# scripts beside this one (their directory is on sys.path)
+from cross_ablations import ABLATIONS, trained_algo
 
 from jaxauv import checkpoint, summary
 from jaxauv.results import EXPERIENCE
@@ -64,13 +65,12 @@ def tune_run(args: argparse.Namespace, algo: str, scenario: str, current: bool,
 
 def ablation_run(args: argparse.Namespace, scenario: str, ablation: str) -> Run:
     """One cross-ablation from the 4v2 selection, shaped reward."""
-    algo = ABLATIONS[ablation][0]
     command = [sys.executable, str(Path(__file__).with_name("cross_ablations.py")),
                "--scenario", scenario, "--tuned-on", TUNED_ON, "--budget", args.budget,
                "--tuned", str(args.summary_dir), "--only", ablation,
                "--out", str(args.runs / "ablations"), "--summary-dir", str(args.summary_dir),
                "--cpu-devices", str(args.cpu_devices)]
-    name = summary.condition_name(algo, scenario, False, "shaped", args.budget)
+    name = summary.condition_name(trained_algo(ablation), scenario, False, "shaped", args.budget)
     return (command, args.summary_dir / f"learning_{name}_ablation-{ablation}.json",
             [args.runs / "ablations" / f"{name}_{ablation}"])
 

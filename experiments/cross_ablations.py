@@ -10,7 +10,14 @@ configuration (``jaxauv tune``'s ``tuning.json``) on the report seeds:
   shared own-first critic every algorithm defaults to;
 * ``maddpg-world-critic``: MADDPG whose critic reads the world state and every action instead
   of every AUV's observation (``critic_state="world"``, an option of every algorithm): whether
-  its critic's input, which grows with the number of AUVs, is what limits it.
+  its critic's input, which grows with the number of AUVs, is what limits it;
+* ``maddpg-mean-field-critic``: MADDPG's selected configuration trained with DSBM's critic
+  without DSA and DSR: AUV ``i``'s own observation and action, and the mean over the other
+  AUVs of one shared feature layer ``f(o_k, a_k)``, in place of MADDPG's concatenation of every
+  observation and action. DSBM with ``attention=False, resample=False`` is MADDPG in every other
+  part (actor, exploration, targets, losses, clipping, the algorithms' defaults), so this row
+  differs from MADDPG (tuned) only in how its critic reads the other AUVs, and from
+  ``dsbm-no-dsa-dsr`` only in the hyperparameters (MADDPG's selection instead of DSBM's).
 
     python experiments/cross_ablations.py --scenario 4v2 --summary-dir results/summary
 
@@ -28,14 +35,23 @@ from pathlib import Path
 
 from jaxauv import summary, train, tune
 
-#: ablation name -> (algorithm, AlgoConfig fields changed from the tuned configuration)
+#: ablation name -> (algorithm whose tuned configuration it starts from, AlgoConfig fields
+#: changed from it; a changed ``name`` trains that algorithm's learner with the configuration)
 ABLATIONS = {
+    "maddpg-mean-field-critic": ("maddpg", {"name": "dsbm", "attention": False,
+                                            "resample": False}),
     "dsbm-no-dsa-dsr": ("dsbm", {"attention": False, "resample": False}),
     "dsbm-measured": ("dsbm", {"best_auv": "measured"}),
     "maddpg-dsr": ("maddpg", {"resample": True}),
     "maddpg-critic-per-auv": ("maddpg", {"share_critic": False}),
     "maddpg-world-critic": ("maddpg", {"critic_state": "world"}),
 }
+
+
+def trained_algo(ablation: str) -> str:
+    """The algorithm whose learner ``ablation`` trains (its summary's ``algo``)."""
+    algo, changes = ABLATIONS[ablation]
+    return changes.get("name", algo)
 
 
 def main() -> None:
@@ -61,7 +77,8 @@ def main() -> None:
     reward = "paper" if args.precision == 0 else "shaped"
     for name in args.only:
         algo, changes = ABLATIONS[name]
-        cell = summary.condition_name(algo, args.scenario, False, reward, args.budget)
+        cell = summary.condition_name(trained_algo(name), args.scenario, False, reward,
+                                      args.budget)
         source = summary.condition_name(algo, args.tuned_on or args.scenario, False, reward,
                                         args.budget)
         tuning = tune.tuning_config(algo, args.scenario, False, args.budget, args.precision)

@@ -43,6 +43,7 @@ ABLATION_LABELS = {
     "maddpg-dsr": "MADDPG with DSR",
     "maddpg-critic-per-auv": "MADDPG, one critic per AUV",
     "maddpg-world-critic": "MADDPG, critic on the world state",
+    "maddpg-mean-field-critic": "MADDPG with DSBM's mean-field critic",
 }
 SCENARIO_ORDER = ("1v1", "4v2", "6v3", "12v4")
 BUDGET_ORDER = ("smoke", "small", "paper", "custom")
@@ -68,6 +69,15 @@ def ablation_of(cell: Mapping[str, Any]) -> str | None:
     """The ablation a learning cell runs (its name's ``_ablation-`` part), or ``None``."""
     _, found, ablation = cell["name"].partition("_ablation-")
     return ablation if found else None
+
+
+def ablation_base(cell: Mapping[str, Any]) -> str:
+    """The algorithm whose tuned row an ablation changes: the one its name begins with
+    (``maddpg-mean-field-critic`` changes MADDPG though DSBM's learner trains it), else the
+    cell's own."""
+    ablation = ablation_of(cell) or ""
+    first = ablation.split("-", 1)[0]
+    return first if first in LABELS else cell["algo"]
 
 
 def algo_label(cell: Mapping[str, Any]) -> str:
@@ -466,15 +476,15 @@ def gap_reading(found: Sequence[Mapping[str, Any]], tuned: Mapping[str, Mapping[
     for cell in found:
         if cell["seeds"] != dsbm["seeds"]:
             continue
-        label = algo_label(cell)
-        if cell["algo"] == "dsbm":
+        label, base = algo_label(cell), ablation_base(cell)
+        if base == "dsbm":
             gap, gap_half = _paired(cell, rival)
             change, change_half = _paired(cell, dsbm)
             zero = "includes" if abs(change) <= change_half else "excludes"
             lines.append(f"- {label} keeps {gap / lead:.0%} of that lead ({gap:.1f} ± "
                          f"{gap_half:.1f} points); its change to DSBM is {change:+.1f} ± "
                          f"{change_half:.1f} points (the interval {zero} 0).")
-        elif cell["algo"] == GAP_BASE:
+        elif base == GAP_BASE:
             change, change_half = _paired(cell, rival)
             effect = "closing" if change >= 0 else "widening"
             lines.append(f"- {label} changes {name} by {change:+.1f} ± {change_half:.1f} "
@@ -494,8 +504,9 @@ def ablation_section(pairs: Sequence[tuple[Mapping, Mapping]], cells: Sequence[M
     tuned = {r["algo"]: r for _, r in pairs}
     rows = []
     for cell in sorted(found, key=lambda c: c["name"]):
-        reference = tuned.get(cell["algo"])
-        for row_label, row in ((f"{LABELS[cell['algo']]} (tuned)", reference),
+        changed = ablation_base(cell)
+        reference = tuned.get(changed)
+        for row_label, row in ((f"{LABELS[changed]} (tuned)", reference),
                                (algo_label(cell), cell)):
             if row is None or any(r[0] == row_label for r in rows):
                 continue

@@ -61,3 +61,16 @@ def test_finished_runs_are_skipped_and_an_interrupted_one_resumes(tmp_path):
     done.write_text("{}")
     todo = [c for c, d, _ in comparison.runs_of(args) if not d.exists()]
     assert len(todo) == 1 and _flag(todo[0], "--precision") == "0"
+
+
+def test_an_ablation_is_named_after_the_learner_it_trains_and_listed_with_its_source(tmp_path):
+    # maddpg-mean-field-critic starts from MADDPG's selection and trains DSBM's learner: its
+    # summary is a dsbm cell, and it belongs to MADDPG's runs
+    runs = comparison.runs_of(_args(tmp_path, stages=["ablations"], algos=["maddpg"]))
+    named = {_flag(c, "--only"): done.name for c, done, _ in runs
+             if _flag(c, "--scenario") == "4v2"}
+    assert named["maddpg-mean-field-critic"] == (
+        "learning_dsbm_4v2_current-off_shaped_small_ablation-maddpg-mean-field-critic.json")
+    assert named["maddpg-dsr"].startswith("learning_maddpg_4v2_")
+    assert "dsbm-no-dsa-dsr" not in named
+    assert len(runs) == 2 * sum(source == "maddpg" for source, _ in comparison.ABLATIONS.values())

@@ -210,6 +210,28 @@ def test_ablations_are_labelled_paired_with_their_tuned_row_and_kept_off_the_gla
         [*level, _tuning(level[-1])])
 
 
+def test_an_ablation_trained_by_another_learner_is_read_against_the_algorithm_it_changes():
+    # MADDPG's configuration trained by DSBM's learner: its summary's algo is dsbm, but its
+    # change and the reading are against MADDPG (tuned), the algorithm its name begins with
+    maddpg = _cell("maddpg", [0.6, 0.7, 0.8], name="learning_maddpg_4v2_tuned", scenario="4v2")
+    dsbm = _cell("dsbm", [0.9, 0.9, 1.0], name="learning_dsbm_4v2_tuned", scenario="4v2")
+    mean_field = _cell("dsbm", [0.9, 0.8, 0.9], scenario="4v2",
+                       name="learning_dsbm_4v2_ablation-maddpg-mean-field-critic")
+    assert docs.ablation_base(mean_field) == "maddpg"
+    assert docs.ablation_base(dsbm) == "dsbm"
+    assert docs.algo_label(mean_field) == "MADDPG with DSBM's mean-field critic"
+    page = docs.comparison_page([summary.validate(c) for c in
+                                 (maddpg, dsbm, mean_field, _tuning(maddpg), _tuning(dsbm))])
+    # seed by seed minus MADDPG's: +30, +10, +10 -> +16.7; DSBM's lead is 23.3, 16.7 / 23.3
+    half = 4.302653 * np.std([30.0, 10.0, 10.0], ddof=1) / np.sqrt(3)
+    assert "| MADDPG with DSBM's mean-field critic | 86.7 ± " in page
+    assert f"| 16.7 ± {half:.1f} | 16.7 ± {half:.1f} |" in page
+    assert f"changes MADDPG by +16.7 ± {half:.1f} points, closing the gap by 71% of the lead" \
+        in page
+    assert "its change to DSBM" not in page
+    assert "(../results/summary/learning_dsbm_4v2_ablation-maddpg-mean-field-critic.json)" in page
+
+
 def test_reward_section_finds_each_optimum_and_the_precision_rule():
     rows = [{"hold_m": h, "reward": r, "seeds": [0, 1], "return": ret, "accuracy": [0.5, 0.5],
              "median_distance_m": [h, h]}
