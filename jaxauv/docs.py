@@ -492,30 +492,43 @@ def gap_reading(found: Sequence[Mapping[str, Any]], tuned: Mapping[str, Mapping[
     return lines
 
 
+def ablation_cells(pairs: Sequence[tuple[Mapping, Mapping]], cells: Sequence[Mapping]
+                   ) -> list[Mapping[str, Any]]:
+    """The cross-ablations run in the condition of ``pairs``, by name."""
+    key = _group_key(pairs[0][1])
+    return sorted((c for c in cells if c["kind"] == "learning" and ablation_of(c) is not None
+                   and _group_key(c) == key), key=lambda c: c["name"])
+
+
+def ablation_rows(pairs: Sequence[tuple[Mapping, Mapping]], cells: Sequence[Mapping]
+                  ) -> list[tuple[str, Mapping[str, Any], Mapping[str, Any] | None]]:
+    """The rows of a condition's cross-ablation table, each ablation after the tuned row it
+    changes: ``(label, cell, the tuned row it changes)`` (a tuned row's is itself; ``None``
+    where that tuned row has not run)."""
+    tuned = {r["algo"]: r for _, r in pairs}
+    rows: list[tuple[str, Mapping[str, Any], Mapping[str, Any] | None]] = []
+    for cell in ablation_cells(pairs, cells):
+        changed = ablation_base(cell)
+        reference = tuned.get(changed)
+        for label, row in ((f"{LABELS[changed]} (tuned)", reference), (algo_label(cell), cell)):
+            if row is not None and all(r[0] != label for r in rows):
+                rows.append((label, row, reference))
+    return rows
+
+
 def ablation_section(pairs: Sequence[tuple[Mapping, Mapping]], cells: Sequence[Mapping],
                      base: str) -> list[str]:
     """The cross-ablations of one condition beside the tuned rows they change, with each
-    ablation's paired change from its tuned row."""
-    key = _group_key(pairs[0][1])
-    found = [c for c in cells if c["kind"] == "learning" and ablation_of(c) is not None
-             and _group_key(c) == key]
+    ablation's paired change from its tuned row, a figure and the reading of the gap."""
+    found = ablation_cells(pairs, cells)
     if not found:
         return []
     tuned = {r["algo"]: r for _, r in pairs}
-    rows = []
-    for cell in sorted(found, key=lambda c: c["name"]):
-        changed = ablation_base(cell)
-        reference = tuned.get(changed)
-        for row_label, row in ((f"{LABELS[changed]} (tuned)", reference),
-                               (algo_label(cell), cell)):
-            if row is None or any(r[0] == row_label for r in rows):
-                continue
-            rows.append([row_label, interval(row["accuracy"], 100),
-                         paired_change(row, reference),
-                         paired_change(row, tuned.get(GAP_BASE)),
-                         interval(row["distance_error_m"]),
-                         update_text(row), layout_text(row["layout"]),
-                         config_text(row["config"], row["algo"])])
+    rows = [[label, interval(row["accuracy"], 100), paired_change(row, reference),
+             paired_change(row, tuned.get(GAP_BASE)), interval(row["distance_error_m"]),
+             update_text(row), layout_text(row["layout"]), config_text(row["config"], row["algo"])]
+            for label, row, reference in ablation_rows(pairs, cells)]
+    figure = comparison_figure_name(pairs[0][1], "ablations")
     lines = ["### Cross-ablations", "",
              "Each from the tuned configuration, on the report seeds "
              "(`experiments/cross_ablations.py`). The change is the row's accuracy minus its "
@@ -523,35 +536,44 @@ def ablation_section(pairs: Sequence[tuple[Mapping, Mapping]], cells: Sequence[M
              "seed by seed (the same seeds and evaluation keys). The gap column reads where "
              f"DSBM's lead over {LABELS[GAP_BASE]} comes from: how much of it an ablation of "
              f"DSBM keeps, and how much a part of DSBM added to {LABELS[GAP_BASE]} recovers.",
+             "", f"![the cross-ablations beside the tuned rows they change](figures/{figure})",
              ""]
     lines += _table(["policy", "accuracy %", "change (points)",
                      f"gap to {LABELS[GAP_BASE]} (points)", r"\|d - 80 m\| (m)",
                      "critic steps / samples per update", "layout", "configuration"], rows)
-    reading = gap_reading(sorted(found, key=lambda c: c["name"]), tuned)
+    reading = gap_reading(found, tuned)
     if reading:
         lines += ["", "Reading (computed from the paired gaps above):", "", *reading]
     return lines + ["", "Data:", *(_provenance(c, base) for c in found), ""]
 
 
-def comparison_figure_name(cell: Mapping[str, Any]) -> str:
-    return (f"comparison_{cell['scenario']}_current-{'on' if cell['current'] else 'off'}_"
+def comparison_figure_name(cell: Mapping[str, Any], kind: str = "comparison") -> str:
+    """The file name of a condition's figure: ``kind`` is ``comparison`` or ``ablations``."""
+    return (f"{kind}_{cell['scenario']}_current-{'on' if cell['current'] else 'off'}_"
             f"{cell['reward']}_{cell['budget']}.png")
 
 
 def comparison_figures(cells: Sequence[Mapping[str, Any]], directory: Path) -> list[Path]:
-    """One bar chart per condition of the comparison (``docs/figures/comparison_*.png``)."""
+    """One bar chart per condition of the comparison (``docs/figures/comparison_*.png``), and
+    one of its cross-ablations where any ran (``docs/figures/ablations_*.png``)."""
     from jaxauv import plots
+
+    def percent(cell: Mapping[str, Any]) -> np.ndarray:
+        return 100 * np.asarray([np.nan if v is None else v for v in cell["accuracy"]])
 
     out = []
     for pairs in tuned_pairs(cells).values():
         first = pairs[0][1]
-        rows = [(LABELS.get(r["algo"], r["algo"]),
-                 100 * np.asarray([np.nan if v is None else v for v in r["accuracy"]]))
-                for _, r in pairs]
         refs = {LABELS[ref]: 100 * np.asarray(first[ref]["accuracy"], np.float64)
                 for ref in summary.REFERENCES}
+        rows = [(LABELS.get(r["algo"], r["algo"]), percent(r)) for _, r in pairs]
         out.append(plots.comparison_bars(rows, refs, directory / comparison_figure_name(first),
                                          f"tuned, report seeds: {condition(first)}"))
+        ablations = [(label, percent(row)) for label, row, _ in ablation_rows(pairs, cells)]
+        if ablations:
+            out.append(plots.comparison_bars(
+                ablations, refs, directory / comparison_figure_name(first, "ablations"),
+                f"cross-ablations, report seeds: {condition(first)}"))
     return out
 
 

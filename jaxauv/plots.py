@@ -219,7 +219,9 @@ def comparison_bars(rows: list[tuple[str, np.ndarray]], references: dict[str, np
 
     from jaxauv.metrics import t_interval
 
-    fig, ax = plt.subplots(figsize=(6.5, 0.45 * len(rows) + 1.8))
+    # wide enough for the longest label beside an axis of about 4 inches
+    width = max(6.5, 4.9 + 0.075 * max(len(label) for label, _ in rows))
+    fig, ax = plt.subplots(figsize=(width, 0.45 * len(rows) + 1.8))
     y = np.arange(len(rows))[::-1]
     for k, (_, values) in enumerate(rows):
         values = np.asarray([v for v in values if np.isfinite(v)], np.float64)
@@ -235,7 +237,8 @@ def comparison_bars(rows: list[tuple[str, np.ndarray]], references: dict[str, np
         ax.axvline(mean, color=colour, lw=1, label=f"{name} ({mean:.1f}%)")
     ax.set_yticks(y, [label for label, _ in rows])
     ax.set_xlim(0, 100)
-    ax.set_xlabel("steady-state tracking accuracy (%), mean ± 95% interval, dots: seeds")
-    ax.set_title(title, fontsize=10, pad=22)
+    ax.set_xlabel("steady-state tracking accuracy (%): mean ± 95% interval, dots: seeds",
+                  fontsize=9)
+    fig.suptitle(title, fontsize=10)
     ax.legend(loc="lower left", bbox_to_anchor=(0.0, 1.0), ncol=3, fontsize=8, frameon=False)
     return _save(fig, path, plt, dpi=110)

@@ -4,6 +4,7 @@ import json
 
 import numpy as np
 import pytest
+from PIL import Image
 
 from jaxauv import docs, paper_numbers, summary
 from jaxauv.config import SweepConfig, budget
@@ -210,7 +211,8 @@ def test_ablations_are_labelled_paired_with_their_tuned_row_and_kept_off_the_gla
         [*level, _tuning(level[-1])])
 
 
-def test_an_ablation_trained_by_another_learner_is_read_against_the_algorithm_it_changes():
+def test_an_ablation_trained_by_another_learner_is_read_against_the_algorithm_it_changes(
+        tmp_path):
     # MADDPG's configuration trained by DSBM's learner: its summary's algo is dsbm, but its
     # change and the reading are against MADDPG (tuned), the algorithm its name begins with
     maddpg = _cell("maddpg", [0.6, 0.7, 0.8], name="learning_maddpg_4v2_tuned", scenario="4v2")
@@ -230,6 +232,16 @@ def test_an_ablation_trained_by_another_learner_is_read_against_the_algorithm_it
         in page
     assert "its change to DSBM" not in page
     assert "(../results/summary/learning_dsbm_4v2_ablation-maddpg-mean-field-critic.json)" in page
+    # the condition's figure of its ablations, named in the page, drawn beside the comparison's
+    figure = "ablations_4v2_current-off_shaped_small.png"
+    assert f"](figures/{figure})" in page
+    drawn = docs.comparison_figures([summary.validate(c) for c in
+                                     (maddpg, dsbm, mean_field, _tuning(maddpg), _tuning(dsbm))],
+                                    tmp_path)
+    assert sorted(p.name for p in drawn) == sorted([figure, figure.replace("ablations",
+                                                                           "comparison")])
+    with Image.open(tmp_path / figure) as image:
+        assert image.size[0] > image.size[1] > 100
 
 
 def test_reward_section_finds_each_optimum_and_the_precision_rule():
