@@ -101,15 +101,24 @@ def peak_rss_bytes() -> int:
     return int(peak if sys.platform == "darwin" else peak * 1024)
 
 
-def command_line(argv: Sequence[str] | None = None) -> str:
-    """The command as typed: ``jaxauv train ...`` for the console script, else the script."""
+def command_line(argv: Sequence[str] | None = None, cwd: str | Path | None = None) -> str:
+    """The command as typed: ``jaxauv train ...`` for the console script, else the script.
+    Absolute paths inside the working directory ``cwd`` (default: the process's) are written
+    relative to it, so the command reads the same on every machine that runs it from there."""
     argv = list(sys.argv if argv is None else argv)
+    here = Path.cwd() if cwd is None else Path(cwd)
+
+    def portable(arg: str) -> str:
+        path = Path(arg)
+        return str(path.relative_to(here)) if path.is_absolute() and path.is_relative_to(here) \
+            else arg
+
     program = Path(argv[0]).name if argv else "python"
     if program in ("jaxauv", "cli.py", "__main__.py"):
         program = "jaxauv"
     elif argv and argv[0].endswith(".py"):
-        program = f"python {argv[0]}"
-    return " ".join([program, *argv[1:]])
+        program = f"python {portable(argv[0])}"
+    return " ".join([program, *map(portable, argv[1:])])
 
 
 def provenance(command: str, wall_seconds: float | None) -> dict[str, Any]:

@@ -47,6 +47,16 @@ def _cell(algo: str, accuracy: list[float], seeds=(0, 1, 2), **overrides) -> dic
     return {**cell, **overrides}
 
 
+def test_a_command_is_recorded_with_paths_relative_to_where_it_ran(tmp_path):
+    inside = tmp_path / "experiments" / "cross_ablations.py"
+    argv = [str(inside), "--tuned", str(tmp_path / "results"), "--out", "/elsewhere/runs", "-x"]
+    assert summary.command_line(argv, cwd=tmp_path) == (
+        "python experiments/cross_ablations.py --tuned results --out /elsewhere/runs -x")
+    assert summary.command_line(["/usr/bin/jaxauv", "tune", "--selected-from",
+                                 str(tmp_path / "a.json")], cwd=tmp_path) == \
+        "jaxauv tune --selected-from a.json"
+
+
 def test_validate_names_what_a_summary_lacks():
     cell = _cell("dsbm", [0.5, 0.6, 0.7])
     assert summary.validate(cell) == cell
