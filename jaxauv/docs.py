@@ -91,8 +91,9 @@ def algo_label(cell: Mapping[str, Any]) -> str:
 
 
 def mean_of(values: Iterable[float | None]) -> float:
-    finite = [v for v in values if v is not None and math.isfinite(v)]
-    return float(np.mean(finite)) if finite else math.nan
+    """The mean of the finite ``values``; NaN when there are none."""
+    finite = _finite(values)
+    return float(np.mean(finite)) if finite.size else math.nan
 
 
 def layout_text(layout: Mapping[str, Any]) -> str:
