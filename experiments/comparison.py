@@ -7,7 +7,9 @@ machine time spent (``make comparison``):
    (``jaxauv tune --selected-from``: the same tuning budget for every algorithm);
 3. ``ablations``: the cross-ablations on 4v2 and on 12v4 (with the 4v2 selections), shaped reward
    (``experiments/cross_ablations.py``);
-4. ``current``: 4v2 and 12v4 with current, shaped reward, from the 4v2 selections.
+4. ``current``: 4v2 and 12v4 with current, shaped reward, from the 4v2 selections;
+5. ``encoders``: the mean-field critic offered to every flat-critic baseline
+   (``<algo>-mean-field-encoder``), on 4v2 and 12v4.
 
 Each run is its own process, so its summary records the command that made it. A cell whose
 result exists is skipped, and one that was interrupted continues from its checkpoint, so the
@@ -16,8 +18,8 @@ of its checkpoints are released (:func:`jaxauv.checkpoint.release`; gigabytes fo
 cell): the runs can still be evaluated and plotted, not continued (``--keep-buffers``
 keeps them). Then ``make docs``.
 
-    python experiments/comparison.py [--stages tune 12v4 ablations current] [--algos dsbm ...]
-        [--budget small] [--cpu-devices 2] [--dry-run]
+    python experiments/comparison.py [--stages tune 12v4 ablations current encoders]
+        [--algos dsbm ...] [--budget small] [--cpu-devices 2] [--dry-run]
 """
 
 from __future__ import annotations
@@ -29,13 +31,13 @@ import time
 from pathlib import Path
 
 # scripts beside this one (their directory is on sys.path)
-from cross_ablations import ABLATIONS, trained_algo
+from cross_ablations import ABLATIONS, ENCODER_ABLATIONS, trained_algo
 
 from jaxauv import checkpoint, summary
 from jaxauv.results import EXPERIENCE
 
 ALGORITHMS = ("dsbm", "maac", "matd3", "maddpg", "mappo", "maddpg_sac", "masac")
-STAGES = ("tune", "12v4", "ablations", "current")
+STAGES = ("tune", "12v4", "ablations", "current", "encoders")
 REWARDS = ("shaped", "paper")
 #: the condition every algorithm is tuned in
 TUNED_ON = "4v2"
@@ -83,11 +85,12 @@ def runs_of(args: argparse.Namespace) -> list[Run]:
             scenario = TUNED_ON if stage == "tune" else "12v4"
             runs += [tune_run(args, algo, scenario, False, reward)
                      for reward in REWARDS for algo in args.algos]
-        elif stage == "ablations":
+        elif stage in ("ablations", "encoders"):
+            names = [a for a in ABLATIONS if (a in ENCODER_ABLATIONS) == (stage == "encoders")]
             runs += [ablation_run(args, scenario, ablation)
-                     for scenario in (TUNED_ON, "12v4") for ablation in ABLATIONS
+                     for scenario in (TUNED_ON, "12v4") for ablation in names
                      if ABLATIONS[ablation][0] in args.algos]
-        else:
+        elif stage == "current":
             runs += [tune_run(args, algo, scenario, True, "shaped")
                      for scenario in (TUNED_ON, "12v4") for algo in args.algos]
     return runs

@@ -17,7 +17,12 @@ configuration (``jaxauv tune``'s ``tuning.json``) on the report seeds:
   observation and action. DSBM with ``attention=False, resample=False`` is MADDPG in every other
   part (actor, exploration, targets, losses, clipping, the algorithms' defaults), so this row
   differs from MADDPG (tuned) only in how its critic reads the other AUVs, and from
-  ``dsbm-no-dsa-dsr`` only in the hyperparameters (MADDPG's selection instead of DSBM's).
+  ``dsbm-no-dsa-dsr`` only in the hyperparameters (MADDPG's selection instead of DSBM's);
+* ``<algo>-mean-field-encoder`` for each flat critic (MADDPG, MATD3, MASAC, MADDPG-SAC): the
+  algorithm's own learner with ``critic_encoder="mean_field"``
+  (:class:`jaxauv.algos.common.MeanFieldCritic`): whether the critic structure that
+  ``maddpg-mean-field-critic`` measures decides for every baseline that concatenates, and, for
+  MADDPG, the same structure through MADDPG's own code.
 
     python experiments/cross_ablations.py --scenario 4v2 --summary-dir results/summary
 
@@ -34,6 +39,7 @@ import dataclasses
 from pathlib import Path
 
 from jaxauv import summary, train, tune
+from jaxauv.config import FLAT_CRITICS
 
 #: ablation name -> (algorithm whose tuned configuration it starts from, AlgoConfig fields
 #: changed from it; a changed ``name`` trains that algorithm's learner with the configuration)
@@ -45,7 +51,11 @@ ABLATIONS = {
     "maddpg-dsr": ("maddpg", {"resample": True}),
     "maddpg-critic-per-auv": ("maddpg", {"share_critic": False}),
     "maddpg-world-critic": ("maddpg", {"critic_state": "world"}),
+    **{f"{algo}-mean-field-encoder": (algo, {"critic_encoder": "mean_field"})
+       for algo in FLAT_CRITICS},
 }
+#: the ablations of the comparison's last stage, after the cells of the issue's table
+ENCODER_ABLATIONS = tuple(name for name in ABLATIONS if name.endswith("-mean-field-encoder"))
 
 
 def trained_algo(ablation: str) -> str:

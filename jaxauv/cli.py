@@ -91,6 +91,9 @@ class TrainArgs:
     critic_state: Literal["observations", "world", "own_world"] | None = None
     """what a centralised critic reads besides the actions: every observation (default; MAPPO:
     world), the world state, or the own observation and the world state"""
+    critic_encoder: Literal["concat", "mean_field"] | None = None
+    """MADDPG, MATD3, MASAC, MADDPG-SAC: how the critic reads the other AUVs: concatenated
+    (default, their papers') or as the mean of one shared feature layer (DSBM's structure)"""
     hsarl: bool = False
     """train under the HSARL hierarchy (paper Sec. IV): formations planned by the USV global
     controller, beacons over a lossy acoustic link, AUV failures"""
@@ -170,6 +173,7 @@ class TrainArgs:
                                   ("resample", self.resample), ("attention", self.attention),
                                   ("critic_scope", self.critic_scope),
                                   ("critic_state", self.critic_state),
+                                  ("critic_encoder", self.critic_encoder),
                                   ("best_auv", self.best_auv),
                                   ("feature_map", self.feature_map),
                                   ("share_actor", self.share_actor),

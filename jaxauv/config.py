@@ -33,6 +33,14 @@ OFF_POLICY = tuple(name for name in ALGORITHMS if name not in ON_POLICY)
 #: what a centralised critic reads besides the actions: every AUV's observation, the
 #: environment's world state (jaxauv.env.world_state), or the own observation and the world state
 CRITIC_STATES = ("observations", "world", "own_world")
+#: how a flat centralised critic reads the other AUVs: their observations and actions
+#: concatenated (the MADDPG family's papers), or the mean over them of one shared feature layer
+#: ``f(o_k, a_k)`` beside the own ``(o_i, a_i)`` (DSBM's Eq. 19 with uniform weights)
+CRITIC_ENCODERS = ("concat", "mean_field")
+#: the algorithms whose critic is one MLP on the joint input, so that its encoding of the
+#: other AUVs is an option (DSBM's and MAAC's critics are defined by theirs: Eq. 15-20,
+#: attention over per-agent encodings)
+FLAT_CRITICS = ("maddpg", "matd3", "masac", "maddpg_sac")
 #: the critic states an algorithm offers, where it cannot offer all (the reason beside each)
 CRITIC_STATE_CHOICES: dict[str, tuple[str, ...]] = {
     # DSBM's critic input *is* a selection of AUVs' (o_k, a_k) (Eq. 15-20): without the
@@ -80,9 +88,13 @@ def _positive(owner: str, obj: Any, names: tuple[str, ...], integer: bool) -> No
 #: silently do nothing. The rest (lr, tau, gamma, hidden, batch and buffer sizes, exploration,
 #: share_actor, ...) apply to every algorithm that has the concept.
 ALGO_SPECIFIC: dict[str, tuple[str, ...]] = {
-    **dict.fromkeys(("feature_dim", "feature_map", "weights", "weight_temperature", "attention",
+    **dict.fromkeys(("feature_map", "weights", "weight_temperature", "attention",
                      "best_auv", "critic_scope"),
                     ("dsbm",)),
+    # DSBM's critic encodes the other AUVs by Eq. 19 and MAAC's by attention, each by
+    # definition; the flat critics offer DSBM's mean-field encoding (default: their papers')
+    "critic_encoder": FLAT_CRITICS,
+    "feature_dim": ("dsbm", *FLAT_CRITICS),
     # Dynamic-Switching Resampling is DSBM's; MADDPG offers it as the cross-ablation "MADDPG
     # with DSR" (off by default there: it is not MADDPG's)
     **dict.fromkeys(("resample", "team_reward"), ("dsbm", "maddpg")),
@@ -106,7 +118,8 @@ class AlgoConfig:
         tau: soft target-update coefficient (Eq. 21; Table 2: 1e-2). Swept via SweepConfig.
         gamma: discount (Table 2: 0.95).
         hidden: hidden units per layer (Table 2: 64).
-        feature_dim: width of the DSA feature map f(o_k, a_k) of Eq. 19.
+        feature_dim: width of the feature map f(o_k, a_k) of Eq. 19 (DSBM's, and the flat
+            critics' with ``critic_encoder="mean_field"``).
         feature_map: DSBM: ``"shared"`` (default; one ``f`` for every critic, as Eq. 19 writes
             it without a critic index, like MAAC's shared embeddings: each AUV's features are
             computed once per sample) or ``"per_critic"`` (one ``f`` per critic ``Q_i``; N times
@@ -184,6 +197,13 @@ class AlgoConfig:
             reasons in :data:`CRITIC_STATE_CHOICES`; MAPPO's value input is agent-specific
             (``"world"``, its default, is ``[o_i, world state, one_hot(i)]``; see
             :mod:`jaxauv.algos.mappo`).
+        critic_encoder: how the flat critics (:data:`FLAT_CRITICS`) read the other AUVs
+            (:data:`CRITIC_ENCODERS`): ``"concat"`` (default, as their papers write ``Q_i``: one
+            MLP on every observation and action concatenated) or ``"mean_field"`` (the own
+            ``(o_i, a_i)`` beside the mean over the other AUVs of one ReLU feature layer
+            ``f(o_k, a_k)`` of ``feature_dim`` units, the structure of DSBM's critic with
+            uniform weights; needs ``critic_state="observations"``). See
+            :class:`jaxauv.algos.common.MeanFieldCritic`.
     """
 
     name: str = "dsbm"
@@ -225,6 +245,7 @@ class AlgoConfig:
     gae_lambda: float = 0.95
     value_norm: bool = True
     critic_state: str = "observations"
+    critic_encoder: str = "concat"
 
     @property
     def on_policy(self) -> bool:
@@ -279,6 +300,13 @@ class AlgoConfig:
         if self.critic_state not in states:
             _fail("AlgoConfig", "critic_state", self.critic_state,
                   f"{self.name} offers {states} (see config.CRITIC_STATE_CHOICES)")
+        if self.critic_encoder not in CRITIC_ENCODERS:
+            _fail("AlgoConfig", "critic_encoder", self.critic_encoder,
+                  f"must be one of {CRITIC_ENCODERS}")
+        if self.critic_encoder == "mean_field" and self.critic_state != "observations":
+            _fail("AlgoConfig", "critic_encoder", self.critic_encoder,
+                  "the mean runs over the other AUVs' observations: it needs "
+                  f"critic_state='observations', not {self.critic_state!r}")
         if self.team_reward not in TEAM_REWARDS:
             _fail("AlgoConfig", "team_reward", self.team_reward, f"must be one of {TEAM_REWARDS}")
         for name in ("eps_start", "eps_end"):

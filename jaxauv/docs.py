@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from jaxauv import summary
-from jaxauv.config import PRECISION_WEIGHT, SMOKE_NOTE, algo_config
+from jaxauv.config import FLAT_CRITICS, PRECISION_WEIGHT, SMOKE_NOTE, algo_config
 from jaxauv.metrics import t_interval
 from jaxauv.paper_numbers import paper_value
 
@@ -44,6 +44,8 @@ ABLATION_LABELS = {
     "maddpg-critic-per-auv": "MADDPG, one critic per AUV",
     "maddpg-world-critic": "MADDPG, critic on the world state",
     "maddpg-mean-field-critic": "MADDPG with DSBM's mean-field critic",
+    **{f"{algo}-mean-field-encoder": f"{LABELS[algo]} with the mean-field encoder"
+       for algo in FLAT_CRITICS},
 }
 SCENARIO_ORDER = ("1v1", "4v2", "6v3", "12v4")
 BUDGET_ORDER = ("smoke", "small", "paper", "custom")
@@ -463,8 +465,9 @@ GAP_BASE = "maddpg"
 def gap_reading(found: Sequence[Mapping[str, Any]], tuned: Mapping[str, Mapping[str, Any]]
                 ) -> list[str]:
     """What the cross-ablations say about DSBM's lead over :data:`GAP_BASE`, one line each,
-    computed from the paired gaps: how much of the lead an ablation of DSBM keeps, and how
-    much of it a change to the base closes. Empty where DSBM does not lead significantly."""
+    computed from the paired gaps: how much of the lead an ablation of DSBM keeps, how much of
+    it a change to the base closes, and what a change to another baseline does to that
+    baseline. Empty where DSBM does not lead significantly."""
     dsbm, rival = tuned.get("dsbm"), tuned.get(GAP_BASE)
     if dsbm is None or rival is None or dsbm["seeds"] != rival["seeds"]:
         return []
@@ -490,6 +493,10 @@ def gap_reading(found: Sequence[Mapping[str, Any]], tuned: Mapping[str, Mapping[
             effect = "closing" if change >= 0 else "widening"
             lines.append(f"- {label} changes {name} by {change:+.1f} ± {change_half:.1f} "
                          f"points, {effect} the gap by {abs(change) / lead:.0%} of the lead.")
+        elif base in tuned and tuned[base]["seeds"] == cell["seeds"]:
+            change, change_half = _paired(cell, tuned[base])
+            lines.append(f"- {label} changes {LABELS[base]} by {change:+.1f} ± "
+                         f"{change_half:.1f} points.")
     return lines
 
 

@@ -41,8 +41,13 @@ def test_the_plan_tunes_first_and_retrains_each_algorithms_own_selection(tmp_pat
         assert Path(source).name == f"tuning_{algo}_4v2_current-off_{reward}_small.json"
         assert done.name.startswith(f"learning_{algo}_") and done.name.endswith("_tuned.json")
     current = [c for c, _, _ in runs if _flag(c, "--current") == "on"]
-    assert len(current) == 2 * algos and runs[-1][0] == current[-1]
+    assert len(current) == 2 * algos
     assert all(_flag(c, "--precision") is None for c in current)  # shaped reward only
+    # the mean-field encoders of the flat critics come last, after the table
+    encoders = [c for c, _, _ in runs if (_flag(c, "--only") or "").endswith("-mean-field-encoder")]
+    assert len(encoders) == 2 * 4
+    assert [r[0] for r in runs[-len(encoders):]] == encoders
+    assert runs[-len(encoders) - 1][0] == current[-1]
 
 
 def out_of(command: list[str]) -> Path:
@@ -73,4 +78,5 @@ def test_an_ablation_is_named_after_the_learner_it_trains_and_listed_with_its_so
         "learning_dsbm_4v2_current-off_shaped_small_ablation-maddpg-mean-field-critic.json")
     assert named["maddpg-dsr"].startswith("learning_maddpg_4v2_")
     assert "dsbm-no-dsa-dsr" not in named
-    assert len(runs) == 2 * sum(source == "maddpg" for source, _ in comparison.ABLATIONS.values())
+    assert len(runs) == 2 * sum(source == "maddpg" and name not in comparison.ENCODER_ABLATIONS
+                                for name, (source, _) in comparison.ABLATIONS.items())

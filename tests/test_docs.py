@@ -254,6 +254,23 @@ def test_an_ablation_trained_by_another_learner_is_read_against_the_algorithm_it
         assert image.size[0] > image.size[1] > 100
 
 
+def test_an_ablation_of_another_baseline_is_read_against_its_own_tuned_row():
+    maddpg = _cell("maddpg", [0.6, 0.7, 0.8], name="learning_maddpg_4v2_tuned", scenario="4v2")
+    dsbm = _cell("dsbm", [0.9, 0.9, 1.0], name="learning_dsbm_4v2_tuned", scenario="4v2")
+    matd3 = _cell("matd3", [0.1, 0.2, 0.1], name="learning_matd3_4v2_tuned", scenario="4v2")
+    encoder = _cell("matd3", [0.8, 0.8, 0.9], scenario="4v2",
+                    name="learning_matd3_4v2_ablation-matd3-mean-field-encoder")
+    assert docs.ablation_base(encoder) == "matd3"
+    assert docs.algo_label(encoder) == "MATD3 with the mean-field encoder"
+    page = docs.comparison_page([summary.validate(c) for c in (
+        maddpg, dsbm, matd3, encoder, _tuning(maddpg), _tuning(dsbm), _tuning(matd3))])
+    # seed by seed minus MATD3's: +70, +60, +80 -> +70.0
+    half = 4.302653 * np.std([70.0, 60.0, 80.0], ddof=1) / np.sqrt(3)
+    assert f"- MATD3 with the mean-field encoder changes MATD3 by +70.0 ± {half:.1f} points." \
+        in page
+    assert "| MATD3 (tuned) | 13.3 ± " in page
+
+
 def test_reward_section_finds_each_optimum_and_the_precision_rule():
     rows = [{"hold_m": h, "reward": r, "seeds": [0, 1], "return": ret, "accuracy": [0.5, 0.5],
              "median_distance_m": [h, h]}

@@ -344,3 +344,75 @@ def test_straight_through_actor_step_moves_each_policy_toward_the_critics_best_a
         params, opt = step(params, opt, jax.random.PRNGKey(t))
     after = jax.nn.softmax(ac.logits(params, batch.obs))[..., 3].mean(0)
     assert (np.asarray(after) > np.asarray(before) + 0.2).all(), (before, after)
+
+
+# ------------------------------------------------------------------------------ mean-field critic
+def _mean_field_by_hand(params, obs: np.ndarray, actions: np.ndarray, i: int) -> np.ndarray:
+    """``Q_i`` of a :class:`MeanFieldCritic` from its parameters in numpy: the MLP on agent i's
+    ``(o_i, a_i)`` beside the mean over the other agents of ``relu(W_f [o_k, a_k] + b_f)``."""
+    p = jax.tree.map(np.asarray, params["params"])
+    pairs = np.concatenate([obs, actions], -1)
+    others = [k for k in range(obs.shape[1]) if k != i]
+    features = np.maximum(pairs[:, others] @ p["f"]["kernel"] + p["f"]["bias"], 0).mean(1)
+    h = np.concatenate([pairs[:, i], features], -1)
+    for layer in ("Dense_0", "Dense_1"):
+        h = np.maximum(h @ p["q"][layer]["kernel"] + p["q"][layer]["bias"], 0)
+    return h @ p["q"]["Dense_2"]["kernel"] + p["q"]["Dense_2"]["bias"]
+
+
+@pytest.mark.parametrize("share_critic", [True, False])
+def test_mean_field_critic_reads_the_own_pair_and_the_mean_of_the_others(share_critic):
+    cfg = algo_config("maddpg", **{**TINY, "share_critic": share_critic,
+                                   "critic_encoder": "mean_field", "feature_dim": 8})
+    ac = maddpg.ActorCritic(cfg, SPEC, 100)
+    params = ac.init_critic(jax.random.PRNGKey(7))
+    batch = _batch(4)
+    obs, actions = batch.obs, jax.nn.one_hot(batch.actions, 7)
+    q = np.asarray(ac.q(params, obs, actions))
+    for i in range(3):
+        own = params if share_critic else jax.tree.map(lambda x, i=i: x[i], params)
+        np.testing.assert_allclose(q[:, i], _mean_field_by_hand(
+            own, np.asarray(obs), np.asarray(actions), i)[:, 0], rtol=1e-4, atol=1e-5)
+    # Q_0 does not see the order of agents 1 and 2 (a concatenating critic would), but it does
+    # see their inputs
+    swap = jnp.asarray([0, 2, 1])
+    np.testing.assert_allclose(np.asarray(ac.q(params, obs[:, swap], actions[:, swap]))[:, 0],
+                               q[:, 0], rtol=1e-5, atol=1e-6)
+    moved = np.asarray(ac.q(params, obs.at[:, 1].add(1.0), actions))
+    assert np.all(np.abs(moved[:, 0] - q[:, 0]) > 1e-6)
+    # critic-specific joint actions [N, B, N, A] agree with the shared form
+    np.testing.assert_allclose(ac.q(params, obs, jnp.broadcast_to(actions, (3, 4, 3, 7))), q,
+                               rtol=1e-5, atol=1e-6)
+
+
+def test_mean_field_soft_critic_reads_masacs_row_with_the_own_action_hidden():
+    from jaxauv.algos import masac
+
+    cfg = algo_config("masac", hidden=16, critic_encoder="mean_field", feature_dim=8)
+    net = common.flat_critic(cfg, SPEC, SPEC.num_actions)
+    batch = _batch(4)
+    actions = jax.nn.one_hot(batch.actions, 7)
+    x = masac.critic_inputs(batch.obs, actions, common.own_first_rows(cfg))
+    params = net.init(jax.random.PRNGKey(2), x[:, 0])
+    q = np.asarray(net.apply(params, x))  # [B, N, A]: one value per own action
+    hidden_own = np.asarray(actions).copy()
+    for i in range(3):
+        mask = hidden_own.copy()
+        mask[:, i] = 0.0
+        np.testing.assert_allclose(q[:, i], _mean_field_by_hand(
+            params, np.asarray(batch.obs), mask, i), rtol=1e-4, atol=1e-5)
+
+
+def test_the_mean_field_critic_is_an_option_of_the_flat_critics_only():
+    for name in ("maddpg", "matd3", "masac", "maddpg_sac"):
+        algo_config(name, critic_encoder="mean_field").validate()
+    for name in ("dsbm", "maac", "mappo"):
+        with pytest.raises(ValueError, match="critic_encoder.*would ignore it"):
+            algo_config(name, critic_encoder="mean_field").validate()
+    with pytest.raises(ValueError, match="needs critic_state='observations'"):
+        algo_config("maddpg", critic_encoder="mean_field", critic_state="world").validate()
+    with pytest.raises(ValueError, match="must be one of"):
+        algo_config("maddpg", critic_encoder="attention").validate()
+    with pytest.raises(ValueError, match="at least 2"):
+        common.flat_critic(algo_config("maddpg", critic_encoder="mean_field"),
+                           EnvSpec(1, 4, 7), 1)

@@ -18,6 +18,7 @@ from jaxauv.config import (
     ALGO_SPECIFIC,
     CRITIC_STATE_CHOICES,
     CRITIC_STATES,
+    FLAT_CRITICS,
     OFF_POLICY,
     TUNABLE_KNOBS,
     AlgoConfig,
@@ -52,6 +53,20 @@ def test_every_off_policy_algorithm_has_every_layout_option_with_one_default():
     for option in shared:
         values = {name: getattr(algo_config(name), option) for name in OFF_POLICY}
         assert len(set(values.values())) == 1, f"{option} defaults differ: {values}"
+
+
+def test_the_command_line_hands_every_layout_option_through():
+    import tyro
+
+    args = tyro.cli(cli.TrainArgs, args=[
+        "--algo", "matd3", "--budget", "smoke", "--share-actor", "False", "--share-critic",
+        "False", "--critic-state", "observations", "--critic-encoder", "mean_field"])
+    algo = args.config().algo
+    assert (algo.share_actor, algo.share_critic, algo.critic_encoder) == (False, False,
+                                                                          "mean_field")
+    with pytest.raises(ValueError, match="critic_encoder"):
+        tyro.cli(cli.TrainArgs, args=["--algo", "maac", "--budget", "smoke",
+                                      "--critic-encoder", "mean_field"]).config()
 
 
 def test_every_algorithm_has_a_tunable_knob_and_an_equal_grid():
@@ -125,6 +140,9 @@ def test_every_layout_builds_and_updates_with_its_shapes(name):
     variants = [{}, {"share_actor": False}, {"share_critic": False}]
     variants += [{"critic_state": s} for s in CRITIC_STATE_CHOICES.get(name, CRITIC_STATES)
                  if s != "observations"]
+    if name in FLAT_CRITICS:
+        variants += [{"critic_encoder": "mean_field", "share_critic": share}
+                     for share in (True, False)]
     for variant in variants:
         cfg = algo_config(name, **tiny, **variant).validate()
         algo = REGISTRY[name](cfg, SPEC, 100)

@@ -144,6 +144,55 @@ class MLP(nn.Module):
         return nn.Dense(self.out)(x)
 
 
+class MeanFieldCritic(nn.Module):
+    """A flat critic that reads the other agents as a mean field
+    (``AlgoConfig.critic_encoder="mean_field"``): ``Q_i = MLP([o_i, a_i, mean_k f(o_k, a_k)])``
+    over the other agents ``k``, with ``f`` one ReLU layer of ``feature_dim`` units. This is the
+    structure of DSBM's critic (Eq. 18-19) with uniform weights and no selected AUVs, offered to
+    the critics that otherwise concatenate every agent.
+
+    ``__call__(x [..., N (D + A)]) -> [..., out]`` reads the same row as the concatenating
+    critic, in own-first order (:func:`own_first`): ``N`` observations then ``N`` actions, agent
+    ``i``'s first. The mean makes ``Q_i`` invariant to the order of the other agents and keeps
+    its size independent of ``N``. A zeroed own action (MASAC's critics, which output one value
+    per own action) is a constant input.
+    """
+
+    hidden: int
+    feature_dim: int
+    num_agents: int
+    obs_dim: int
+    out: int
+
+    @nn.compact
+    def __call__(self, x: jax.Array) -> jax.Array:
+        n, d = self.num_agents, self.obs_dim
+        obs = x[..., :n * d].reshape(*x.shape[:-1], n, d)
+        actions = x[..., n * d:].reshape(*x.shape[:-1], n, -1)
+        pairs = jnp.concatenate([obs, actions], -1)  # [..., N, D + A], own first
+        features = nn.relu(nn.Dense(self.feature_dim, name="f")(pairs[..., 1:, :]))
+        joint = jnp.concatenate([pairs[..., 0, :], jnp.mean(features, -2)], -1)
+        return MLP((self.hidden, self.hidden), self.out, name="q")(joint)
+
+
+def flat_critic(cfg: Any, spec: EnvSpec, out: int) -> nn.Module:
+    """The critic network of the MADDPG family for ``cfg.critic_encoder``: an MLP on the joint
+    row (``"concat"``) or a :class:`MeanFieldCritic` (``"mean_field"``), ``out`` outputs.
+    Raises ``ValueError`` for a mean field over fewer than two agents."""
+    if cfg.critic_encoder == "concat":
+        return MLP((cfg.hidden, cfg.hidden), out)
+    if spec.num_agents < 2:
+        raise ValueError("critic_encoder='mean_field' averages over the other agents: it needs "
+                         f"at least 2, got {spec.num_agents}")
+    return MeanFieldCritic(cfg.hidden, cfg.feature_dim, spec.num_agents, spec.obs_dim, out)
+
+
+def own_first_rows(cfg: Any) -> bool:
+    """Whether the critics' rows put the own agent first (:func:`own_first`): for a critic
+    shared by every agent, and for the mean field, which must know the own agent's slot."""
+    return cfg.share_critic or cfg.critic_encoder == "mean_field"
+
+
 def init_stacked(module: nn.Module, key: jax.Array, num: int, example: jax.Array) -> PyTree:
     """Independent parameters of ``module`` for ``num`` agents, stacked on a leading axis."""
     return jax.vmap(lambda k: module.init(k, example))(jax.random.split(key, num))

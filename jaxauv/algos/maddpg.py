@@ -17,7 +17,10 @@ NeurIPS; paper ref. [37]), over the 7 discrete actions. Read top to bottom:
    one MLP per AUV over ``[x, one_hot(a_1)..one_hot(a_N)]`` in index order (MADDPG's
    ``q_input``), stacked on ``[N]``. ``x`` is ``AlgoConfig.critic_state``: every observation
    ``o_1..o_N`` (MADDPG's), the world state, or ``o_i`` and the world state
-   (:func:`jaxauv.algos.common.critic_observations`).
+   (:func:`jaxauv.algos.common.critic_observations`). With ``AlgoConfig.critic_encoder=
+   "mean_field"`` (an option; MADDPG concatenates) each critic reads the own ``(o_i, a_i)``
+   beside the mean of one feature layer over the other AUVs
+   (:class:`jaxauv.algos.common.MeanFieldCritic`, DSBM's critic structure).
 3. **Critic loss** (Sec. 4.1): ``sum_i E[(Q_i(x, a) - y_i)^2]`` with
    ``y_i = r_i + gamma (1 - terminated) Q'_i(x', a'_1..a'_N)``, ``a'_k`` a straight-through
    Gumbel sample of the target actor ``pi'_k(o'_k)``. Truncated episodes bootstrap.
@@ -46,6 +49,7 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Callable
 
+import flax.linen as nn
 import jax
 import jax.numpy as jnp
 import optax
@@ -70,12 +74,14 @@ from jaxauv.algos.common import (
     critic_state_dim,
     example_transition,
     explore_actions,
+    flat_critic,
     gate_on_buffer,
     gumbel_softmax,
     init_actors,
     init_stacked,
     make_optimizer,
     needs_world_state,
+    own_first_rows,
     resample_top_half,
     soft_update,
 )
@@ -132,8 +138,8 @@ class ActorCritic:
         return MLP((self.cfg.hidden, self.cfg.hidden), self.spec.num_actions)
 
     @property
-    def critic_net(self) -> MLP:
-        return MLP((self.cfg.hidden, self.cfg.hidden), 1)
+    def critic_net(self) -> nn.Module:
+        return flat_critic(self.cfg, self.spec, 1)
 
     @property
     def world_state(self) -> bool:
@@ -190,12 +196,12 @@ class ActorCritic:
         """``Q_i(x, a)`` of all critics: ``obs [B, N, D]`` with ``actions [B, N, A]`` seen by
         every critic, or ``[N, B, N, A]`` where critic ``i`` sees ``actions[i]``; ``state
         [B, W]`` the world state (for ``critic_state`` other than ``"observations"``). Returns
-        ``[B, N]``: one MLP on critic ``i``'s input row (``share_critic``), or critic ``i``'s
-        own MLP (params stacked ``[N]``) on it."""
-        shared = self.cfg.share_critic
-        x = jnp.concatenate([critic_observations(obs, state, self.cfg.critic_state, shared),
-                             critic_actions(actions, shared)], -1)  # [B, N, F]
-        if shared:
+        ``[B, N]``: one network on critic ``i``'s input row (``share_critic``), or critic
+        ``i``'s own (params stacked ``[N]``) on it."""
+        own_first = own_first_rows(self.cfg)
+        x = jnp.concatenate([critic_observations(obs, state, self.cfg.critic_state, own_first),
+                             critic_actions(actions, own_first)], -1)  # [B, N, F]
+        if self.cfg.share_critic:
             return self.critic_net.apply(params, x)[..., 0]
         return jax.vmap(self.critic_net.apply, in_axes=(0, 1), out_axes=1)(params, x)[..., 0]
 

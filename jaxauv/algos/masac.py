@@ -63,12 +63,14 @@ from jaxauv.algos.common import (
     critic_observations,
     critic_state_dim,
     example_transition,
+    flat_critic,
     gate_on_buffer,
     init_actors,
     init_stacked,
     make_optimizer,
     needs_world_state,
     own_first,
+    own_first_rows,
     soft_update,
 )
 from jaxauv.config import AlgoConfig
@@ -198,7 +200,7 @@ def make_masac(cfg: AlgoConfig, spec: EnvSpec, total_steps: int) -> Algorithm:
     del total_steps
     n, d, a = spec.num_agents, spec.obs_dim, spec.num_actions
     policy = CategoricalPolicy(cfg.hidden, a, cfg.share_actor)
-    critic_net = MLP((cfg.hidden, cfg.hidden), a)
+    critic_net = flat_critic(cfg, spec, a)
     actor_optimizer = make_optimizer(cfg.max_grad_norm, 0 if cfg.share_actor else 1)
     # each twin of each AUV on its own: [2] shared, [N, 2] per AUV
     critic_optimizer = make_optimizer(cfg.max_grad_norm, 1 if cfg.share_critic else 2)
@@ -206,7 +208,7 @@ def make_masac(cfg: AlgoConfig, spec: EnvSpec, total_steps: int) -> Algorithm:
     world_state = needs_world_state(cfg.critic_state, spec)
 
     def inputs(obs, actions, state):
-        return critic_inputs(obs, actions, cfg.share_critic, state, cfg.critic_state)
+        return critic_inputs(obs, actions, own_first_rows(cfg), state, cfg.critic_state)
 
     def q_values(params: PyTree, x: jax.Array) -> jax.Array:
         """Twin critics of all agents: ``x [B, N, F]`` -> ``[2, B, N, A]``."""
