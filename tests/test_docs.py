@@ -47,6 +47,11 @@ def _cell(algo: str, accuracy: list[float], seeds=(0, 1, 2), **overrides) -> dic
     return {**cell, **overrides}
 
 
+def _tuned_4v2(algo: str, accuracy: list[float]) -> dict:
+    """``algo``'s tuned row in the 4v2 condition."""
+    return _cell(algo, accuracy, name=f"learning_{algo}_4v2_tuned", scenario="4v2")
+
+
 def test_a_command_is_recorded_with_paths_relative_to_where_it_ran(tmp_path):
     inside = tmp_path / "experiments" / "cross_ablations.py"
     argv = [str(inside), "--tuned", str(tmp_path / "results"), "--out", "/elsewhere/runs", "-x"]
@@ -166,8 +171,8 @@ def _tuning(cell: dict) -> dict:
 
 
 def test_comparison_ranks_tuned_reports_and_marks_the_selection():
-    report = _cell("maddpg", [0.2, 0.3, 0.4], name="learning_maddpg_4v2_tuned", scenario="4v2")
-    other = _cell("dsbm", [0.8, 0.9, 1.0], name="learning_dsbm_4v2_tuned", scenario="4v2")
+    report = _tuned_4v2("maddpg", [0.2, 0.3, 0.4])
+    other = _tuned_4v2("dsbm", [0.8, 0.9, 1.0])
     tunings = [_tuning(cell) for cell in (report, other)]
     # a 12v4 report retraining the 4v2 selection names the 4v2 tuning cell
     elsewhere = {**_cell("maddpg", [0.1, 0.1, 0.4], name="learning_maddpg_12v4_tuned",
@@ -184,7 +189,7 @@ def test_comparison_ranks_tuned_reports_and_marks_the_selection():
 
 
 def test_ablations_are_labelled_paired_with_their_tuned_row_and_kept_off_the_glance():
-    tuned = _cell("maddpg", [0.6, 0.7, 0.8], name="learning_maddpg_4v2_tuned", scenario="4v2")
+    tuned = _tuned_4v2("maddpg", [0.6, 0.7, 0.8])
     ablation = _cell("maddpg", [0.3, 0.5, 0.5],
                      name="learning_maddpg_4v2_ablation-maddpg-critic-per-auv", scenario="4v2")
     assert docs.algo_label(ablation) == "MADDPG, one critic per AUV"
@@ -196,7 +201,7 @@ def test_ablations_are_labelled_paired_with_their_tuned_row_and_kept_off_the_gla
     glance = docs.glance_table([summary.validate(c) for c in (tuned, ablation)])
     assert "MADDPG (tuned)" in glance and "one critic per AUV" not in glance
     # the gap column: each row minus MADDPG (tuned), seed by seed
-    dsbm = _cell("dsbm", [0.9, 0.9, 1.0], name="learning_dsbm_4v2_tuned", scenario="4v2")
+    dsbm = _tuned_4v2("dsbm", [0.9, 0.9, 1.0])
     plain = _cell("dsbm", [0.6, 0.8, 0.8], name="learning_dsbm_4v2_ablation-dsbm-no-dsa-dsr",
                   scenario="4v2")
     page = docs.comparison_page([summary.validate(c) for c in
@@ -215,8 +220,7 @@ def test_ablations_are_labelled_paired_with_their_tuned_row_and_kept_off_the_gla
     assert f"changes MADDPG by -26.7 ± {half:.1f} points, widening the gap by 114% of the lead" \
         in page
     level = [summary.validate(c) for c in (tuned, ablation, _tuning(tuned),
-                                            _cell("dsbm", [0.6, 0.8, 0.8],
-                                                  name="learning_dsbm_4v2_tuned", scenario="4v2"))]
+                                            _tuned_4v2("dsbm", [0.6, 0.8, 0.8]))]
     assert "DSBM does not lead MADDPG (tuned) here" in docs.comparison_page(
         [*level, _tuning(level[-1])])
 
@@ -225,8 +229,8 @@ def test_an_ablation_trained_by_another_learner_is_read_against_the_algorithm_it
         tmp_path):
     # MADDPG's configuration trained by DSBM's learner: its summary's algo is dsbm, but its
     # change and the reading are against MADDPG (tuned), the algorithm its name begins with
-    maddpg = _cell("maddpg", [0.6, 0.7, 0.8], name="learning_maddpg_4v2_tuned", scenario="4v2")
-    dsbm = _cell("dsbm", [0.9, 0.9, 1.0], name="learning_dsbm_4v2_tuned", scenario="4v2")
+    maddpg = _tuned_4v2("maddpg", [0.6, 0.7, 0.8])
+    dsbm = _tuned_4v2("dsbm", [0.9, 0.9, 1.0])
     mean_field = _cell("dsbm", [0.9, 0.8, 0.9], scenario="4v2",
                        name="learning_dsbm_4v2_ablation-maddpg-mean-field-critic")
     assert docs.ablation_base(mean_field) == "maddpg"
@@ -255,9 +259,9 @@ def test_an_ablation_trained_by_another_learner_is_read_against_the_algorithm_it
 
 
 def test_an_ablation_of_another_baseline_is_read_against_its_own_tuned_row():
-    maddpg = _cell("maddpg", [0.6, 0.7, 0.8], name="learning_maddpg_4v2_tuned", scenario="4v2")
-    dsbm = _cell("dsbm", [0.9, 0.9, 1.0], name="learning_dsbm_4v2_tuned", scenario="4v2")
-    matd3 = _cell("matd3", [0.1, 0.2, 0.1], name="learning_matd3_4v2_tuned", scenario="4v2")
+    maddpg = _tuned_4v2("maddpg", [0.6, 0.7, 0.8])
+    dsbm = _tuned_4v2("dsbm", [0.9, 0.9, 1.0])
+    matd3 = _tuned_4v2("matd3", [0.1, 0.2, 0.1])
     encoder = _cell("matd3", [0.8, 0.8, 0.9], scenario="4v2",
                     name="learning_matd3_4v2_ablation-matd3-mean-field-encoder")
     assert docs.ablation_base(encoder) == "matd3"
