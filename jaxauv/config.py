@@ -303,6 +303,10 @@ class AlgoConfig:
         if self.critic_encoder not in CRITIC_ENCODERS:
             _fail("AlgoConfig", "critic_encoder", self.critic_encoder,
                   f"must be one of {CRITIC_ENCODERS}")
+        if (self.name in FLAT_CRITICS and self.critic_encoder == "concat"
+                and self.feature_dim != _default(self.name, "feature_dim")):
+            _fail("AlgoConfig", "feature_dim", self.feature_dim,
+                  f"{self.name} reads it with critic_encoder='mean_field' only")
         if self.critic_encoder == "mean_field" and self.critic_state != "observations":
             _fail("AlgoConfig", "critic_encoder", self.critic_encoder,
                   "the mean runs over the other AUVs' observations: it needs "

@@ -413,6 +413,8 @@ def test_the_mean_field_critic_is_an_option_of_the_flat_critics_only():
         algo_config("maddpg", critic_encoder="mean_field", critic_state="world").validate()
     with pytest.raises(ValueError, match="must be one of"):
         algo_config("maddpg", critic_encoder="attention").validate()
+    with pytest.raises(ValueError, match="feature_dim.*mean_field' only"):
+        algo_config("matd3", feature_dim=8).validate()
     with pytest.raises(ValueError, match="at least 2"):
         common.flat_critic(algo_config("maddpg", critic_encoder="mean_field"),
                            EnvSpec(1, 4, 7), 1)
