@@ -93,7 +93,8 @@ class TrainArgs:
     world), the world state, or the own observation and the world state"""
     critic_encoder: Literal["concat", "mean_field"] | None = None
     """MADDPG, MATD3, MASAC, MADDPG-SAC: how the critic reads the other AUVs: concatenated
-    (default, their papers') or as the mean of one shared feature layer (DSBM's structure)"""
+    (default, their papers') or as the mean of one feature layer applied to each of them
+    (DSBM's structure)"""
     hsarl: bool = False
     """train under the HSARL hierarchy (paper Sec. IV): formations planned by the USV global
     controller, beacons over a lossy acoustic link, AUV failures"""

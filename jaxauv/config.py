@@ -34,8 +34,8 @@ OFF_POLICY = tuple(name for name in ALGORITHMS if name not in ON_POLICY)
 #: environment's world state (jaxauv.env.world_state), or the own observation and the world state
 CRITIC_STATES = ("observations", "world", "own_world")
 #: how a flat centralised critic reads the other AUVs: their observations and actions
-#: concatenated (the MADDPG family's papers), or the mean over them of one shared feature layer
-#: ``f(o_k, a_k)`` beside the own ``(o_i, a_i)`` (DSBM's Eq. 19 with uniform weights)
+#: concatenated (the MADDPG family's papers), or the mean of one feature layer ``f(o_k, a_k)``
+#: applied to each of them, beside the own ``(o_i, a_i)`` (DSBM's Eq. 19 with uniform weights)
 CRITIC_ENCODERS = ("concat", "mean_field")
 #: the algorithms whose critic is one MLP on the joint input, so that its encoding of the
 #: other AUVs is an option (DSBM's and MAAC's critics are defined by theirs: Eq. 15-20,

@@ -102,7 +102,8 @@ def layout_text(layout: Mapping[str, Any]) -> str:
     actor = "shared actor" if layout["share_actor"] else "actor per AUV"
     critic = "shared critic" if layout["share_critic"] else "critic per AUV"
     state = f", critic on {layout['critic_state']}" if layout.get("critic_state") else ""
-    return f"{actor}, {critic}{state}"
+    encoder = ", mean-field critic" if layout.get("critic_encoder") == "mean_field" else ""
+    return f"{actor}, {critic}{state}{encoder}"
 
 
 def config_text(config: Mapping[str, Any], algo: str | None = None) -> str:
@@ -464,13 +465,28 @@ GAP_BASE = "maddpg"
 
 def gap_reading(found: Sequence[Mapping[str, Any]], tuned: Mapping[str, Mapping[str, Any]]
                 ) -> list[str]:
-    """What the cross-ablations say about DSBM's lead over :data:`GAP_BASE`, one line each,
-    computed from the paired gaps: how much of the lead an ablation of DSBM keeps, how much of
-    it a change to the base closes, and what a change to another baseline does to that
-    baseline. Empty where DSBM does not lead significantly."""
+    """What the cross-ablations say, one line each, computed from the paired gaps: DSBM's lead
+    over :data:`GAP_BASE`, how much of it an ablation of DSBM keeps and how much of it a change
+    to the base closes (where DSBM leads beyond the interval), and what a change to another
+    baseline does to that baseline (always)."""
+    lines: list[str] = []
     dsbm, rival = tuned.get("dsbm"), tuned.get(GAP_BASE)
-    if dsbm is None or rival is None or dsbm["seeds"] != rival["seeds"]:
-        return []
+    if dsbm is not None and rival is not None and dsbm["seeds"] == rival["seeds"]:
+        lines += _lead_reading(found, dsbm, rival)
+    for cell in found:
+        base = ablation_base(cell)
+        if base not in ("dsbm", GAP_BASE) and base in tuned \
+                and tuned[base]["seeds"] == cell["seeds"]:
+            change, change_half = _paired(cell, tuned[base])
+            lines.append(f"- {algo_label(cell)} changes {LABELS[base]} by {change:+.1f} ± "
+                         f"{change_half:.1f} points.")
+    return lines
+
+
+def _lead_reading(found: Sequence[Mapping[str, Any]], dsbm: Mapping[str, Any],
+                  rival: Mapping[str, Any]) -> list[str]:
+    """:func:`gap_reading`'s lines on DSBM's lead over :data:`GAP_BASE` (the tuned rows
+    ``dsbm`` and ``rival``, on the same seeds)."""
     lead, half = _paired(dsbm, rival)
     name = LABELS[GAP_BASE]
     if not lead - half > 0:
@@ -493,10 +509,6 @@ def gap_reading(found: Sequence[Mapping[str, Any]], tuned: Mapping[str, Mapping[
             effect = "closing" if change >= 0 else "widening"
             lines.append(f"- {label} changes {name} by {change:+.1f} ± {change_half:.1f} "
                          f"points, {effect} the gap by {abs(change) / lead:.0%} of the lead.")
-        elif base in tuned and tuned[base]["seeds"] == cell["seeds"]:
-            change, change_half = _paired(cell, tuned[base])
-            lines.append(f"- {label} changes {LABELS[base]} by {change:+.1f} ± "
-                         f"{change_half:.1f} points.")
     return lines
 
 
@@ -543,7 +555,9 @@ def ablation_section(pairs: Sequence[tuple[Mapping, Mapping]], cells: Sequence[M
              f"tuned row's, and the gap the row's minus {LABELS[GAP_BASE]} (tuned)'s, both "
              "seed by seed (the same seeds and evaluation keys). The gap column reads where "
              f"DSBM's lead over {LABELS[GAP_BASE]} comes from: how much of it an ablation of "
-             f"DSBM keeps, and how much a part of DSBM added to {LABELS[GAP_BASE]} recovers.",
+             f"DSBM keeps, and how much a part of DSBM added to {LABELS[GAP_BASE]} recovers. "
+             "An ablation of another baseline is read by its change from that baseline's "
+             "tuned row.",
              "", f"![the cross-ablations beside the tuned rows they change](figures/{figure})",
              ""]
     lines += _table(["policy", "accuracy %", "change (points)",

@@ -40,7 +40,7 @@ from typing import Any
 
 import numpy as np
 
-from jaxauv.config import BUDGETS, TrainConfig, budget
+from jaxauv.config import BUDGETS, FLAT_CRITICS, TrainConfig, budget
 
 #: the kinds of summary
 KINDS = ("learning", "resilience", "benchmark", "tuning", "reward")
@@ -146,11 +146,14 @@ def reward_of(cfg: TrainConfig) -> str:
 
 
 def layout_of(cfg: TrainConfig) -> dict[str, Any]:
-    """Parameter sharing and the centralised critic's input of ``cfg``'s algorithm."""
+    """Parameter sharing, the centralised critic's input and, for a flat critic
+    (:data:`jaxauv.config.FLAT_CRITICS`), how it reads the other AUVs (``critic_encoder``;
+    ``None`` for the algorithms whose critic defines it)."""
     algo = cfg.algo
     return {"share_actor": bool(algo.share_actor or algo.on_policy),
             "share_critic": bool(algo.share_critic or algo.on_policy),
-            "critic_state": algo.critic_state}
+            "critic_state": algo.critic_state,
+            "critic_encoder": algo.critic_encoder if algo.name in FLAT_CRITICS else None}
 
 
 def update_cost(cfg: TrainConfig) -> dict[str, int]:

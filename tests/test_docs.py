@@ -270,9 +270,14 @@ def test_an_ablation_of_another_baseline_is_read_against_its_own_tuned_row():
         maddpg, dsbm, matd3, encoder, _tuning(maddpg), _tuning(dsbm), _tuning(matd3))])
     # seed by seed minus MATD3's: +70, +60, +80 -> +70.0
     half = 4.302653 * np.std([70.0, 60.0, 80.0], ddof=1) / np.sqrt(3)
-    assert f"- MATD3 with the mean-field encoder changes MATD3 by +70.0 ± {half:.1f} points." \
-        in page
+    line = f"- MATD3 with the mean-field encoder changes MATD3 by +70.0 ± {half:.1f} points."
+    assert line in page
     assert "| MATD3 (tuned) | 13.3 ± " in page
+    # read whether or not DSBM leads MADDPG
+    level = _tuned_4v2("dsbm", [0.6, 0.7, 0.8])
+    page = docs.comparison_page([summary.validate(c) for c in (
+        maddpg, level, matd3, encoder, _tuning(maddpg), _tuning(level), _tuning(matd3))])
+    assert "DSBM does not lead MADDPG (tuned) here" in page and line in page
 
 
 def test_reward_section_finds_each_optimum_and_the_precision_rule():

@@ -2,6 +2,8 @@
 target, target-policy smoothing and policy delay, MADDPG-SAC's soft target and temperature, one
 jitted update of each, and a smoke-budget training run of each."""
 
+import dataclasses
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -380,9 +382,13 @@ def test_mean_field_critic_reads_the_own_pair_and_the_mean_of_the_others(share_c
                                q[:, 0], rtol=1e-5, atol=1e-6)
     moved = np.asarray(ac.q(params, obs.at[:, 1].add(1.0), actions))
     assert np.all(np.abs(moved[:, 0] - q[:, 0]) > 1e-6)
-    # critic-specific joint actions [N, B, N, A] agree with the shared form
-    np.testing.assert_allclose(ac.q(params, obs, jnp.broadcast_to(actions, (3, 4, 3, 7))), q,
-                               rtol=1e-5, atol=1e-6)
+    # critic-specific joint actions [N, B, N, A]: critic i reads actions[i] only
+    per_critic = jax.nn.one_hot(jax.random.randint(jax.random.PRNGKey(9), (3, 4, 3), 0, 7), 7)
+    q_per_critic = np.asarray(ac.q(params, obs, per_critic))
+    for i in range(3):
+        own = params if share_critic else jax.tree.map(lambda x, i=i: x[i], params)
+        np.testing.assert_allclose(q_per_critic[:, i], _mean_field_by_hand(
+            own, np.asarray(obs), np.asarray(per_critic[i]), i)[:, 0], rtol=1e-4, atol=1e-5)
 
 
 def test_mean_field_soft_critic_reads_masacs_row_with_the_own_action_hidden():
@@ -418,3 +424,14 @@ def test_the_mean_field_critic_is_an_option_of_the_flat_critics_only():
     with pytest.raises(ValueError, match="at least 2"):
         common.flat_critic(algo_config("maddpg", critic_encoder="mean_field"),
                            EnvSpec(1, 4, 7), 1)
+    # summaries record the encoder in their layout, and the docs show it
+    from jaxauv import docs, summary
+    from jaxauv.config import budget
+
+    cfg = budget("smoke", algo="matd3")
+    cfg = dataclasses.replace(cfg, algo=dataclasses.replace(cfg.algo, critic_encoder="mean_field"))
+    layout = summary.layout_of(cfg)
+    assert layout["critic_encoder"] == "mean_field"
+    assert docs.layout_text(layout) == "shared actor, shared critic, critic on observations, " \
+        "mean-field critic"
+    assert summary.layout_of(budget("smoke", algo="dsbm"))["critic_encoder"] is None

@@ -151,11 +151,14 @@ class MeanFieldCritic(nn.Module):
     structure of DSBM's critic (Eq. 18-19) with uniform weights and no selected AUVs, offered to
     the critics that otherwise concatenate every agent.
 
-    ``__call__(x [..., N (D + A)]) -> [..., out]`` reads the same row as the concatenating
-    critic, in own-first order (:func:`own_first`): ``N`` observations then ``N`` actions, agent
+    ``__call__(x [..., N (D + A)]) -> [..., out]`` reads the row a shared concatenating
+    critic reads, in own-first order (:func:`own_first`; per-AUV mean-field critics read it in
+    that order too, :func:`own_first_rows`): ``N`` observations then ``N`` actions, agent
     ``i``'s first. The mean makes ``Q_i`` invariant to the order of the other agents and keeps
     its size independent of ``N``. A zeroed own action (MASAC's critics, which output one value
-    per own action) is a constant input.
+    per own action) is a constant input. With one critic per AUV (``share_critic=False``) each
+    has its own ``f``, as DSBM's ``feature_map="per_critic"``; ``f`` and the MLP are one
+    network for gradient clipping.
     """
 
     hidden: int
@@ -234,18 +237,19 @@ def critic_state_dim(spec: EnvSpec, critic_state: str) -> int:
 
 
 def critic_observations(obs: jax.Array, state: jax.Array | None, critic_state: str,
-                        shared: bool) -> jax.Array:
+                        own_slot_first: bool) -> jax.Array:
     """What critic ``i`` reads besides the actions (``AlgoConfig.critic_state``), ``[B, N, F]``.
 
     Args:
         obs: ``[B, N, D]``; state: ``[B, W]`` the world state (``None`` unless needed).
         critic_state: ``"observations"``: every AUV's observation, agent ``i``'s first and the
-            others in cyclic order when the critic is ``shared`` (:func:`own_first`), in index
-            order otherwise; ``"world"``: the world state; ``"own_world"``: ``[o_i, world]``.
+            others in cyclic order with ``own_slot_first`` (:func:`own_first`; see
+            :func:`own_first_rows`), in index order otherwise; ``"world"``: the world state;
+            ``"own_world"``: ``[o_i, world]``.
     """
     b, n, _ = obs.shape
     if critic_state == "observations":
-        if shared:
+        if own_slot_first:
             return own_first(obs).reshape(b, n, -1)
         return jnp.broadcast_to(obs.reshape(b, 1, -1), (b, n, obs.shape[1] * obs.shape[2]))
     if state is None:
@@ -270,18 +274,18 @@ def needs_world_state(critic_state: str, spec: EnvSpec) -> bool:
     return True
 
 
-def critic_actions(actions: jax.Array, shared: bool) -> jax.Array:
+def critic_actions(actions: jax.Array, own_slot_first: bool) -> jax.Array:
     """The joint action critic ``i`` reads, ``[B, N, N A]``: from ``actions [B, N, A]`` (every
     critic sees them) or ``[N, B, N, A]`` (critic ``i`` sees ``actions[i]``), agent ``i``'s
-    action first and the others in cyclic order for a ``shared`` critic, in index order
-    otherwise."""
+    action first and the others in cyclic order with ``own_slot_first`` (see
+    :func:`own_first_rows`), in index order otherwise."""
     if actions.ndim == 3:
         b, n, _ = actions.shape
-        if shared:
+        if own_slot_first:
             return own_first(actions).reshape(b, n, -1)
         return jnp.broadcast_to(actions.reshape(b, 1, -1), (b, n, n * actions.shape[-1]))
     n, b = actions.shape[:2]
-    if shared:  # out[b, i, j] = actions[i, b, (i + j) % N]
+    if own_slot_first:  # out[b, i, j] = actions[i, b, (i + j) % N]
         acts = jnp.moveaxis(actions[jnp.arange(n)[:, None], :, own_first_order(n)], 2, 0)
         return acts.reshape(b, n, -1)
     return jnp.moveaxis(actions, 0, 1).reshape(b, n, -1)

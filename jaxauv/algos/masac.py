@@ -125,7 +125,8 @@ def critic_inputs(obs: jax.Array, actions: jax.Array, own_first_order: bool = Fa
     Args:
         obs: ``[B, N, D]``; actions: one-hot ``[B, N, A]``.
         own_first_order: order row ``i``'s agents with ``i`` first, the others in cyclic order
-            (:func:`jaxauv.algos.common.own_first`), for a critic shared by every agent.
+            (:func:`jaxauv.algos.common.own_first`), for a critic shared by every agent or a
+            mean-field one (:func:`jaxauv.algos.common.own_first_rows`).
         state, critic_state: ``x`` (:func:`jaxauv.algos.common.critic_observations`): every
             observation (default), the world state ``state [B, W]`` or ``[o_i, state]``.
     Returns:
