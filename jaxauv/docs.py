@@ -135,6 +135,13 @@ def _link(cell: Mapping[str, Any], base: str) -> str:
     return f"[{cell['name']}]({base}{cell['name']}.json)"
 
 
+def _resumed(cell: Mapping[str, Any]) -> str:
+    """`` (resumed at chunk k of n)`` for a cell whose recorded process continued a run."""
+    if not cell.get("resumed_at_chunk"):
+        return ""
+    return f" (resumed at chunk {cell['resumed_at_chunk']} of {cell['chunks']})"
+
+
 def _provenance(cell: Mapping[str, Any], base: str) -> str:
     machine = cell.get("machine") or {}
     wall = cell.get("wall_seconds")
@@ -142,7 +149,7 @@ def _provenance(cell: Mapping[str, Any], base: str) -> str:
     parts = [f"`{cell.get('command')}`", f"commit {str(cell.get('commit'))[:12]}",
              f"{machine.get('cpu', '?')} ({machine.get('device_count', '?')} "
              f"{machine.get('platform', '?')} device(s))", str(cell.get("date")),
-             "wall " + ("?" if wall is None else f"{wall / 60:.1f} min"),
+             "wall " + ("?" if wall is None else f"{wall / 60:.1f} min") + _resumed(cell),
              "peak RSS " + ("?" if rss is None else f"{rss / 2**30:.1f} GiB")]
     return f"- {_link(cell, base)}: " + ", ".join(parts)
 

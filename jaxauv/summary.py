@@ -237,7 +237,9 @@ def learning_summaries(run_dir: str | Path, label: str = "", tuning: str | None 
     Read from the run's own files: ``config.json``, ``metrics.npz`` (the members' seeds, lr,
     tau and ``knob_*`` columns), ``evaluation.json`` (the trainer's final evaluation of the learned, scripted and
     random policies on the same keys) and ``provenance.json`` (command, commit, machine, date,
-    wall time, peak memory of the training process; ``None`` fields where it is missing).
+    wall time, peak memory of the training process; ``None`` fields where it is missing; a
+    resumed process adds ``resumed_at_chunk`` and ``chunks``: its wall time and memory cover
+    the chunks from there on).
     ``label`` is appended to the names (e.g. an ablation). ``tuning``: the name of the tuning
     cell whose selection the run retrained (:func:`jaxauv.tune.tune`), kept in the summary.
     """
@@ -272,6 +274,8 @@ def learning_summaries(run_dir: str | Path, label: str = "", tuning: str | None 
                 "config": config_of(cfg, configuration), "update": update_cost(cfg),
                 "eval_episodes": cfg.eval_envs,
                 "episode_length": cfg.episode_length,
+                **({"resumed_at_chunk": prov["resumed_at_chunk"], "chunks": prov["chunks"]}
+                   if prov.get("resumed_at_chunk") else {}),
                 **({} if tuning is None else {"tuning": tuning})}
         for prefix, name in (("", None), ("scripted_", "scripted"), ("random_", "random")):
             values = policy_values(seeds[members],

@@ -500,7 +500,8 @@ def run(cfg: TrainConfig, out: str | Path | None = None, resume: bool = False,
             evaluation[prefix + "return"] = episodes["return"].mean((1, 2))
     results = Results(cfg, members, metrics, evaluation, carry, seconds, compile_seconds)
     if out is not None and evaluation and writer:
-        write_results(results, out, wall_seconds=time.perf_counter() - started)
+        write_results(results, out, wall_seconds=time.perf_counter() - started,
+                      first_chunk=start)
     return results
 
 
@@ -538,11 +539,13 @@ def summary_table(results: Results) -> str:
     return "\n".join(lines)
 
 
-def write_results(results: Results, out: Path, wall_seconds: float | None = None) -> None:
+def write_results(results: Results, out: Path, wall_seconds: float | None = None,
+                  first_chunk: int = 0) -> None:
     """metrics.npz ([M, iterations] arrays + member columns), metrics.csv (long format),
     evaluation.json, summary.txt, timing.json, provenance.json (the command, commit, machine,
-    date, this process's wall time and peak memory: what :mod:`jaxauv.summary` records) and
-    learning_curve.png in ``out``."""
+    date, this process's wall time and peak memory: what :mod:`jaxauv.summary` records; with
+    ``first_chunk``, the chunk a resumed process started from, since its wall time covers
+    only the chunks from there) and learning_curve.png in ``out``."""
     from jaxauv import plots, summary
 
     mem, metrics = results.members, results.metrics
@@ -569,7 +572,8 @@ def write_results(results: Results, out: Path, wall_seconds: float | None = None
         "first_chunk_seconds_with_compile": results.compile_seconds,
         "transitions_per_member": results.config.total_steps * results.config.num_envs}))
     (out / "provenance.json").write_text(json.dumps(
-        summary.provenance(summary.command_line(), wall_seconds), indent=1))
+        {**summary.provenance(summary.command_line(), wall_seconds),
+         "resumed_at_chunk": first_chunk, "chunks": results.config.chunks}, indent=1))
     plots.learning_curves(metrics, mem, out / "learning_curve.png",
                           title=f"{results.config.algo.name} {results.config.scenario} "
                                 f"current={'on' if results.config.current else 'off'}")

@@ -103,6 +103,12 @@ def test_resume_is_bit_identical(smoke_run, tmp_path, monkeypatch):
         np.testing.assert_array_equal(a, b)
     for name in full.metrics:
         np.testing.assert_array_equal(full.metrics[name], resumed.metrics[name])
+    # the summary says that its wall time and memory are the resumed process's, from chunk 1
+    from jaxauv import docs, summary
+
+    cell = summary.learning_summaries(tmp_path)[0]
+    assert (cell["resumed_at_chunk"], cell["chunks"]) == (1, CFG.chunks)
+    assert f"(resumed at chunk 1 of {CFG.chunks})" in docs._provenance(cell, "")
 
 
 def test_chunk_consumes_its_carry(smoke_run):
