@@ -9,7 +9,9 @@ machine time spent (``make comparison``):
    (``experiments/cross_ablations.py``);
 4. ``current``: 4v2 and 12v4 with current, shaped reward, from the 4v2 selections;
 5. ``encoders``: the mean-field critic offered to every flat-critic baseline
-   (``<algo>-mean-field-encoder``), on 4v2 and 12v4.
+   (``<algo>-mean-field-encoder``), on 4v2 and 12v4;
+6. ``current_paper``: 4v2 and 12v4 with current under the paper's reward, the last cells of
+   the table.
 
 Each run is its own process, so its summary records the command that made it. A cell whose
 result exists is skipped, and one that was interrupted continues from its checkpoint, so the
@@ -18,7 +20,8 @@ of its checkpoints are released (:func:`jaxauv.checkpoint.release`; gigabytes fo
 cell): the runs can still be evaluated and plotted, not continued (``--keep-buffers``
 keeps them). Then ``make docs``.
 
-    python experiments/comparison.py [--stages tune 12v4 ablations current encoders]
+    python experiments/comparison.py [--stages tune 12v4 ablations current encoders
+        current_paper]
         [--algos dsbm ...] [--budget small] [--cpu-devices 2] [--dry-run]
 """
 
@@ -37,7 +40,7 @@ from jaxauv import checkpoint, summary
 from jaxauv.results import EXPERIENCE
 
 ALGORITHMS = ("dsbm", "maac", "matd3", "maddpg", "mappo", "maddpg_sac", "masac")
-STAGES = ("tune", "12v4", "ablations", "current", "encoders")
+STAGES = ("tune", "12v4", "ablations", "current", "encoders", "current_paper")
 REWARDS = ("shaped", "paper")
 #: the condition every algorithm is tuned in
 TUNED_ON = "4v2"
@@ -90,8 +93,9 @@ def runs_of(args: argparse.Namespace) -> list[Run]:
             runs += [ablation_run(args, scenario, ablation)
                      for scenario in (TUNED_ON, "12v4") for ablation in names
                      if ABLATIONS[ablation][0] in args.algos]
-        elif stage == "current":
-            runs += [tune_run(args, algo, scenario, True, "shaped")
+        elif stage in ("current", "current_paper"):
+            reward = "shaped" if stage == "current" else "paper"
+            runs += [tune_run(args, algo, scenario, True, reward)
                      for scenario in (TUNED_ON, "12v4") for algo in args.algos]
     return runs
 

@@ -288,10 +288,14 @@ def update_text(cell: Mapping[str, Any]) -> str:
     return "-" if not cost else f"{cost['critic_steps']} / {cost['samples']}"
 
 
-def comparison_section(pairs: Sequence[tuple[Mapping, Mapping]], base: str) -> list[str]:
+def comparison_section(pairs: Sequence[tuple[Mapping, Mapping]], base: str,
+                       compared: Sequence[str] = ()) -> list[str]:
     """One condition of the fair comparison: the tuned algorithms on the report seeds beside the
-    references, the ranking, then every grid's scores on the tuning seeds."""
+    references, the ranking, then every grid's scores on the tuning seeds. Algorithms of
+    ``compared`` without a report in this condition are named as not run."""
     first = pairs[0][1]
+    present = {r["algo"] for _, r in pairs}
+    missing = [LABELS.get(a, a) for a in compared if a not in present]
     header = ["policy", "accuracy %", r"\|d - 80 m\| (m)", "arrival step",
               "critic steps / samples per update", "layout", "selected configuration"]
     rows = [[LABELS.get(r["algo"], r["algo"]), interval(r["accuracy"], 100),
@@ -325,6 +329,9 @@ def comparison_section(pairs: Sequence[tuple[Mapping, Mapping]], base: str) -> l
     lines += _table(header, rows)
     lines += ["", f"Ranking by mean steady-state accuracy (%) on the report seeds, as measured: "
                   f"{ranked}. {RANKING_NOTE} {leads_text}."]
+    if missing:
+        lines += ["", f"Not run in this condition yet, so not ranked: {', '.join(missing)} "
+                      f"(`make comparison` runs the comparison's cells in order)."]
     if not tuned_elsewhere(pairs):
         lines += ["", "Tuning: every configuration's steady-state accuracy on the tuning seeds "
                       "(mean ± 95% t-interval), the selected one marked:", ""]
@@ -622,8 +629,10 @@ def comparison_page(cells: Sequence[Mapping[str, Any]]) -> str:
              "[training](training.md#tuning) for how to run it.", ""]
     if not groups:
         lines += ["No tuned comparison has been committed yet.", ""]
+    # every algorithm tuned anywhere belongs in every condition's table
+    compared = [a for a in LABELS if any(c["kind"] == "tuning" and c["algo"] == a for c in cells)]
     for pairs in groups.values():
-        lines += comparison_section(pairs, "../results/summary/")
+        lines += comparison_section(pairs, "../results/summary/", compared)
         lines += ablation_section(pairs, cells, "../results/summary/")
     for cell in sorted((c for c in cells if c["kind"] == "reward"), key=lambda c: c["name"]):
         lines += reward_section(cell, "../results/summary/")

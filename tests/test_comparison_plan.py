@@ -27,8 +27,9 @@ def _flag(command: list[str], name: str) -> str | None:
 def test_the_plan_tunes_first_and_retrains_each_algorithms_own_selection(tmp_path):
     runs = comparison.runs_of(_args(tmp_path))
     algos = len(comparison.ALGORITHMS)
-    # 2 rewards x 7 tunings, 2 x 7 on 12v4, every ablation on 2 scenarios, 2 x 7 with current
-    assert len(runs) == 2 * algos + 2 * algos + 2 * len(comparison.ABLATIONS) + 2 * algos
+    # 2 rewards x 7 tunings, 2 x 7 on 12v4, every ablation on 2 scenarios, 2 rewards x 2 x 7
+    # with current
+    assert len(runs) == 2 * algos + 2 * algos + 2 * len(comparison.ABLATIONS) + 4 * algos
     tunes = [c for c, _, _ in runs if "tune" in c and _flag(c, "--selected-from") is None]
     assert len(tunes) == 2 * algos and all(_flag(c, "--scenario") == "4v2" for c in tunes)
     assert [r[0] for r in runs].index(tunes[-1]) == len(tunes) - 1
@@ -40,14 +41,18 @@ def test_the_plan_tunes_first_and_retrains_each_algorithms_own_selection(tmp_pat
         algo = _flag(command, "--algo")
         assert Path(source).name == f"tuning_{algo}_4v2_current-off_{reward}_small.json"
         assert done.name.startswith(f"learning_{algo}_") and done.name.endswith("_tuned.json")
-    current = [c for c, _, _ in runs if _flag(c, "--current") == "on"]
-    assert len(current) == 2 * algos
-    assert all(_flag(c, "--precision") is None for c in current)  # shaped reward only
-    # the mean-field encoders of the flat critics come last, after the issue's table
-    encoders = [c for c, _, _ in runs if (_flag(c, "--only") or "").endswith("-mean-field-encoder")]
+    commands = [c for c, _, _ in runs]
+    current = [c for c in commands if _flag(c, "--current") == "on"]
+    shaped = [c for c in current if _flag(c, "--precision") is None]
+    paper = [c for c in current if _flag(c, "--precision") == "0"]
+    assert len(shaped) == len(paper) == 2 * algos
+    # the shaped cells with current, then the mean-field encoders of the flat critics (the
+    # ablations that explain the baselines' collapse), then the paper's reward with current
+    encoders = [c for c in commands if (_flag(c, "--only") or "").endswith("-mean-field-encoder")]
     assert len(encoders) == 2 * 4
-    assert [r[0] for r in runs[-len(encoders):]] == encoders
-    assert runs[-len(encoders) - 1][0] == current[-1]
+    first = commands.index(shaped[0])
+    assert commands[first:] == shaped + encoders + paper
+    assert {_flag(c, "--scenario") for c in paper} == {"4v2", "12v4"}
 
 
 def out_of(command: list[str]) -> Path:

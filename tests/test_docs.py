@@ -184,6 +184,9 @@ def test_comparison_ranks_tuned_reports_and_marks_the_selection():
     section = page[page.index("## 12v4"):]
     assert "as selected in 4v2, current off" in section and "MADDPG (20.0)" in section
     assert "| lr 0.003 |" in section and "tuning accuracy" not in section
+    # DSBM is tuned but has no 12v4 report: named there as not run, and only there
+    assert "Not run in this condition yet, so not ranked: DSBM (" in section
+    assert page.count("Not run in this condition") == 1
     with pytest.raises(ValueError, match="overlap"):
         summary.validate({**tunings[0], "report_seeds": [100]})
 
