@@ -71,7 +71,7 @@ gpu-wheels: $(STAMP)  ## the wheels bench-gpu needs beside a GPU image's own jax
 check-learning: $(STAMP)  ## every algorithm, SEEDS seeds, 4v2 and 12v4 with and without current, small budget; steady-state table vs scripted and random
 	$(PY) experiments/check_learning.py --seeds $(SEEDS)
 
-docs: $(STAMP)  ## regenerate docs/results.md, benchmarks.md, resilience.md and the README table from results/summary
+docs: $(STAMP)  ## regenerate docs/results.md, comparison.md, benchmarks.md, resilience.md, their figures and the README table from results/summary
 	$(PY) -m jaxauv.docs
 
 lint: $(STAMP)

@@ -2,8 +2,8 @@
 
 For each scenario, current mode and batch size: compile time (``lower().compile()``) apart from
 run time, run time the median of ``--repeats`` calls of ``--steps`` decision steps after a warm-up,
-each blocked with ``jax.block_until_ready``. Auto-reset is on (as in training and in the reference
-JaxMARL benchmark of ``shared/reference``) through :class:`jaxauv.VecEnv`, whose reset runs under a
+each blocked with ``jax.block_until_ready``. Auto-reset is on (as in training and in
+JaxMARL's own environment benchmarks) through :class:`jaxauv.VecEnv`, whose reset runs under a
 ``lax.cond`` only on steps where an episode ends. Observations and rewards are folded into a
 checksum so XLA cannot drop them. Prints a table; writes JSON.
 

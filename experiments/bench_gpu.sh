@@ -1,13 +1,13 @@
 #!/usr/bin/env bash
 # The GPU benchmark (experiments/bench_gpu.py: 12v4 env at 1k-16k envs, DSBM and MAPPO with 8
-# seeds; one table), prepared to run as it is on a lent one-GPU machine within 8 minutes, with
-# that machine's own Python and JAX. The packages it lacks travel as wheels in .whl/ (made here
-# by `make gpu-wheels`; the device tool's call names .whl in carry):
+# seeds; one table), run as it is on a one-GPU machine that has its own Python and JAX but no
+# network. The packages it lacks travel as wheels in .whl/ (`make gpu-wheels` builds them on a
+# machine with network; copy .whl/ along with the repository):
 #
 #     bash experiments/bench_gpu.sh [bench_gpu.py options]
 #
-# PYTHON picks the interpreter (default python3). Results go to $OUT when set (the device
-# tool's output folder), else results/bench/gpu.
+# PYTHON picks the interpreter (default python3). Results go to $OUT when set, else
+# results/bench/gpu.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PYTHON=${PYTHON:-python3}

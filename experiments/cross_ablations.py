@@ -54,7 +54,7 @@ ABLATIONS = {
     **{f"{algo}-mean-field-encoder": (algo, {"critic_encoder": "mean_field"})
        for algo in FLAT_CRITICS},
 }
-#: the ablations of the comparison's last stage, after the cells of the issue's table
+#: the ablations of the comparison's ``encoders`` stage (``experiments/comparison.py``)
 ENCODER_ABLATIONS = tuple(name for name in ABLATIONS if name.endswith("-mean-field-encoder"))
 
 

@@ -14,7 +14,7 @@ floating-point operations (XLA cost analysis) and rate, beside a float32 matmul 
 device: how far the step is from what the hardware does, and, from a profiler trace of a few
 updates, the time of the compiled update's operations by kind (``update_ops_ms``: matmuls,
 gathers and scatters, while-loops, copies, the other fusions). ``dsbm[per_critic]`` is DSBM with
-one feature map per critic (``AlgoConfig.feature_map``), the layout before the shared map;
+one feature map per critic (``AlgoConfig.feature_map="per_critic"``) instead of the shared one;
 ``mappo[observations]`` is MAPPO whose critic reads every observation instead of the world state
 (``critic_state="observations"``).
 An iteration costs ``update_every * (env + act + observe) + updates_per_iter * update``; the

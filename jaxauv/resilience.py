@@ -45,7 +45,7 @@ from jaxauv.hsarl import HSARLConfig, HSARLParams, HSARLWrapper
 from jaxauv.metrics import ARRIVAL_RADIUS, steady_state, t_interval
 from jaxauv.rollout import scripted_policy
 
-#: the issue's grid: link-loss probabilities and numbers of failed AUVs
+#: the resilience grid: link-loss probabilities and numbers of failed AUVs
 LINK_LOSSES = (0.0, 0.1, 0.3, 0.5)
 FAILURE_COUNTS = (0, 1, 2, 3)
 #: the scores of one setting (see the module docstring)

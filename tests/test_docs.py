@@ -16,6 +16,21 @@ def test_generated_pages_match_their_data():
     assert docs.stale() == []
 
 
+@pytest.mark.parametrize("command", ["TrainArgs", "TuneArgs", "EvaluateArgs", "SummariseArgs",
+                                     "PlotArgs"])
+def test_every_command_line_option_is_documented(command):
+    """Every option of the ``jaxauv`` commands is named in the README or a docs page."""
+    import dataclasses
+
+    from jaxauv import cli
+
+    pages = [docs.ROOT / "README.md", *sorted((docs.ROOT / "docs").glob("*.md"))]
+    text = "".join(page.read_text() for page in pages)
+    fields = dataclasses.fields(getattr(cli, command))
+    flags = [f"--{field.name.replace('_', '-')}" for field in fields if field.name != "run"]
+    assert [flag for flag in flags if flag not in text] == []
+
+
 def test_interval_matches_a_hand_computation():
     # [0.8, 0.9]: mean 0.85, sd 0.0707, se 0.05, t(0.975, 1) = 12.706 -> half 0.635
     assert docs.interval([0.8, 0.9], 100) == "85.0 ± 63.5"

@@ -169,10 +169,10 @@ def hashed_normals(key: jax.Array, shape: tuple[int, ...]) -> jnp.ndarray:
     """Standard normals that are a pure function of ``key``: two threefry words seed a counter-based
     hash, mapped to normals by :func:`uniform_bits_to_normal`.
 
-    Sensor noise needs hundreds of draws per step; threefry spends 20 rounds on each 32-bit word
-    and dominated the step time on CPU. Unlike XLA's RngBitGenerator keys, this stays identical
-    under ``vmap`` (batch-size invariant). The inverse CDF replaced Box-Muller because XLA's CPU
-    ``cos`` is scalar code, about 4x the cost of the vectorised ``erfinv`` polynomial here.
+    Sensor noise needs hundreds of draws per step, and threefry spends 20 rounds on each 32-bit
+    word. Unlike XLA's RngBitGenerator keys, this stays identical under ``vmap`` (batch-size
+    invariant). Normals come from the inverse CDF rather than Box-Muller: XLA's CPU ``cos`` is
+    scalar code, while the ``erfinv`` polynomial vectorises.
     """
     seed = jax.random.bits(key, (2,), jnp.uint32)
     count = int(np.prod(shape))
@@ -195,7 +195,7 @@ def _echo_measurements(key, rel_pos, rel_vel, distance, signal_excess, detected,
     grow as the echo weakens; a beamforming array resolves bearing far better, so it is taken as
     exact. Both errors therefore lie along the line of sight: two normals per echo.
     """
-    # 10^(-EM/20), written as an exp: XLA's CPU power function costs ~8x its exp
+    # 10^(-EM/20), written as an exp: XLA's CPU power function is far costlier than its exp
     scale = jnp.exp(-jnp.maximum(signal_excess, 0.0) * (np.log(10.0) / 20.0))
     noise = hashed_normals(key, (2, *signal_excess.shape)) * scale
     # The line of sight rel_pos / distance folded into one factor per pair: broadcasts over the

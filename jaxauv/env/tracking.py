@@ -39,7 +39,7 @@ def sample_attributes(key: jax.Array, params: EnvParams, n: int) -> VehicleAttri
     the power of a moving action the one that delivers that thrust at that speed through the
     propulsive efficiency, ``P = T v_max / eta`` (:func:`jaxauv.env.dynamics.propulsion_power`).
     """
-    keys = jax.random.split(key, 5)  # keys[2] (formerly the power draw) is unused
+    keys = jax.random.split(key, 5)  # keys[2] is unused; the others keep their own streams
     max_speed = _uniform(keys[0], params.max_speed_range, (n,))
     max_thrust = dynamics.terminal_thrust(max_speed, params)
     source_level = _uniform(keys[4], params.source_level_range, (n,))
