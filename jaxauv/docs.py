@@ -422,7 +422,7 @@ def _differences(cell: Mapping[str, Any], base: Mapping[str, Any]) -> list[float
             for a, b in zip(cell["accuracy"], base["accuracy"], strict=True)]
 
 
-def _paired(cell: Mapping[str, Any], base: Mapping[str, Any]) -> tuple[float, float]:
+def paired_difference(cell: Mapping[str, Any], base: Mapping[str, Any]) -> tuple[float, float]:
     """``(mean, half)`` of ``cell``'s accuracy minus ``base``'s, seed by seed, in points."""
     found = [d for d in _differences(cell, base) if d is not None]
     return t_interval(np.asarray(found, np.float64))
@@ -433,7 +433,7 @@ def leads(cell: Mapping[str, Any], other: Mapping[str, Any]) -> bool:
     per-seed difference where both ran the same seeds, else of each one's own mean (the
     intervals do not overlap)."""
     if cell["seeds"] == other["seeds"]:
-        mean, half = _paired(cell, other)
+        mean, half = paired_difference(cell, other)
         return bool(mean - half > 0)
     mean, half = t_interval(100 * _finite(cell["accuracy"]))
     other_mean, other_half = t_interval(100 * _finite(other["accuracy"]))
@@ -491,7 +491,7 @@ def gap_reading(found: Sequence[Mapping[str, Any]], tuned: Mapping[str, Mapping[
         base = ablation_base(cell)
         if base not in ("dsbm", GAP_BASE) and base in tuned \
                 and tuned[base]["seeds"] == cell["seeds"]:
-            change, change_half = _paired(cell, tuned[base])
+            change, change_half = paired_difference(cell, tuned[base])
             lines.append(f"- {algo_label(cell)} changes {LABELS[base]} by {change:+.1f} ± "
                          f"{change_half:.1f} points.")
     return lines
@@ -501,7 +501,7 @@ def _lead_reading(found: Sequence[Mapping[str, Any]], dsbm: Mapping[str, Any],
                   rival: Mapping[str, Any]) -> list[str]:
     """:func:`gap_reading`'s lines on DSBM's lead over :data:`GAP_BASE` (the tuned rows
     ``dsbm`` and ``rival``, on the same seeds)."""
-    lead, half = _paired(dsbm, rival)
+    lead, half = paired_difference(dsbm, rival)
     name = LABELS[GAP_BASE]
     if not lead - half > 0:
         return [f"- DSBM does not lead {name} (tuned) here beyond the interval, so the "
@@ -512,14 +512,14 @@ def _lead_reading(found: Sequence[Mapping[str, Any]], dsbm: Mapping[str, Any],
             continue
         label, base = algo_label(cell), ablation_base(cell)
         if base == "dsbm":
-            gap, gap_half = _paired(cell, rival)
-            change, change_half = _paired(cell, dsbm)
+            gap, gap_half = paired_difference(cell, rival)
+            change, change_half = paired_difference(cell, dsbm)
             zero = "includes" if abs(change) <= change_half else "excludes"
             lines.append(f"- {label} keeps {gap / lead:.0%} of that lead ({gap:.1f} ± "
                          f"{gap_half:.1f} points); its change to DSBM is {change:+.1f} ± "
                          f"{change_half:.1f} points (the interval {zero} 0).")
         elif base == GAP_BASE:
-            change, change_half = _paired(cell, rival)
+            change, change_half = paired_difference(cell, rival)
             effect = "closing" if change >= 0 else "widening"
             lines.append(f"- {label} changes {name} by {change:+.1f} ± {change_half:.1f} "
                          f"points, {effect} the gap by {abs(change) / lead:.0%} of the lead.")
@@ -626,7 +626,9 @@ def comparison_page(cells: Sequence[Mapping[str, Any]]) -> str:
              "critic, critic on every observation). Mean ± 95% Student-t interval over seeds. "
              "Critic steps / samples per update: critic optimiser steps and transitions drawn "
              "by one gradient update (MAPPO: one PPO update over its rollout). See "
-             "[training](training.md#tuning) for how to run it.", ""]
+             "[training](training.md#tuning) for how to run it, and "
+             "`notebooks/03_comparison.ipynb` for every seed and the paired difference of any "
+             "two algorithms.", ""]
     if not groups:
         lines += ["No tuned comparison has been committed yet.", ""]
     # every algorithm tuned anywhere belongs in every condition's table

@@ -335,3 +335,26 @@ def test_ranking_marks_only_the_differences_beyond_the_interval():
     assert not docs.leads(top, {**noisy, "seeds": [4, 5, 6, 7]})
     far = {**_cell("masac", [0.10, 0.12, 0.08, 0.10]), "seeds": [4, 5, 6, 7]}
     assert docs.leads(top, far) and not docs.leads(far, top)
+
+
+def test_comparison_notebook_reads_the_committed_summaries(tmp_path):
+    """``notebooks/03_comparison.ipynb`` runs on the committed summaries; its paired difference
+    of DSBM and MADDPG in the first condition is the one computed here from the raw JSON."""
+    from notebook_runner import ROOT, execute, outputs
+    from scipy import stats
+
+    book = execute("03_comparison.ipynb", tmp_path)
+    assert not outputs(book, "error")
+    text = "".join(o.get("text", "") for o in outputs(book, "stream"))
+    assert "4v2, current off, shaped reward, budget small: 7 tuned algorithms" in text
+    shown = [o for o in outputs(book, "display_data")]
+    assert sum("image/png" in o.data for o in shown) == 2
+    markdown = "".join(o.data.get("text/markdown", "") for o in shown)
+    rows = {}
+    for algo in ("dsbm", "maddpg"):
+        path = ROOT / "results" / "summary" / f"learning_{algo}_4v2_current-off_shaped_small_tuned.json"
+        rows[algo] = json.loads(path.read_text())
+    assert rows["dsbm"]["seeds"] == rows["maddpg"]["seeds"]
+    diff = 100 * (np.array(rows["dsbm"]["accuracy"]) - np.array(rows["maddpg"]["accuracy"]))
+    half = stats.t.ppf(0.975, diff.size - 1) * diff.std(ddof=1) / np.sqrt(diff.size)
+    assert f"{diff.mean():+.1f} ± {half:.1f}" in markdown

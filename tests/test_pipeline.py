@@ -3,16 +3,14 @@
 then both notebooks execute (``02_results`` on that report). The smoke trainer programs are the
 ones ``test_train`` compiled, loaded from the session's XLA cache (see ``conftest``)."""
 
-import os
 import shutil
 import subprocess
 import sys
 from pathlib import Path
 
-import nbformat
 import numpy as np
 import pytest
-from nbclient import NotebookClient
+from notebook_runner import execute, outputs
 from PIL import Image
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -120,38 +118,20 @@ def test_finished_sweeps_are_not_run_again(paper_out, tmp_path):
     assert command[command.index("--out") + 1] == str(copy / "runs" / "dsbm_4v2_current-off")
 
 
-def _execute(name: str, cwd: Path, env: dict[str, str] | None = None) -> nbformat.NotebookNode:
-    book = nbformat.read(ROOT / "notebooks" / name, as_version=4)
-    old = dict(os.environ)
-    os.environ.update(env or {})
-    try:
-        NotebookClient(book, timeout=600, kernel_name="python3",
-                       resources={"metadata": {"path": str(cwd)}}).execute()
-    finally:
-        os.environ.clear()
-        os.environ.update(old)
-    return book
-
-
-def _outputs(book: nbformat.NotebookNode, kind: str) -> list:
-    return [o for cell in book.cells if cell.cell_type == "code" for o in cell.outputs
-            if o.output_type == kind]
-
-
 def test_results_notebook_draws_every_figure(paper_out, tmp_path):
     out, _ = paper_out
-    book = _execute("02_results.ipynb", tmp_path, {"JAXAUV_RESULTS": str(out)})
-    images = [o for o in _outputs(book, "display_data")
+    book = execute("02_results.ipynb", tmp_path, {"JAXAUV_RESULTS": str(out)})
+    images = [o for o in outputs(book, "display_data")
               if "image/png" in o.data or "image/gif" in o.data]
     assert len(images) >= 3 + 4, "training curves, distributions, energy, 3D"
-    text = "".join(o.get("text", "") for o in _outputs(book, "stream"))
+    text = "".join(o.get("text", "") for o in outputs(book, "stream"))
     assert "1 finished sweeps" in text
 
 
 @pytest.mark.slow  # a tiny training run inside the notebook: `make test-all`
 def test_quickstart_notebook_runs(tmp_path):
-    book = _execute("01_quickstart.ipynb", tmp_path)
-    assert not _outputs(book, "error")
+    book = execute("01_quickstart.ipynb", tmp_path)
+    assert not outputs(book, "error")
     assert (tmp_path / "notebook_out" / "dsbm_episode.gif").stat().st_size > 1000
-    text = "".join(o.get("text", "") for o in _outputs(book, "stream"))
+    text = "".join(o.get("text", "") for o in outputs(book, "stream"))
     assert "detected to" in text and "mean" in text
