@@ -15,7 +15,10 @@ machine time spent (``make comparison``):
 
 Each run is its own process, so its summary records the command that made it. A cell whose
 result exists is skipped, and one that was interrupted continues from its checkpoint, so the
-whole comparison can be stopped and started again. When a cell finishes, the replay buffers
+whole comparison can be stopped and started again. Each run is printed with the time it should
+take: the median wall time of the finished cells of the same algorithm and scenario (tuning
+included for a tuning run; resumed cells, whose wall time covers only part of a run, left
+out). When a cell finishes, the replay buffers
 of its checkpoints are released (:func:`jaxauv.checkpoint.release`; gigabytes for an 8-seed 12v4
 cell): the runs can still be evaluated and plotted, not continued (``--keep-buffers``
 keeps them). Then ``make docs``.
@@ -28,10 +31,14 @@ keeps them). Then ``make docs``.
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import statistics
 import subprocess
 import sys
 import time
+from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 # scripts beside this one (their directory is on sys.path)
 from cross_ablations import ABLATIONS, ENCODER_ABLATIONS, trained_algo
@@ -45,8 +52,22 @@ REWARDS = ("shaped", "paper")
 #: the condition every algorithm is tuned in
 TUNED_ON = "4v2"
 
-#: a run: (its command, the summary whose presence means it is done, its run directories)
-Run = tuple[list[str], Path, list[Path]]
+
+
+@dataclasses.dataclass(frozen=True)
+class Run:
+    """One process of the comparison."""
+
+    command: list[str]
+    #: the summary whose presence means the run is done
+    done: Path
+    #: its run directories (their replay buffers are released when it finishes)
+    directories: list[Path]
+    #: the learner it trains, where and whether it tunes a grid first (for its time estimate)
+    algo: str
+    scenario: str
+    current: bool
+    tunes: bool
 
 
 def tune_run(args: argparse.Namespace, algo: str, scenario: str, current: bool,
@@ -60,12 +81,18 @@ def tune_run(args: argparse.Namespace, algo: str, scenario: str, current: bool,
                "--budget", args.budget, "--out", str(out), "--summary-dir", str(args.summary_dir),
                "--cpu-devices", str(args.cpu_devices), "--no-progress"]
     command += ["--precision", "0"] if reward == "paper" else []
-    if (scenario, current) != (TUNED_ON, False):
-        source = summary.condition_name(algo, TUNED_ON, False, reward, args.budget)
-        command += ["--selected-from", str(args.summary_dir / f"tuning_{source}.json")]
+    tunes = (scenario, current) == (TUNED_ON, False)
+    if not tunes:
+        source = args.summary_dir / f"tuning_{source_name(args, algo, reward)}.json"
+        command += ["--selected-from", str(source)]
     command += ["--resume"] if out.exists() else []
-    return command, args.summary_dir / f"learning_{name}_tuned.json", [out / "tuning",
-                                                                       out / "report"]
+    return Run(command, args.summary_dir / f"learning_{name}_tuned.json",
+               [out / "tuning", out / "report"], algo, scenario, current, tunes)
+
+
+def source_name(args: argparse.Namespace, algo: str, reward: str) -> str:
+    """The condition whose selection every other condition retrains."""
+    return summary.condition_name(algo, TUNED_ON, False, reward, args.budget)
 
 
 def ablation_run(args: argparse.Namespace, scenario: str, ablation: str) -> Run:
@@ -75,9 +102,10 @@ def ablation_run(args: argparse.Namespace, scenario: str, ablation: str) -> Run:
                "--tuned", str(args.summary_dir), "--only", ablation,
                "--out", str(args.runs / "ablations"), "--summary-dir", str(args.summary_dir),
                "--cpu-devices", str(args.cpu_devices)]
-    name = summary.condition_name(trained_algo(ablation), scenario, False, "shaped", args.budget)
-    return (command, args.summary_dir / f"learning_{name}_ablation-{ablation}.json",
-            [args.runs / "ablations" / f"{name}_{ablation}"])
+    algo = trained_algo(ablation)
+    name = summary.condition_name(algo, scenario, False, "shaped", args.budget)
+    return Run(command, args.summary_dir / f"learning_{name}_ablation-{ablation}.json",
+               [args.runs / "ablations" / f"{name}_{ablation}"], algo, scenario, False, False)
 
 
 def runs_of(args: argparse.Namespace) -> list[Run]:
@@ -100,6 +128,36 @@ def runs_of(args: argparse.Namespace) -> list[Run]:
     return runs
 
 
+def wall_times(cells: Sequence[Mapping[str, Any]]) -> dict[tuple, list[float]]:
+    """The wall seconds of finished cells: ``("learning", algo, scenario, current)`` and
+    ``("tuning", algo, scenario)`` -> every such cell's. Resumed cells are left out (their wall
+    time covers the resumed chunks only)."""
+    found: dict[tuple, list[float]] = {}
+    for cell in cells:
+        if cell.get("wall_seconds") is None or cell.get("resumed_at_chunk"):
+            continue
+        if cell["kind"] == "learning":
+            key = ("learning", cell["algo"], cell["scenario"], bool(cell["current"]))
+        elif cell["kind"] == "tuning":
+            key = ("tuning", cell["algo"], cell["scenario"])
+        else:
+            continue
+        found.setdefault(key, []).append(float(cell["wall_seconds"]))
+    return found
+
+
+def estimate_seconds(run: Run, walls: Mapping[tuple, list[float]]) -> float | None:
+    """How long ``run`` should take: the median wall time of the finished learning cells of its
+    algorithm and scenario (with its current, else with the other), plus that of its
+    algorithm's tuning cells there when it tunes; ``None`` where none has finished."""
+    learning = (walls.get(("learning", run.algo, run.scenario, run.current))
+                or walls.get(("learning", run.algo, run.scenario, not run.current)))
+    tuning = walls.get(("tuning", run.algo, run.scenario)) if run.tunes else []
+    if not learning or tuning is None:
+        return None
+    return statistics.median(learning) + (statistics.median(tuning) if tuning else 0.0)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--stages", nargs="+", default=list(STAGES), choices=STAGES)
@@ -114,18 +172,25 @@ def main() -> None:
     parser.add_argument("--dry-run", action="store_true", help="print the commands only")
     args = parser.parse_args()
     runs = runs_of(args)
-    todo = [(command, directories) for command, done, directories in runs if not done.exists()]
-    print(f"{len(runs) - len(todo)} of {len(runs)} runs already done; {len(todo)} to run")
+    todo = [run for run in runs if not run.done.exists()]
+    walls = wall_times(summary.load_all(args.summary_dir) if args.summary_dir.exists() else [])
+    estimates = [estimate_seconds(run, walls) for run in todo]
+    known = [e for e in estimates if e is not None]
+    unknown = len(estimates) - len(known)
+    print(f"{len(runs) - len(todo)} of {len(runs)} runs already done; {len(todo)} to run, "
+          f"about {sum(known) / 3600:.1f} h by the wall times of finished cells like them"
+          + (f" ({unknown} without an estimate)" if unknown else ""))
     start = time.perf_counter()
-    for k, (command, directories) in enumerate(todo, 1):
-        shown = " ".join(command).replace(str(Path(sys.executable).parent) + "/", "")
-        print(f"[{k}/{len(todo)}, {(time.perf_counter() - start) / 60:.0f} min] {shown}",
-              flush=True)
+    for k, (run, estimate) in enumerate(zip(todo, estimates, strict=True), 1):
+        shown = " ".join(run.command).replace(str(Path(sys.executable).parent) + "/", "")
+        expected = "?" if estimate is None else f"{estimate / 60:.0f}"
+        print(f"[{k}/{len(todo)}, {(time.perf_counter() - start) / 60:.0f} min, this one about "
+              f"{expected} min] {shown}", flush=True)
         if args.dry_run:
             continue
-        subprocess.run(command, check=True)
+        subprocess.run(run.command, check=True)
         if not args.keep_buffers:
-            freed = sum(release_buffers(d) for d in directories)
+            freed = sum(release_buffers(d) for d in run.directories)
             print(f"released {freed / 2**30:.1f} GiB of replay buffers", flush=True)
 
 

@@ -30,10 +30,13 @@ def test_the_plan_tunes_first_and_retrains_each_algorithms_own_selection(tmp_pat
     # 2 rewards x 7 tunings, 2 x 7 on 12v4, every ablation on 2 scenarios, 2 rewards x 2 x 7
     # with current
     assert len(runs) == 2 * algos + 2 * algos + 2 * len(comparison.ABLATIONS) + 4 * algos
-    tunes = [c for c, _, _ in runs if "tune" in c and _flag(c, "--selected-from") is None]
+    tunes = [r.command for r in runs if "tune" in r.command and
+             _flag(r.command, "--selected-from") is None]
     assert len(tunes) == 2 * algos and all(_flag(c, "--scenario") == "4v2" for c in tunes)
-    assert [r[0] for r in runs].index(tunes[-1]) == len(tunes) - 1
-    for command, done, _ in runs:
+    assert [r.command for r in runs].index(tunes[-1]) == len(tunes) - 1
+    assert [r.tunes for r in runs] == [True] * len(tunes) + [False] * (len(runs) - len(tunes))
+    for run in runs:
+        command, done = run.command, run.done
         source = _flag(command, "--selected-from")
         if source is None or "cross_ablations" in command[1]:
             continue
@@ -41,7 +44,7 @@ def test_the_plan_tunes_first_and_retrains_each_algorithms_own_selection(tmp_pat
         algo = _flag(command, "--algo")
         assert Path(source).name == f"tuning_{algo}_4v2_current-off_{reward}_small.json"
         assert done.name.startswith(f"learning_{algo}_") and done.name.endswith("_tuned.json")
-    commands = [c for c, _, _ in runs]
+    commands = [r.command for r in runs]
     current = [c for c in commands if _flag(c, "--current") == "on"]
     shaped = [c for c in current if _flag(c, "--precision") is None]
     paper = [c for c in current if _flag(c, "--precision") == "0"]
@@ -61,15 +64,16 @@ def out_of(command: list[str]) -> Path:
 
 def test_finished_runs_are_skipped_and_an_interrupted_one_resumes(tmp_path):
     args = _args(tmp_path, stages=["12v4"], algos=["maddpg"])
-    command, done, directories = comparison.runs_of(args)[0]
-    assert directories == [out_of(command) / "tuning", out_of(command) / "report"]
+    run = comparison.runs_of(args)[0]
+    command, done = run.command, run.done
+    assert run.directories == [out_of(command) / "tuning", out_of(command) / "report"]
     assert "--resume" not in command
     out = Path(_flag(command, "--out"))
     out.mkdir(parents=True)
-    assert "--resume" in comparison.runs_of(args)[0][0]
+    assert "--resume" in comparison.runs_of(args)[0].command
     done.parent.mkdir(parents=True)
     done.write_text("{}")
-    todo = [c for c, d, _ in comparison.runs_of(args) if not d.exists()]
+    todo = [r.command for r in comparison.runs_of(args) if not r.done.exists()]
     assert len(todo) == 1 and _flag(todo[0], "--precision") == "0"
 
 
@@ -77,11 +81,37 @@ def test_an_ablation_is_named_after_the_learner_it_trains_and_listed_with_its_so
     # maddpg-mean-field-critic starts from MADDPG's selection and trains DSBM's learner: its
     # summary is a dsbm cell, and it belongs to MADDPG's runs
     runs = comparison.runs_of(_args(tmp_path, stages=["ablations"], algos=["maddpg"]))
-    named = {_flag(c, "--only"): done.name for c, done, _ in runs
-             if _flag(c, "--scenario") == "4v2"}
+    named = {_flag(r.command, "--only"): r.done.name for r in runs
+             if _flag(r.command, "--scenario") == "4v2"}
+    learners = {_flag(r.command, "--only"): r.algo for r in runs}
+    assert learners["maddpg-mean-field-critic"] == "dsbm" and learners["maddpg-dsr"] == "maddpg"
     assert named["maddpg-mean-field-critic"] == (
         "learning_dsbm_4v2_current-off_shaped_small_ablation-maddpg-mean-field-critic.json")
     assert named["maddpg-dsr"].startswith("learning_maddpg_4v2_")
     assert "dsbm-no-dsa-dsr" not in named
     assert len(runs) == 2 * sum(source == "maddpg" and name not in comparison.ENCODER_ABLATIONS
                                 for name, (source, _) in comparison.ABLATIONS.items())
+
+
+def test_a_runs_estimate_is_the_median_wall_time_of_finished_cells_like_it(tmp_path):
+    def cell(kind, algo, scenario, current, wall, **extra):
+        return {"kind": kind, "algo": algo, "scenario": scenario, "current": current,
+                "wall_seconds": wall, **extra}
+
+    walls = comparison.wall_times([
+        cell("learning", "maddpg", "12v4", False, 600.0),
+        cell("learning", "maddpg", "12v4", False, 1000.0),
+        cell("learning", "maddpg", "12v4", False, 1200.0),
+        cell("learning", "maddpg", "12v4", False, 60.0, resumed_at_chunk=9),  # partial: out
+        cell("learning", "maddpg", "4v2", False, 300.0),
+        cell("tuning", "maddpg", "4v2", False, 500.0),
+        cell("reward", "scripted", "4v2", False, 9.0),
+    ])
+    plan = {(r.scenario, r.current, r.tunes): r for r in comparison.runs_of(
+        _args(tmp_path, algos=["maddpg"], stages=["tune", "12v4", "current"]))}
+    # 12v4 with current: no finished cell with current, so those without: median 1000 s
+    assert comparison.estimate_seconds(plan["12v4", True, False], walls) == 1000.0
+    assert comparison.estimate_seconds(plan["12v4", False, False], walls) == 1000.0
+    # a tuning run adds its tuning cell's wall time to its report's
+    assert comparison.estimate_seconds(plan["4v2", False, True], walls) == 800.0
+    assert comparison.estimate_seconds(plan["4v2", False, True], {}) is None
