@@ -18,10 +18,9 @@ result exists is skipped, and one that was interrupted continues from its checkp
 whole comparison can be stopped and started again. Each run is printed with the time it should
 take: the median wall time of the finished cells of the same algorithm and scenario (tuning
 included for a tuning run; resumed cells, whose wall time covers only part of a run, left
-out). When a cell finishes, the replay buffers
-of its checkpoints are released (:func:`jaxauv.checkpoint.release`; gigabytes for an 8-seed 12v4
-cell): the runs can still be evaluated and plotted, not continued (``--keep-buffers``
-keeps them). Then ``make docs``.
+out). When a cell finishes, the replay buffers of its checkpoints are released
+(:func:`jaxauv.checkpoint.release`; gigabytes for an 8-seed 12v4 cell): the runs can still be
+evaluated and plotted, not continued (``--keep-buffers`` keeps them). Then ``make docs``.
 
     python experiments/comparison.py [--stages tune 12v4 ablations current encoders
         current_paper]
@@ -51,7 +50,6 @@ STAGES = ("tune", "12v4", "ablations", "current", "encoders", "current_paper")
 REWARDS = ("shaped", "paper")
 #: the condition every algorithm is tuned in
 TUNED_ON = "4v2"
-
 
 
 @dataclasses.dataclass(frozen=True)
