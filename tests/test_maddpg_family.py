@@ -94,19 +94,22 @@ def test_centralised_critic_sees_every_agents_observation_and_action(tiny):
         # every critic Q_i, i != j included, reacts to agent j's action and observation
         assert bool(jnp.all(jnp.abs(ac.q(params, batch.obs, other_action) - q) > 1e-6))
         assert bool(jnp.all(jnp.abs(ac.q(params, other_obs, actions) - q) > 1e-6))
-    # critic-specific joint actions [N, B, N, A] agree with the shared form
-    np.testing.assert_allclose(ac.q(params, batch.obs, jnp.broadcast_to(actions, (3, 2, 3, 7))),
+    # critic-specific joint actions whose own and others' actions agree are the shared form
+    np.testing.assert_allclose(ac.q(params, batch.obs, common.OwnActions(actions, actions)),
                                q, rtol=1e-5, atol=1e-6)
 
 
-def test_policy_action_inputs_replace_only_the_own_action():
-    taken = jax.nn.one_hot(jnp.zeros((2, 3), jnp.int32), 7)
+@pytest.mark.parametrize("own_slot_first", [False, True])
+def test_policy_action_inputs_replace_only_the_own_action(own_slot_first):
+    taken = jax.nn.one_hot(jax.random.randint(jax.random.PRNGKey(0), (2, 3), 0, 7), 7)
     relaxed = jnp.full((2, 3, 7), 0.5)
-    joint = maddpg.policy_action_inputs(relaxed, taken)
-    assert joint.shape == (3, 2, 3, 7)
-    for i in range(3):
+    rows = np.asarray(common.critic_actions(maddpg.policy_action_inputs(relaxed, taken),
+                                            own_slot_first)).reshape(2, 3, 3, 7)
+    for i in range(3):  # critic i's row: slot j holds agent (i + j) % 3 own-first
         for j in range(3):
-            np.testing.assert_array_equal(joint[i, :, j], relaxed[:, j] if i == j else taken[:, j])
+            agent = (i + j) % 3 if own_slot_first else j
+            expected = relaxed[:, agent] if agent == i else taken[:, agent]
+            np.testing.assert_array_equal(rows[:, i, j], expected)
 
 
 # ------------------------------------------------------------------------------ MATD3
@@ -128,12 +131,13 @@ def test_smoothing_swaps_only_the_own_target_action_at_the_rate(tiny):
     actor = _constant_output(tiny("matd3")[2].actor,
                              jnp.broadcast_to(jnp.asarray([50.0] + [0.0] * 6), (3, 7)))
     obs = jax.random.normal(jax.random.PRNGKey(5), (4000, 3, 4))
-    smoothed = np.asarray(matd3.smoothed_target_actions(ac, actor, obs, jax.random.PRNGKey(6),
-                                                        0.3))
-    assert smoothed.shape == (3, 4000, 3, 7)  # [critic, sample, agent, action]
+    smoothed = matd3.smoothed_target_actions(ac, actor, obs, jax.random.PRNGKey(6), 0.3)
+    # [critic, sample, agent, action]: critic i's view of every agent's target action
+    joint = np.asarray(common.critic_actions(smoothed, False)).reshape(4000, 3, 3, 7)
+    joint = joint.transpose(1, 0, 2, 3)
     # every row is exactly one-hot: the critics are never queried off the actions they learn on
-    assert set(np.unique(smoothed)) == {0.0, 1.0} and np.all(smoothed.sum(-1) == 1.0)
-    chosen = smoothed.argmax(-1)  # [critic, sample, agent]
+    assert set(np.unique(joint)) == {0.0, 1.0} and np.all(joint.sum(-1) == 1.0)
+    chosen = joint.argmax(-1)  # [critic, sample, agent]
     own = chosen[np.arange(3), :, np.arange(3)]  # [critic, sample]: critic i's agent i
     # P(action != 0) = 0.3 * 6/7 (a random swap can draw action 0 again): binomial, 12000 draws
     assert abs(float(np.mean(own != 0)) - 0.3 * 6 / 7) < 0.015
@@ -268,14 +272,13 @@ def test_shared_critic_input_puts_the_own_agent_first_in_both_action_forms():
         order = [(i + j) % 3 for j in range(3)]
         np.testing.assert_array_equal(x[:, i, :12], obs[:, order].reshape(2, -1))
         np.testing.assert_array_equal(x[:, i, 12:], np.asarray(actions)[:, order].reshape(2, -1))
-    # critic-specific joint actions [N, B, N, A]: critic i reads actions[i], ordered for i
-    per_critic = maddpg.policy_action_inputs(jnp.full((2, 3, 7), 0.5), actions)
-    y = shared_input(per_critic)
+    # critic-specific joint actions: critic i reads its own relaxed action, then the others'
+    y = shared_input(maddpg.policy_action_inputs(jnp.full((2, 3, 7), 0.5), actions))
     for i in range(3):
-        order = [(i + j) % 3 for j in range(3)]
-        np.testing.assert_array_equal(y[:, i, 12:], np.asarray(per_critic[i])[:, order]
-                                      .reshape(2, -1))
+        order = [(i + j) % 3 for j in range(1, 3)]
         assert (y[:, i, 12:19] == 0.5).all(), "the own (relaxed) action in slot 0"
+        np.testing.assert_array_equal(y[:, i, 19:], np.asarray(actions)[:, order]
+                                      .reshape(2, -1))
 
 
 def test_critic_states_read_the_world_state_and_the_own_observation():
@@ -335,9 +338,8 @@ def test_straight_through_actor_step_moves_each_policy_toward_the_critics_best_a
     batch = _batch(64)
     pay = jax.nn.one_hot(3, 7)
 
-    def q_fn(obs, actions, world):  # actions [N(critic), B, N, A]: critic i pays a_i = 3
-        own = actions[jnp.arange(3), :, jnp.arange(3)]  # [N, B, A]
-        return jnp.einsum("nba,a->bn", own, pay)
+    def q_fn(obs, actions, world):  # critic i pays its own action a_i = 3
+        return jnp.einsum("bna,a->bn", actions.own, pay)
 
     params, opt = state.actor, state.actor_opt
     before = jax.nn.softmax(ac.logits(params, batch.obs))[..., 3].mean(0)
@@ -382,13 +384,15 @@ def test_mean_field_critic_reads_the_own_pair_and_the_mean_of_the_others(share_c
                                q[:, 0], rtol=1e-5, atol=1e-6)
     moved = np.asarray(ac.q(params, obs.at[:, 1].add(1.0), actions))
     assert np.all(np.abs(moved[:, 0] - q[:, 0]) > 1e-6)
-    # critic-specific joint actions [N, B, N, A]: critic i reads actions[i] only
-    per_critic = jax.nn.one_hot(jax.random.randint(jax.random.PRNGKey(9), (3, 4, 3), 0, 7), 7)
-    q_per_critic = np.asarray(ac.q(params, obs, per_critic))
+    # critic-specific joint actions: critic i reads its own action and the others' actions
+    own_actions = jax.nn.one_hot(jax.random.randint(jax.random.PRNGKey(9), (4, 3), 0, 7), 7)
+    q_per_critic = np.asarray(ac.q(params, obs, common.OwnActions(own_actions, actions)))
     for i in range(3):
         own = params if share_critic else jax.tree.map(lambda x, i=i: x[i], params)
+        seen = np.asarray(actions).copy()
+        seen[:, i] = own_actions[:, i]
         np.testing.assert_allclose(q_per_critic[:, i], _mean_field_by_hand(
-            own, np.asarray(obs), np.asarray(per_critic[i]), i)[:, 0], rtol=1e-4, atol=1e-5)
+            own, np.asarray(obs), seen, i)[:, 0], rtol=1e-4, atol=1e-5)
 
 
 def test_mean_field_soft_critic_reads_masacs_row_with_the_own_action_hidden():
@@ -435,3 +439,22 @@ def test_the_mean_field_critic_is_an_option_of_the_flat_critics_only():
     assert docs.layout_text(layout) == "shared actor, shared critic, critic on observations, " \
         "mean-field critic"
     assert summary.layout_of(budget("smoke", algo="dsbm"))["critic_encoder"] is None
+
+
+def test_shared_mean_field_soft_critics_of_every_agent_at_once_match_their_rows():
+    """MASAC's shared mean-field twins, evaluated for every agent at once
+    (:meth:`MeanFieldCritic.agents`), give the Q values of the rows with the own action hidden."""
+    from jaxauv.algos import masac
+
+    cfg = algo_config("masac", hidden=16, critic_encoder="mean_field", feature_dim=8)
+    net = common.flat_critic(cfg, SPEC, SPEC.num_actions)
+    batch = _batch(4)
+    actions = jax.nn.one_hot(batch.actions, 7)
+    x = masac.critic_inputs(batch.obs, actions, common.own_first_rows(cfg))
+    twins = common.init_stacked(net, jax.random.PRNGKey(3), 2, x[:, 0])
+    q = np.asarray(masac.twin_soft_q(cfg, net, twins, batch.obs, actions, None))
+    assert q.shape == (2, 4, 3, 7)
+    for twin in range(2):
+        params = jax.tree.map(lambda leaf, t=twin: leaf[t], twins)
+        np.testing.assert_allclose(q[twin], np.asarray(net.apply(params, x)), rtol=1e-4,
+                                   atol=1e-5)

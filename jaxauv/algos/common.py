@@ -159,6 +159,9 @@ class MeanFieldCritic(nn.Module):
     per own action) is a constant input. With one critic per AUV (``share_critic=False``) each
     has its own ``f``, as DSBM's ``feature_map="per_critic"``; ``f`` and the MLP are one
     network for gradient clipping.
+
+    :meth:`agents` computes the same ``Q_i`` of a shared critic for every agent at once, ``f``
+    once per agent instead of once per (critic, other agent) pair.
     """
 
     hidden: int
@@ -167,15 +170,26 @@ class MeanFieldCritic(nn.Module):
     obs_dim: int
     out: int
 
-    @nn.compact
+    def setup(self) -> None:
+        self.f = nn.Dense(self.feature_dim)
+        self.q = MLP((self.hidden, self.hidden), self.out)
+
     def __call__(self, x: jax.Array) -> jax.Array:
         n, d = self.num_agents, self.obs_dim
         obs = x[..., :n * d].reshape(*x.shape[:-1], n, d)
         actions = x[..., n * d:].reshape(*x.shape[:-1], n, -1)
         pairs = jnp.concatenate([obs, actions], -1)  # [..., N, D + A], own first
-        features = nn.relu(nn.Dense(self.feature_dim, name="f")(pairs[..., 1:, :]))
-        joint = jnp.concatenate([pairs[..., 0, :], jnp.mean(features, -2)], -1)
-        return MLP((self.hidden, self.hidden), self.out, name="q")(joint)
+        features = nn.relu(self.f(pairs[..., 1:, :]))
+        return self.q(jnp.concatenate([pairs[..., 0, :], jnp.mean(features, -2)], -1))
+
+    def agents(self, obs: jax.Array, own_actions: jax.Array, other_actions: jax.Array
+               ) -> jax.Array:
+        """Every agent's ``Q_i``: ``obs [..., N, D]``, ``own_actions``, ``other_actions``
+        ``[..., N, A]`` -> ``[..., N, out]``, ``Q_i`` reading ``(o_i, own_actions_i)`` and the
+        mean of ``f(o_k, other_actions_k)`` over ``k != i`` (as :class:`OwnActions`)."""
+        features = nn.relu(self.f(jnp.concatenate([obs, other_actions], -1)))  # [..., N, F]
+        others = (jnp.sum(features, -2, keepdims=True) - features) / (self.num_agents - 1)
+        return self.q(jnp.concatenate([obs, own_actions, others], -1))
 
 
 def flat_critic(cfg: Any, spec: EnvSpec, out: int) -> nn.Module:
@@ -194,6 +208,12 @@ def own_first_rows(cfg: Any) -> bool:
     """Whether the critics' rows put the own agent first (:func:`own_first`): for a critic
     shared by every agent, and for the mean field, which must know the own agent's slot."""
     return cfg.share_critic or cfg.critic_encoder == "mean_field"
+
+
+def factored_mean_field(cfg: Any) -> bool:
+    """Whether the critics are one shared :class:`MeanFieldCritic`, applied to every agent at
+    once by :meth:`MeanFieldCritic.agents` rather than row by row (the same ``Q``)."""
+    return cfg.share_critic and cfg.critic_encoder == "mean_field"
 
 
 def init_stacked(module: nn.Module, key: jax.Array, num: int, example: jax.Array) -> PyTree:
@@ -274,21 +294,34 @@ def needs_world_state(critic_state: str, spec: EnvSpec) -> bool:
     return True
 
 
-def critic_actions(actions: jax.Array, own_slot_first: bool) -> jax.Array:
+class OwnActions(NamedTuple):
+    """Joint actions that differ between critics in the own action only: critic ``i`` sees
+    ``own[..., i, :]`` as agent ``i``'s action and ``others[..., k, :]`` as every other agent
+    ``k``'s (``[B, N, A]`` each). The actor update's (the policy's relaxed sample as the own
+    action, the batch's for the others) and MATD3's smoothed target have this form."""
+
+    own: jax.Array
+    others: jax.Array
+
+
+def critic_actions(actions: jax.Array | OwnActions, own_slot_first: bool) -> jax.Array:
     """The joint action critic ``i`` reads, ``[B, N, N A]``: from ``actions [B, N, A]`` (every
-    critic sees them) or ``[N, B, N, A]`` (critic ``i`` sees ``actions[i]``), agent ``i``'s
-    action first and the others in cyclic order with ``own_slot_first`` (see
-    :func:`own_first_rows`), in index order otherwise."""
-    if actions.ndim == 3:
-        b, n, _ = actions.shape
+    critic sees them) or an :class:`OwnActions`, agent ``i``'s action first and the others in
+    cyclic order with ``own_slot_first`` (see :func:`own_first_rows`), in index order
+    otherwise."""
+    if isinstance(actions, OwnActions):
+        own, others = actions
+        b, n, _ = others.shape
         if own_slot_first:
-            return own_first(actions).reshape(b, n, -1)
-        return jnp.broadcast_to(actions.reshape(b, 1, -1), (b, n, n * actions.shape[-1]))
-    n, b = actions.shape[:2]
-    if own_slot_first:  # out[b, i, j] = actions[i, b, (i + j) % N]
-        acts = jnp.moveaxis(actions[jnp.arange(n)[:, None], :, own_first_order(n)], 2, 0)
-        return acts.reshape(b, n, -1)
-    return jnp.moveaxis(actions, 0, 1).reshape(b, n, -1)
+            rows = own_first(others).at[:, :, 0].set(own)
+        else:  # rows[b, i, k] = own[b, i] if k == i else others[b, k]
+            rows = jnp.where(jnp.eye(n, dtype=bool)[None, :, :, None], own[:, :, None],
+                             others[:, None])
+        return rows.reshape(b, n, -1)
+    b, n, _ = actions.shape
+    if own_slot_first:
+        return own_first(actions).reshape(b, n, -1)
+    return jnp.broadcast_to(actions.reshape(b, 1, -1), (b, n, n * actions.shape[-1]))
 
 
 # ------------------------------------------------------------------------------ replay buffer

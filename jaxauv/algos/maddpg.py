@@ -60,6 +60,7 @@ from jaxauv.algos.common import (
     Algorithm,
     EnvSpec,
     HParams,
+    OwnActions,
     PyTree,
     ReplayBuffer,
     Transition,
@@ -74,6 +75,7 @@ from jaxauv.algos.common import (
     critic_state_dim,
     example_transition,
     explore_actions,
+    factored_mean_field,
     flat_critic,
     gate_on_buffer,
     gumbel_softmax,
@@ -87,18 +89,17 @@ from jaxauv.algos.common import (
 )
 from jaxauv.config import AlgoConfig
 
-#: ``(critic params, obs [B, N, D], actions [B, N, A] or [N, B, N, A], world state [B, W] or
+#: ``(critic params, obs [B, N, D], actions [B, N, A] or OwnActions, world state [B, W] or
 #: None) -> Q [..., B, N]``
-QFunction = Callable[[PyTree, jax.Array, jax.Array, jax.Array | None], jax.Array]
+QFunction = Callable[[PyTree, jax.Array, jax.Array | OwnActions, jax.Array | None], jax.Array]
 
 
 # ------------------------------------------------------------------------------ inputs
-def policy_action_inputs(relaxed: jax.Array, taken: jax.Array) -> jax.Array:
-    """The joint actions each critic sees in the actor update: ``[N, B, N, A]`` where critic
-    ``i`` gets agent ``i``'s relaxed policy action (``relaxed [B, N, A]``) and the other agents'
-    actions from the batch (``taken [B, N, A]``, one-hot)."""
-    own = jnp.eye(relaxed.shape[-2], dtype=bool)[:, None, :, None]
-    return jnp.where(own, relaxed[None], taken[None])
+def policy_action_inputs(relaxed: jax.Array, taken: jax.Array) -> OwnActions:
+    """The joint actions each critic sees in the actor update: critic ``i`` gets agent
+    ``i``'s relaxed policy action (``relaxed [B, N, A]``) and the other agents' actions from
+    the batch (``taken [B, N, A]``, one-hot)."""
+    return OwnActions(own=relaxed, others=taken)
 
 
 def td_target(batch: Transition, q_next: jax.Array, gamma: float) -> jax.Array:
@@ -191,13 +192,17 @@ class ActorCritic:
         actor on every o_i)."""
         return apply_actors(self.actor_net, params, obs, self.cfg.share_actor)
 
-    def q(self, params: PyTree, obs: jax.Array, actions: jax.Array,
+    def q(self, params: PyTree, obs: jax.Array, actions: jax.Array | OwnActions,
           state: jax.Array | None = None) -> jax.Array:
         """``Q_i(x, a)`` of all critics: ``obs [B, N, D]`` with ``actions [B, N, A]`` seen by
-        every critic, or ``[N, B, N, A]`` where critic ``i`` sees ``actions[i]``; ``state
+        every critic, or an :class:`OwnActions` whose own action differs per critic; ``state
         [B, W]`` the world state (for ``critic_state`` other than ``"observations"``). Returns
-        ``[B, N]``: one network on critic ``i``'s input row (``share_critic``), or critic
+        ``[B, N]``: one network on critic ``i``'s input row (``share_critic``; a shared
+        mean-field critic on every agent at once, :meth:`MeanFieldCritic.agents`), or critic
         ``i``'s own (params stacked ``[N]``) on it."""
+        if factored_mean_field(self.cfg):
+            own, others = actions if isinstance(actions, OwnActions) else (actions, actions)
+            return self.critic_net.apply(params, obs, own, others, method="agents")[..., 0]
         own_first = own_first_rows(self.cfg)
         x = jnp.concatenate([critic_observations(obs, state, self.cfg.critic_state, own_first),
                              critic_actions(actions, own_first)], -1)  # [B, N, F]
@@ -244,13 +249,13 @@ class ActorCritic:
                                           grads, lr)
         return params, opt_state, loss, q
 
-    def actor_step(self, q_fn: Callable[[jax.Array, jax.Array, jax.Array | None], jax.Array],
+    def actor_step(self, q_fn: Callable[[jax.Array, OwnActions, jax.Array | None], jax.Array],
                    params: PyTree, opt_state: PyTree, batch: Transition, key: jax.Array,
                    lr: jax.Array, entropy_weight: jax.Array | None = None,
                    logit_reg: jax.Array | float | None = None
                    ) -> tuple[PyTree, PyTree, jax.Array, jax.Array]:
         """One Adam step on ``-sum_i E[Q_i(x, a_1..pi_i(o_i)..a_N)] + logit_reg mean(logits^2)``
-        ``[- sum_i entropy_weight_i E[H(pi_i(.|o_i))]]``. ``q_fn(obs, actions [N, B, N, A],
+        ``[- sum_i entropy_weight_i E[H(pi_i(.|o_i))]]``. ``q_fn(obs, actions (OwnActions),
         state) -> [B, N]`` closes over the critic parameters; ``entropy_weight [N]`` adds the
         entropy bonus (MADDPG-SAC); ``logit_reg`` defaults to ``cfg.logit_reg``. Returns
         ``(params, opt_state, loss, logits [B, N, A])`` with the logits before the step."""

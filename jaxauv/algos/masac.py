@@ -40,9 +40,11 @@ are traced :class:`HParams` leaves.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 
 import distrax
+import flax.linen as nn
 import jax
 import jax.numpy as jnp
 from flax import struct
@@ -63,6 +65,7 @@ from jaxauv.algos.common import (
     critic_observations,
     critic_state_dim,
     example_transition,
+    factored_mean_field,
     flat_critic,
     gate_on_buffer,
     init_actors,
@@ -142,6 +145,22 @@ def critic_inputs(obs: jax.Array, actions: jax.Array, own_first_order: bool = Fa
     return jnp.concatenate([x, others.reshape(b, n, -1)], -1)
 
 
+def twin_soft_q(cfg: AlgoConfig, critic_net: nn.Module, params: PyTree, obs: jax.Array,
+                actions: jax.Array, state: jax.Array | None) -> jax.Array:
+    """Twin critics of all agents at the others' one-hot ``actions [B, N, A]`` (``obs``,
+    ``state`` as in :func:`critic_inputs`): ``[2, B, N, A]``, one value per own action.
+    ``params`` are the twins stacked ``[2]`` (``share_critic``), else ``[N, 2]``."""
+    if factored_mean_field(cfg):  # every agent at once, the own action hidden (zeros)
+        hidden = jnp.zeros_like(actions)
+        return jax.vmap(lambda p: critic_net.apply(p, obs, hidden, actions,
+                                                   method="agents"))(params)
+    x = critic_inputs(obs, actions, own_first_rows(cfg), state, cfg.critic_state)
+    twin = jax.vmap(critic_net.apply, in_axes=(0, None))  # [2] params, x [B, F]
+    if cfg.share_critic:  # one twin pair for every agent: params [2]
+        return twin(params, x)
+    return jax.vmap(twin, in_axes=(0, 1), out_axes=2)(params, x)
+
+
 def soft_target(rewards: jax.Array, terminated: jax.Array, log_probs: jax.Array, q1: jax.Array,
                 q2: jax.Array, alpha: jax.Array, gamma: float) -> jax.Array:
     """Discrete soft Bellman target (Christodoulou 2019, Eq. 3 and 10 with twin critics).
@@ -208,15 +227,7 @@ def make_masac(cfg: AlgoConfig, spec: EnvSpec, total_steps: int) -> Algorithm:
     alpha_optimizer = make_optimizer(0.0)  # one scalar per agent: nothing to clip
     world_state = needs_world_state(cfg.critic_state, spec)
 
-    def inputs(obs, actions, state):
-        return critic_inputs(obs, actions, own_first_rows(cfg), state, cfg.critic_state)
-
-    def q_values(params: PyTree, x: jax.Array) -> jax.Array:
-        """Twin critics of all agents: ``x [B, N, F]`` -> ``[2, B, N, A]``."""
-        twin = jax.vmap(critic_net.apply, in_axes=(0, None))  # [2] params, x [B, F]
-        if cfg.share_critic:  # one twin pair for every agent: params [2]
-            return twin(params, x)
-        return jax.vmap(twin, in_axes=(0, 1), out_axes=2)(params, x)
+    q_values = functools.partial(twin_soft_q, cfg, critic_net)
 
     # ---------------------------------------------------------------------------- interface
     def init(key: jax.Array, hp: HParams) -> MASACState:
@@ -246,14 +257,13 @@ def make_masac(cfg: AlgoConfig, spec: EnvSpec, total_steps: int) -> Algorithm:
         alpha = jnp.exp(state.log_alpha)
         next_pi = policy.distribution(state.actor, batch.next_obs)
         next_others = jax.nn.one_hot(next_pi.sample(seed=key), a)  # a'_-i ~ pi_-i(o'_-i)
-        q1n, q2n = q_values(state.target_critic,
-                            inputs(batch.next_obs, next_others, batch.next_state))
+        q1n, q2n = q_values(state.target_critic, batch.next_obs, next_others, batch.next_state)
         y = jax.lax.stop_gradient(soft_target(batch.rewards, batch.terminated, next_pi.logits,
                                               q1n, q2n, alpha, cfg.gamma))
-        x = inputs(batch.obs, jax.nn.one_hot(batch.actions, a), batch.state)
+        taken_actions = jax.nn.one_hot(batch.actions, a)
 
         def loss_fn(params):
-            q = q_values(params, x)
+            q = q_values(params, batch.obs, taken_actions, batch.state)
             taken = jnp.take_along_axis(q, batch.actions[None, ..., None], -1)[..., 0]
             return jnp.sum(jnp.mean(jnp.square(taken - y[None]), axis=1)), taken
 
@@ -264,8 +274,7 @@ def make_masac(cfg: AlgoConfig, spec: EnvSpec, total_steps: int) -> Algorithm:
 
     def actor_step(state: MASACState, hp: HParams, batch: Transition):
         alpha = jnp.exp(state.log_alpha)
-        q = q_values(state.critic, inputs(batch.obs, jax.nn.one_hot(batch.actions, a),
-                                          batch.state))
+        q = q_values(state.critic, batch.obs, jax.nn.one_hot(batch.actions, a), batch.state)
         q_min = jnp.min(q, axis=0)  # [B, N, A]
 
         def loss_fn(params):

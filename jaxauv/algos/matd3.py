@@ -35,7 +35,15 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
-from jaxauv.algos.common import Algorithm, EnvSpec, HParams, PyTree, Transition, gate_on_buffer
+from jaxauv.algos.common import (
+    Algorithm,
+    EnvSpec,
+    HParams,
+    OwnActions,
+    PyTree,
+    Transition,
+    gate_on_buffer,
+)
 from jaxauv.algos.maddpg import ActorCritic, MADDPGState, policy_action_inputs, td_target
 from jaxauv.config import AlgoConfig
 
@@ -53,9 +61,9 @@ def smooth_one_hot(key: jax.Array, one_hot: jax.Array, probability: float | jax.
 
 
 def smoothed_target_actions(ac: ActorCritic, target_actor: PyTree, next_obs: jax.Array,
-                            key: jax.Array, probability: jax.Array | float) -> jax.Array:
-    """The joint target actions of every critic, ``[N, B, N, A]``: critic ``i`` sees the target
-    actors' one-hot Gumbel samples with agent ``i``'s own replaced by a uniformly random action
+                            key: jax.Array, probability: jax.Array | float) -> OwnActions:
+    """The joint target actions of every critic: critic ``i`` sees the target actors' one-hot
+    Gumbel samples ``[B, N, A]`` with agent ``i``'s own replaced by a uniformly random action
     with ``probability`` (the others' as sampled)."""
     k_sample, k_noise = jax.random.split(key)
     one_hot = jax.lax.stop_gradient(
@@ -63,14 +71,14 @@ def smoothed_target_actions(ac: ActorCritic, target_actor: PyTree, next_obs: jax
     return policy_action_inputs(smooth_one_hot(k_noise, one_hot, probability), one_hot)
 
 
-def twin_q(ac: ActorCritic, params: PyTree, obs: jax.Array, actions: jax.Array,
+def twin_q(ac: ActorCritic, params: PyTree, obs: jax.Array, actions: jax.Array | OwnActions,
            state: jax.Array | None = None) -> jax.Array:
     """Both twins' ``Q`` (params with a leading ``[2]``): ``[2, B, N]``."""
     return jax.vmap(ac.q, in_axes=(0, None, None, None))(params, obs, actions, state)
 
 
 def twin_target(ac: ActorCritic, target_critic: PyTree, batch: Transition,
-                next_actions: jax.Array) -> jax.Array:
+                next_actions: jax.Array | OwnActions) -> jax.Array:
     """Clipped double-Q target ``r + gamma (1 - terminated) min_j Q'_j(x', a')``: ``[B, N]``."""
     q_next = jnp.min(twin_q(ac, target_critic, batch.next_obs, next_actions, batch.next_state),
                      axis=0)
