@@ -77,7 +77,7 @@ def mappo_chunk(scenario: str, config: dict, updates: int):
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--scenarios", nargs="+", default=["4v2", "12v4"])
     parser.add_argument("--updates", type=int, default=4, help="PPO updates per timed run")
     parser.add_argument("--repeats", type=int, default=5)

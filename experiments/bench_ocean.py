@@ -118,7 +118,7 @@ def bench_solver(shape: tuple[int, int, int], batch: int, repeats: int, call_rep
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--quick", action="store_true",
                         help="fewer combinations (no 1024 batch, 64^3-class grid single only)")
     parser.add_argument("--json", metavar="OUT", help="write the results to this JSON file")

@@ -57,7 +57,7 @@ def bench(algo: str, scenario: str, seeds: int, budget_name: str, repeats: int =
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--budget", default="small")
     parser.add_argument("--scenarios", nargs="+", default=["4v2", "12v4"])
     parser.add_argument("--seeds", nargs="+", type=int, default=[8])

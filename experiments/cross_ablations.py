@@ -65,7 +65,7 @@ def trained_algo(ablation: str) -> str:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--scenario", default="4v2")
     parser.add_argument("--budget", default="small")
     parser.add_argument("--precision", type=float, default=None,

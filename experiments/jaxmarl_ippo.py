@@ -235,7 +235,7 @@ def main() -> None:
 
     from jaxauv import jaxmarl as auv_marl
 
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--scenario", default="4v2", choices=sorted(jaxauv.SCENARIOS))
     parser.add_argument("--current", default="off", choices=["off", "on", "analytic"])
     parser.add_argument("--timesteps", type=int, default=DEFAULT_CONFIG["TOTAL_TIMESTEPS"])

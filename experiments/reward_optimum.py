@@ -67,7 +67,7 @@ def measure(scenario: str, holds: list[float], seeds: list[int], episodes: int,
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--scenario", default="4v2")
     parser.add_argument("--holds", type=float, nargs="+", default=[60, 70, 80, 90, 100])
     parser.add_argument("--seeds", type=int, default=8)
