@@ -47,7 +47,6 @@ from jaxauv.results import EXPERIENCE
 
 ALGORITHMS = ("dsbm", "maac", "matd3", "maddpg", "mappo", "maddpg_sac", "masac")
 STAGES = ("tune", "12v4", "ablations", "current", "encoders", "current_paper")
-REWARDS = ("shaped", "paper")
 #: the condition every algorithm is tuned in
 TUNED_ON = "4v2"
 
@@ -113,7 +112,7 @@ def runs_of(args: argparse.Namespace) -> list[Run]:
         if stage in ("tune", "12v4"):
             scenario = TUNED_ON if stage == "tune" else "12v4"
             runs += [tune_run(args, algo, scenario, False, reward)
-                     for reward in REWARDS for algo in args.algos]
+                     for reward in summary.REWARDS for algo in args.algos]
         elif stage in ("ablations", "encoders"):
             names = [a for a in ABLATIONS if (a in ENCODER_ABLATIONS) == (stage == "encoders")]
             runs += [ablation_run(args, scenario, ablation)

@@ -613,6 +613,26 @@ def comparison_figures(cells: Sequence[Mapping[str, Any]], directory: Path) -> l
     return out
 
 
+def unrun_conditions(groups: Iterable[Sequence[tuple[Mapping, Mapping]]]) -> list[str]:
+    """A line naming the conditions of the comparison's table (``summary.COMPARISON_CONDITIONS``)
+    without a tuned report in any budget that has one, so that a missing section reads as not
+    run rather than left out."""
+    present: dict[str, set] = {}
+    for pairs in groups:
+        for _, report in pairs:
+            present.setdefault(report["budget"], set()).add(
+                (report["scenario"], bool(report["current"]), report["reward"]))
+    lines = []
+    for budget_name, seen in present.items():
+        missing = [condition({"scenario": s, "current": c, "reward": r, "budget": budget_name})
+                   for s, c, r in summary.COMPARISON_CONDITIONS if (s, c, r) not in seen]
+        if missing:
+            lines += [f"Conditions of the comparison with no cell committed yet, so without a "
+                      f"section: {'; '.join(missing)} (`make comparison` runs them in order).",
+                      ""]
+    return lines
+
+
 def comparison_page(cells: Sequence[Mapping[str, Any]]) -> str:
     groups = tuned_pairs(cells)
     lines = ["# The fair comparison", "", GENERATED, "",
@@ -631,6 +651,7 @@ def comparison_page(cells: Sequence[Mapping[str, Any]]) -> str:
              "two algorithms.", ""]
     if not groups:
         lines += ["No tuned comparison has been committed yet.", ""]
+    lines += unrun_conditions(groups.values())
     # every algorithm tuned anywhere belongs in every condition's table
     compared = [a for a in LABELS if any(c["kind"] == "tuning" and c["algo"] == a for c in cells)]
     for pairs in groups.values():

@@ -57,6 +57,12 @@ POLICY_FIELDS = ("seeds", "accuracy", "distance_error_m", "arrival_step")
 TUNING_FIELDS = ("grid", "scores", "selected", "tuning_seeds", "report_seeds")
 #: the reference policies every learning cell carries beside the learned one
 REFERENCES = ("scripted", "random")
+#: the rewards a cell is trained under: the shaped one and the paper's (``--precision 0``)
+REWARDS = ("shaped", "paper")
+#: the conditions of the fair comparison's table, ``(scenario, current, reward)``: 4v2 and
+#: 12v4, with and without current, under both rewards (``experiments/comparison.py`` runs them)
+COMPARISON_CONDITIONS = tuple((scenario, current, reward) for scenario in ("4v2", "12v4")
+                              for current in (False, True) for reward in REWARDS)
 
 
 # ------------------------------------------------------------------------------ provenance

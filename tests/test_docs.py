@@ -202,6 +202,10 @@ def test_comparison_ranks_tuned_reports_and_marks_the_selection():
     # DSBM is tuned but has no 12v4 report: named there as not run, and only there
     assert "Not run in this condition yet, so not ranked: DSBM (" in section
     assert page.count("Not run in this condition") == 1
+    # the table's conditions without any report are named once, the two reported ones are not
+    unrun = next(line for line in page.splitlines() if line.startswith("Conditions of"))
+    assert unrun.count("reward, budget small") == len(summary.COMPARISON_CONDITIONS) - 2
+    assert "4v2, current on, paper reward" in unrun and "current off, shaped" not in unrun
     with pytest.raises(ValueError, match="overlap"):
         summary.validate({**tunings[0], "report_seeds": [100]})
 
