@@ -88,10 +88,16 @@ def _grid(runs: list, plt, size: tuple[float, float] = (4.6, 3.4)):
 
 
 def training_curves(runs: list, path: str | Path, metric: str = "episode_return",
-                    ylabel: str = "episode return per AUV", reference: float | None = None) -> Path:
+                    ylabel: str = "episode return per AUV", reference: float | None = None,
+                    *, source: str | Path | None = None) -> Path:
     """Paper Fig. 2-3 (and Fig. 9 with ``metric="final_energy"``): ``metric`` against training
     episodes, one panel per (current, scenario), one line per algorithm: mean over seeds with a
-    shaded 95% t-interval. ``runs`` are :class:`jaxauv.results.Run` objects."""
+    shaded 95% t-interval. ``runs`` are :class:`jaxauv.results.Run` objects, read from the
+    folder ``source`` (named in the error when ``runs`` is empty)."""
+    if not runs:  # an empty figure grid would fail deep in matplotlib, far from the cause
+        where = f"in {source}" if source is not None else "(no folder named: pass source=)"
+        raise ValueError(f"training_curves got no runs: no finished run directory {where}; "
+                         "`make sweep` or `jaxauv train` writes one")
     plt = _pyplot()
     fig, panels = _grid(runs, plt)
     for run in sorted(runs, key=lambda r: list(ALGO_LABELS).index(r.config.algo.name)):

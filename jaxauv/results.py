@@ -107,3 +107,29 @@ def algorithm(run: Run):
 def member_state(tree: Any, member: int) -> Any:
     """Member ``member``'s slice of a member-stacked pytree (e.g. ``carry.algo``)."""
     return jax.tree.map(lambda x: x[member], tree)
+
+
+def run_directories(folder: str | Path) -> list[Path]:
+    """The run directories in ``folder``, sorted: ``folder`` itself if it is one, else those in
+    it (``runs/``, as ``make sweep`` and ``make train`` fill it) and those in its ``runs/`` (a
+    ``make paper`` results folder). Finished or not; none for a folder that does not exist."""
+    folder = Path(folder)
+    if (folder / "config.json").exists():
+        return [folder]
+    found = [*folder.glob("*/config.json"), *folder.glob("runs/*/config.json")]
+    return sorted(path.parent for path in found)
+
+
+def result_folders(start: str | Path = ".") -> list[Path]:
+    """The folders of run directories in a clone, absolute: its ``runs/`` and each ``make paper``
+    results folder (``results/paper/<budget>/``) that holds a run. ``start`` is the clone or a
+    folder directly in it (a notebook runs in ``notebooks/``): they are looked for in ``start``,
+    else in its parent; ``[]`` if neither holds any."""
+    start = Path(start).resolve()
+    for base in (start, start.parent):
+        folders = [base / "runs"] if run_directories(base / "runs") else []
+        folders += [paper for paper in sorted((base / "results" / "paper").glob("*"))
+                    if run_directories(paper / "runs")]
+        if folders:
+            return folders
+    return []
