@@ -482,6 +482,9 @@ class TrainConfig:
             (``EnvParams.start_distance_range``, 900-1100 m).
         reward_scale: rewards are multiplied by this before learning (keeps Q targets O(10)).
         eval_envs: environments of the greedy evaluation episode at the end of the run.
+        curve_envs: episodes of the learning curve's greedy evaluation after every chunk
+            (:mod:`jaxauv.curves`): the first ``curve_envs`` of the final evaluation's episodes,
+            so the scripted controller's level on them is known; 0 records no curve.
         hsarl: :class:`HierarchyConfig`: train under the HSARL hierarchy (off by default).
         num_currents: with ``current``, the number of distinct ocean realisations the
             ``num_envs`` training environments of a member share (``None``: one per environment;
@@ -507,6 +510,7 @@ class TrainConfig:
     start_distance: tuple[float, float] | None = None
     reward_scale: float = DEFAULT_REWARD_SCALE
     eval_envs: int = 16
+    curve_envs: int = 4
     num_currents: int | None = None
     hsarl: HierarchyConfig = dataclasses.field(default_factory=HierarchyConfig)
 
@@ -541,6 +545,10 @@ class TrainConfig:
                                         "update_every", "updates_per_iter", "chunks",
                                         "eval_envs"), integer=True)
         _positive("TrainConfig", self, ("reward_scale",), integer=False)
+        if not (isinstance(self.curve_envs, int) and not isinstance(self.curve_envs, bool)
+                and 0 <= self.curve_envs <= self.eval_envs):
+            _fail("TrainConfig", "curve_envs", self.curve_envs,
+                  f"must be an integer in [0, eval_envs={self.eval_envs}]")
         if self.num_currents is not None and (
                 not isinstance(self.num_currents, int) or isinstance(self.num_currents, bool)
                 or self.num_currents < 1 or self.num_envs % self.num_currents):

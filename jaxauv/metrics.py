@@ -7,7 +7,8 @@ summaries (:mod:`jaxauv.summary`) use the same functions.
 
 - tracking accuracy (paper Table 5): :func:`tracking_accuracy`, :func:`steady_state`,
   :func:`arrival_steps`, :func:`accuracy_after_arrival`;
-- convergence (Fig. 2-3): :func:`convergence`, :func:`steps_to_fraction`;
+- convergence (Fig. 2-3): :func:`convergence`, :func:`steps_to_fraction`; time to accuracy on a
+  learning curve: :func:`first_reached`;
 - intervals over seeds: :func:`t_interval`, :func:`format_interval`;
 - aggregates over seeds and tasks (Agarwal et al. 2021, "Deep RL at the Edge of the
   Statistical Precipice"): :func:`interquartile_mean`, :func:`stratified_bootstrap_ci`,
@@ -98,9 +99,10 @@ def steady_state(distance: np.ndarray, alive: np.ndarray, preset: float = 80.0,
                  ) -> dict[str, float]:
     """The steady-state scores of ``distance`` / ``alive`` ``[E, T, N]`` (live AUVs only):
     ``accuracy`` (:func:`tracking_accuracy` over steps ``[start, T)``, default ``T // 2``),
-    ``error`` (mean ``|d - preset|`` there, m), ``arrival`` (mean :func:`arrival_steps` of the
-    AUVs that arrive; NaN if none does), ``arrived_fraction`` (of AUV-episodes) and
-    ``final_distance`` (mean at the last step, m)."""
+    ``error`` (mean ``|d - preset|`` there, m), ``hold_accuracy`` (:func:`accuracy_after_arrival`:
+    the accuracy over each AUV's live steps from its own arrival on, so that arrival time does not
+    count), ``arrival`` (mean :func:`arrival_steps` of the AUVs that arrive; NaN if none does),
+    ``arrived_fraction`` (of AUV-episodes) and ``final_distance`` (mean at the last step, m)."""
     distance, alive = np.asarray(distance, np.float64), np.asarray(alive, bool)
     start = distance.shape[1] // 2 if start is None else start
     window = distance[:, start:][alive[:, start:]]
@@ -109,12 +111,42 @@ def steady_state(distance: np.ndarray, alive: np.ndarray, preset: float = 80.0,
     final = distance[:, -1][alive[:, -1]]
     return {"accuracy": tracking_accuracy(window, preset, tolerance),
             "error": float(np.mean(np.abs(window - preset))) if window.size else math.nan,
+            "hold_accuracy": accuracy_after_arrival(distance, alive, preset, tolerance),
             "arrival": float(arrived.mean()) if arrived.size else math.nan,
             "arrived_fraction": float(np.isfinite(arrival).mean()) if arrival.size else math.nan,
             "final_distance": float(final.mean()) if final.size else math.nan}
 
 
 # ------------------------------------------------------------------------------ convergence
+def first_reached(values: np.ndarray, threshold: float | np.ndarray,
+                  confirm: int = 1) -> np.ndarray:
+    """Per curve, the index of the first evaluation whose value reaches ``threshold`` and stays
+    at or above it for the next ``confirm`` evaluations (a single lucky evaluation does not
+    count). The last ``confirm`` evaluations have no such successors and never qualify.
+
+    Args:
+        values: ``[S, P]`` one curve per seed (``[P]`` for one), evaluated at ``P`` points; NaN
+            counts as not reached.
+        threshold: scalar or ``[S]`` (a per-seed reference level).
+        confirm: evaluations after the first that must also reach it.
+
+    Returns:
+        float ``[S]`` (``[]`` for one curve): the index, NaN where the curve never qualifies.
+    """
+    values = np.asarray(values, np.float64)
+    single = values.ndim == 1
+    values = np.atleast_2d(values)
+    threshold = np.broadcast_to(np.asarray(threshold, np.float64), values.shape[:1])
+    reached = values >= threshold[:, None]  # NaN compares False
+    points = values.shape[1] - confirm
+    held = np.ones((values.shape[0], max(points, 0)), bool)
+    for offset in range(confirm + 1):
+        held &= reached[:, offset:offset + max(points, 0)]
+    index = np.where(held.any(1), np.argmax(held, axis=1), np.nan) if points > 0 else \
+        np.full(values.shape[0], np.nan)
+    return index[0] if single else index
+
+
 def _per_seed_x(x: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
     return np.broadcast_to(np.asarray(x, np.float64), shape)
 

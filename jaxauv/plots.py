@@ -248,3 +248,63 @@ def comparison_bars(rows: list[tuple[str, np.ndarray]], references: dict[str, np
     fig.suptitle(title, fontsize=10)
     ax.legend(loc="lower left", bbox_to_anchor=(0.0, 1.0), ncol=3, fontsize=8, frameon=False)
     return _save(fig, path, plt, dpi=110)
+
+
+def accuracy_curves(series: dict[str, dict[str, np.ndarray]], path: str | Path,
+                    scripted: float | None = None, target: float | None = None,
+                    title: str = "") -> None:
+    """Window accuracy against transitions (left) and training wall seconds (right), one line
+    per entry of ``series`` (mean over members, shaded 95% t-interval; points where a member
+    has no value are left out of that member's mean).
+
+    Args:
+        series: ``{label: {"transitions": [P], "seconds": [P] (or absent: left panel only),
+            "accuracy": [M, P] (0-1)}}``.
+        path: the PNG to write.
+        scripted: the scripted controller's accuracy on the same episodes (0-1), drawn as a line.
+        target: the time-to-accuracy threshold (0-1), drawn dotted.
+        title: the figure's title.
+    """
+    if not series:
+        raise ValueError(f"accuracy_curves needs at least one curve to draw into {path}")
+    plt = _pyplot()
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    for label, data in series.items():
+        accuracy = 100 * np.atleast_2d(np.asarray(data["accuracy"], np.float64))
+        valid = np.isfinite(accuracy).all(0)
+        mean, half = mean_interval(accuracy[:, valid])
+        for ax, x in ((axes[0], data["transitions"]), (axes[1], data.get("seconds"))):
+            if x is None:
+                continue
+            x = np.asarray(x, np.float64)[valid]
+            line, = ax.plot(x, mean, marker=".", label=f"{label} (n={accuracy.shape[0]})")
+            ax.fill_between(x, mean - half, mean + half, alpha=0.2, color=line.get_color())
+    for ax, xlabel in ((axes[0], "transitions per member"),
+                       (axes[1], "training wall time (s, compile excluded)")):
+        if scripted is not None:
+            ax.axhline(100 * scripted, color="black", lw=1.0, label="scripted controller")
+        if target is not None:
+            ax.axhline(100 * target, color="black", ls=":", lw=1.0, label="time-to-accuracy level")
+        ax.set_xlabel(xlabel)
+        ax.set_ylabel("window accuracy (%)")
+        ax.set_ylim(-2, 102)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8, loc="lower right")
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def accuracy_curve(curve: Any, path: str | Path, title: str = "") -> None:
+    """:func:`accuracy_curves` of one run's :class:`jaxauv.curves.Curve`: its window and hold
+    accuracy, with the scripted controller's window accuracy on the same episodes."""
+    from jaxauv.curves import TARGET_FRACTION
+
+    base = {"transitions": curve.transitions, "seconds": curve.seconds}
+    series = {"window accuracy": {**base, "accuracy": curve.scores["accuracy"]},
+              "hold accuracy": {**base, "accuracy": curve.scores["hold_accuracy"]}}
+    scripted = float(np.nanmean(curve.scripted["accuracy"])) if curve.scripted else None
+    accuracy_curves(series, path, scripted,
+                    None if scripted is None else TARGET_FRACTION * scripted,
+                    title=f"{title}: greedy policy on {curve.episodes} episodes per member")

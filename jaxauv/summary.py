@@ -7,14 +7,20 @@ and the ``peak_rss_bytes`` of the process, the cell's coordinates (``algo``, ``s
 
 * ``learning``: ``seeds`` and, one value per seed, ``accuracy`` (steady-state tracking
   accuracy, 0-1), ``distance_error_m`` (mean ``|d - 80 m|`` over the steady-state window) and
-  ``arrival_step`` (mean first step within 100 m); ``scripted`` and ``random`` hold the same
-  fields for the reference policies on the same keys (:func:`learning_summary`).
+  ``arrival_step`` (mean first step within 100 m), where measured ``hold_accuracy`` (the
+  accuracy after each AUV's own arrival) and ``curve`` (the learning curve,
+  :func:`curve_values`); ``scripted`` and ``random`` hold the same fields for the reference
+  policies on the same keys (:func:`learning_summaries`).
 * ``resilience``: per (link loss, failed AUVs) setting, per-seed values of the learned policy
   and the scripted controller (:func:`resilience_summary`).
 * ``benchmark``: rows of measured throughputs, each value a list of repeats
   (:func:`benchmark_summary`).
 * ``tuning``: a grid of configurations, each with its per-seed scores on the tuning seeds, the
   selected one and the (disjoint) report seeds (:func:`tuning_summary`).
+* ``time_to_accuracy``: per seed, the transitions and training seconds at which the greedy
+  policy's learning curve first reaches 95% of the scripted controller's window accuracy on the
+  same episodes and holds it at the next point (``null``: never), with the curve and the recipe
+  (:func:`time_to_accuracy_summary`).
 * ``reward``: what each reward optimises: per (held distance, reward) row the per-seed return,
   accuracy and distance of a controller told to hold that distance
   (``experiments/reward_optimum.py``).
@@ -41,9 +47,10 @@ from typing import Any
 import numpy as np
 
 from jaxauv.config import BUDGETS, FLAT_CRITICS, TrainConfig, budget
+from jaxauv.curves import Curve
 
 #: the kinds of summary
-KINDS = ("learning", "resilience", "benchmark", "tuning", "reward")
+KINDS = ("learning", "resilience", "benchmark", "tuning", "reward", "time_to_accuracy")
 #: where summaries are committed, relative to the repository root
 SUMMARY_DIR = Path("results") / "summary"
 #: the fields every summary holds
@@ -53,6 +60,12 @@ COMMON_FIELDS = ("kind", "name", "command", "commit", "machine", "date", "wall_s
 COORDINATES = ("algo", "scenario", "current", "reward", "budget", "layout", "config")
 #: the per-seed values of one policy in a learning cell
 POLICY_FIELDS = ("seeds", "accuracy", "distance_error_m", "arrival_step")
+#: per-seed values a policy carries where its run measured them (cells written before the hold
+#: accuracy was recorded lack it): the accuracy after each AUV's own arrival
+OPTIONAL_POLICY_FIELDS = ("hold_accuracy",)
+#: what a time-to-accuracy summary holds besides its coordinates
+TIME_TO_ACCURACY_FIELDS = ("seeds", "fraction", "threshold", "transitions", "seconds",
+                           "curve", "recipe")
 #: what a tuning summary holds besides its coordinates
 TUNING_FIELDS = ("grid", "scores", "selected", "tuning_seeds", "report_seeds")
 #: the reference policies every learning cell carries beside the learned one
@@ -224,12 +237,14 @@ def _values(values: Sequence[float]) -> list[float | None]:
 
 
 def policy_values(seeds: Sequence[int], accuracy: Sequence[float],
-                  distance_error_m: Sequence[float], arrival_step: Sequence[float]
-                  ) -> dict[str, list]:
+                  distance_error_m: Sequence[float], arrival_step: Sequence[float],
+                  hold_accuracy: Sequence[float] | None = None) -> dict[str, list]:
     """One policy's per-seed values, checked to have one value per seed."""
     out = {"seeds": [int(s) for s in seeds], "accuracy": _values(accuracy),
            "distance_error_m": _values(distance_error_m), "arrival_step": _values(arrival_step)}
-    for name in POLICY_FIELDS[1:]:
+    if hold_accuracy is not None:
+        out["hold_accuracy"] = _values(hold_accuracy)
+    for name in [*POLICY_FIELDS[1:], *(f for f in OPTIONAL_POLICY_FIELDS if f in out)]:
         if len(out[name]) != len(out["seeds"]):
             raise ValueError(f"{name} has {len(out[name])} values for {len(out['seeds'])} seeds")
     return out
@@ -266,6 +281,7 @@ def learning_summaries(run_dir: str | Path, label: str = "", tuning: str | None 
     for member in range(len(seeds)):
         groups.setdefault(tuple(float(columns[k][member]) for k in columns), []).append(member)
     reward, budget_name = reward_of(cfg), budget_of(cfg)
+    curve = Curve.read(run_dir)
     out = []
     for values, members in groups.items():
         configuration = dict(zip(columns, values, strict=True))
@@ -284,16 +300,91 @@ def learning_summaries(run_dir: str | Path, label: str = "", tuning: str | None 
                    if prov.get("resumed_at_chunk") else {}),
                 **({} if tuning is None else {"tuning": tuning})}
         for prefix, name in (("", None), ("scripted_", "scripted"), ("random_", "random")):
+            hold = evaluation.get(prefix + "hold_accuracy")
             values = policy_values(seeds[members],
                                    [evaluation[prefix + "accuracy"][m] for m in members],
                                    [evaluation[prefix + "error"][m] for m in members],
-                                   [evaluation[prefix + "arrival"][m] for m in members])
+                                   [evaluation[prefix + "arrival"][m] for m in members],
+                                   None if hold is None else [hold[m] for m in members])
             if name is None:
                 cell.update(values)
             else:
                 cell[name] = values
+        if curve is not None and curve.scripted:
+            cell["curve"] = curve_values(curve, members)
         out.append(validate(cell))
     return out
+
+
+def curve_values(curve: Curve, members: Sequence[int]) -> dict[str, Any]:
+    """The learning curve of ``members`` as a summary records it: the points' ``transitions``,
+    ``updates`` and ``seconds`` (shared by the sweep), per seed the ``accuracy``,
+    ``hold_accuracy``, ``arrival_step`` and ``distance_error_m`` at every point, and the scripted
+    controller's ``scripted_accuracy`` on the curve's episodes."""
+    names = {"accuracy": "accuracy", "hold_accuracy": "hold_accuracy",
+             "arrival": "arrival_step", "error": "distance_error_m"}
+    return {"episodes": curve.episodes,
+            "transitions": [int(v) for v in curve.transitions],
+            "updates": [int(v) for v in curve.updates],
+            "seconds": _values(curve.seconds), "eval_seconds": _values(curve.eval_seconds),
+            "compile_seconds": _values([curve.compile_seconds])[0],
+            **{label: [_values(curve.scores[name][m]) for m in members]
+               for name, label in names.items()},
+            "scripted_accuracy": _values(curve.scripted["accuracy"][list(members)])}
+
+
+def recipe_of(cfg: TrainConfig) -> dict[str, Any]:
+    """The recipe fields that set a run's wall time per unit of learning: data
+    (``num_envs``, ``total_steps``, transitions), updates (``update_every``,
+    ``updates_per_iter``, their count, the update-to-data ratio) and their size
+    (``batch_size``, ``hidden``)."""
+    from jaxauv.curves import updates_done
+
+    transitions = cfg.total_steps * cfg.num_envs
+    updates = updates_done(cfg, cfg.num_iterations)
+    samples = update_cost(cfg)["samples"]
+    return {"num_envs": cfg.num_envs, "total_steps": cfg.total_steps,
+            "update_every": cfg.update_every, "updates_per_iter": cfg.updates_per_iter,
+            "batch_size": cfg.algo.batch_size, "hidden": cfg.algo.hidden,
+            "transitions": transitions, "updates": updates,
+            "update_to_data": round(updates * samples / transitions, 4)}
+
+
+def time_to_accuracy_summary(cell: Mapping[str, Any], recipe: Mapping[str, Any],
+                             fraction: float | None = None) -> dict[str, Any]:
+    """The ``time_to_accuracy`` summary of a learning cell with a ``curve``
+    (:func:`jaxauv.curves.time_to_accuracy`): per seed the threshold (``fraction`` of the
+    scripted controller's window accuracy on the curve's episodes) and the transitions and
+    training seconds where the greedy policy first reaches it and holds it at the next point
+    (``null``: never), with the curve and the ``recipe`` beside them (for a jaxauv run
+    :func:`recipe_of` its config; a peer's run describes its own).
+
+    ``cell`` needs the common fields and coordinates, ``name`` (``learning_...``; the summary
+    is named ``time_to_accuracy_...``), ``seeds``, ``accuracy``, ``scripted.accuracy``,
+    ``curve`` (:func:`curve_values`) and, where measured, ``hold_accuracy``."""
+    from jaxauv.curves import TARGET_FRACTION, time_to_accuracy
+
+    fraction = TARGET_FRACTION if fraction is None else fraction
+    curve = cell.get("curve")
+    if curve is None:
+        raise ValueError(f"learning cell {cell.get('name')!r} has no curve: it was recorded "
+                         f"with curve_envs=0 or before curves were recorded")
+    accuracy = np.asarray([[np.nan if v is None else v for v in row]
+                           for row in curve["accuracy"]], np.float64)
+    scripted = np.asarray([np.nan if v is None else v for v in curve["scripted_accuracy"]])
+    seconds = np.asarray([np.nan if v is None else v for v in curve["seconds"]])
+    reached = time_to_accuracy(accuracy, scripted, np.asarray(curve["transitions"], np.float64),
+                               seconds, fraction)
+    out = {**{k: cell[k] for k in (*COMMON_FIELDS, *COORDINATES)}, "kind": "time_to_accuracy",
+           "name": "time_to_accuracy" + cell["name"][len("learning"):],
+           "seeds": list(cell["seeds"]), "fraction": fraction,
+           "threshold": _values(reached["threshold"]),
+           "transitions": _values(reached["transitions"]), "seconds": _values(reached["seconds"]),
+           "final_accuracy": list(cell["accuracy"]),
+           "final_hold_accuracy": list(cell.get("hold_accuracy", [None] * len(cell["seeds"]))),
+           "scripted_accuracy": list(cell["scripted"]["accuracy"]),
+           "curve": curve, "recipe": dict(recipe)}
+    return validate(out)
 
 
 def tuning_summary(record: Mapping[str, Any], run_dir: str | Path) -> dict[str, Any]:
@@ -387,6 +478,8 @@ def validate(cell: Mapping[str, Any]) -> dict[str, Any]:
         missing += [] if "settings" in cell else ["settings"]
     if cell["kind"] == "benchmark":
         missing += [f for f in ("metric", "unit", "rows") if f not in cell]
+    if cell["kind"] == "time_to_accuracy":
+        missing += [f for f in (*COORDINATES, *TIME_TO_ACCURACY_FIELDS) if f not in cell]
     if cell["kind"] == "reward":
         missing += [f for f in ("scenario", "rewards", "rows") if f not in cell]
     if missing:

@@ -32,6 +32,7 @@ from jaxauv import distributed
 from jaxauv.algos import REGISTRY, Algorithm, EnvSpec, HParams, Transition
 from jaxauv.algos.common import hparams_of
 from jaxauv.config import SMOKE_NOTE, TrainConfig
+from jaxauv.curves import Curve, describe, score_episodes
 from jaxauv.env import LogWrapper, VecEnv, world_state, world_state_dim
 from jaxauv.env.observation import POSITION_SCALE
 from jaxauv.env.scenarios import make as make_env
@@ -44,8 +45,8 @@ from jaxauv.rollout import rollout, scripted_policy
 METRICS = ("env_steps", "episodes", "episode_return", "final_distance", "final_energy")
 #: the final evaluation's scores (``Results.evaluation`` keys) and their
 #: :func:`jaxauv.metrics.steady_state` names; ``return`` is added beside them
-EVALUATION_SCORES = {"distance": "final_distance", "accuracy": "accuracy", "error": "error",
-                     "arrival": "arrival"}
+EVALUATION_SCORES = {"distance": "final_distance", "accuracy": "accuracy",
+                     "hold_accuracy": "hold_accuracy", "error": "error", "arrival": "arrival"}
 
 
 class Carry(struct.PyTreeNode):
@@ -93,6 +94,12 @@ class Trainer(NamedTuple):
             liveness at every step, and its episode return (environment reward units,
             unscaled). :func:`run` scores them with :func:`jaxauv.metrics.steady_state` on the
             keys of :func:`jaxauv.metrics.evaluation_key`.
+        curve: ``(Carry, key) -> {"distance", "alive": [curve_envs, T, N]}``: the greedy
+            policy's episodes of the learning curve, the first ``curve_envs`` of
+            :attr:`evaluate`'s episodes for the same key (the same trajectories).
+        train_with_curve: ``(key, hp, eval_key) -> (Carry, metrics, curve)``: :attr:`train`
+            with :attr:`curve`'s episodes after every chunk (leaves ``[chunks, curve_envs, T,
+            N]``), all in one program.
         hparams: the config's :class:`HParams` (one member).
         member_axis: the name the functions expect for the sweep's member ``vmap`` axis
             (``jax.vmap(fn, axis_name=member_axis)``), or ``None`` if they run on their own.
@@ -102,6 +109,8 @@ class Trainer(NamedTuple):
     chunk: Any
     train: Any
     evaluate: Any
+    curve: Any
+    train_with_curve: Any
     hparams: HParams
     member_axis: str | None = None
 
@@ -244,7 +253,25 @@ def make_train(cfg: TrainConfig, member_axis: str | None = None) -> Trainer:
         return {"distance": record["distance"], "alive": record["alive"],
                 "return": record["reward"].sum(1)}
 
-    return Trainer(init, chunk, train, evaluate, hparams_of(cfg.algo), member_axis)
+    def curve(carry: Carry, key: jax.Array):
+        def greedy(k, obs, state):
+            return algo.act(carry.algo, obs[None], k, False, state.step)[0]
+
+        keys = jax.random.split(key, cfg.eval_envs)[:cfg.curve_envs]
+        record = jax.vmap(lambda k: rollout(base_env, params, greedy, k, cfg.episode_length))(keys)
+        return {"distance": record["distance"], "alive": record["alive"]}
+
+    def train_with_curve(key: jax.Array, hp: HParams, eval_key: jax.Array):
+        def chunk_and_curve(c, _):
+            c, metrics = chunk(c, hp)
+            return c, (metrics, curve(c, eval_key))
+
+        carry, (metrics, episodes) = jax.lax.scan(chunk_and_curve, init(key, hp), None,
+                                                  cfg.chunks)
+        return carry, jax.tree.map(lambda x: x.reshape(-1), metrics), episodes
+
+    return Trainer(init, chunk, train, evaluate, curve, train_with_curve, hparams_of(cfg.algo),
+                   member_axis)
 
 
 # ------------------------------------------------------------------------------ sweeps
@@ -311,6 +338,10 @@ class SweepFunctions(NamedTuple):
     init: Any  # (keys [M, 2], hp [M]) -> Carry
     chunk: Any  # (Carry, hp) -> (Carry, metrics {name: [M, iterations_per_chunk]}); donates Carry
     evaluate: Any  # (Carry, keys, policy [M]) -> {"distance", "alive": [M, E, T, N], "return"}
+    curve: Any  # (Carry, keys) -> {"distance", "alive": [M, curve_envs, T, N]}
+    #: ahead-of-time compiled ``chunk`` and ``curve`` (:func:`compiled_functions`), kept so that
+    #: later runs of the same config in this process reuse them
+    executables: dict
 
 
 def jit_sweep(trainer: Trainer, sharding: NamedSharding | None = None) -> SweepFunctions:
@@ -337,7 +368,8 @@ def jit_sweep(trainer: Trainer, sharding: NamedSharding | None = None) -> SweepF
     return SweepFunctions(trainer, sharding,
                           jax.jit(members(trainer.init), **kwargs),
                           jax.jit(members(trainer.chunk), donate_argnums=0, **kwargs),
-                          jax.jit(members(trainer.evaluate), **kwargs))
+                          jax.jit(members(trainer.evaluate), **kwargs),
+                          jax.jit(members(trainer.curve), **kwargs), {})
 
 
 @functools.lru_cache(maxsize=8)
@@ -349,6 +381,18 @@ def compiled_sweep(cfg: TrainConfig, shard: bool = True) -> SweepFunctions:
     return jit_sweep(make_train(cfg, MEMBER_AXIS), sharding)
 
 
+def compiled_functions(fns: SweepFunctions, carry: Any, hp: HParams, eval_keys: jax.Array,
+                       with_curve: bool) -> tuple[Any, Any]:
+    """``fns.chunk`` and ``fns.curve`` (``None`` without a curve) compiled ahead of time for
+    these shapes (``carry`` may be ``ShapeDtypeStruct`` leaves), so that their compile is timed
+    apart from the chunks; compiled once per :class:`SweepFunctions`."""
+    if "chunk" not in fns.executables:
+        fns.executables["chunk"] = fns.chunk.lower(carry, hp).compile()
+    if with_curve and "curve" not in fns.executables:
+        fns.executables["curve"] = fns.curve.lower(carry, eval_keys).compile()
+    return fns.executables["chunk"], fns.executables.get("curve") if with_curve else None
+
+
 # ------------------------------------------------------------------------------ runs
 @dataclasses.dataclass
 class Results:
@@ -358,14 +402,17 @@ class Results:
         config: the resolved config.
         members: the sweep members.
         metrics: ``{name: float32 [M, num_iterations]}``.
-        evaluation: ``{"distance", "return", "accuracy", "error", "arrival": [M]}`` of the
-            greedy policy (:attr:`Trainer.evaluate` episodes scored by
+        evaluation: ``{"distance", "return", "accuracy", "hold_accuracy", "error",
+            "arrival": [M]}`` of the greedy policy (:attr:`Trainer.evaluate` episodes scored by
             :func:`jaxauv.metrics.steady_state`: final distance m, return per AUV, steady-state
-            accuracy and mean ``|d - 80 m|`` over the second half, mean arrival step), the same
-            with prefixes ``random_`` and ``scripted_`` for the references on the same keys.
+            window accuracy over the second half, accuracy after each AUV's own arrival, mean
+            ``|d - 80 m|`` over the second half, mean arrival step), the same with prefixes
+            ``random_`` and ``scripted_`` for the references on the same keys.
         carry: the final :class:`Carry` (leaves ``[M, ...]``).
-        seconds: wall time of the training chunks (excluding the first chunk's compile).
-        compile_seconds: wall time of the first chunk (compile + run).
+        seconds: wall time of the training chunks (compile and curve evaluations excluded).
+        compile_seconds: wall time to compile the chunk and the curve's evaluation.
+        curve: the learning curve (:class:`jaxauv.curves.Curve`; ``None`` with
+            ``curve_envs=0``), its scripted level filled in when the run finished.
     """
 
     config: TrainConfig
@@ -375,6 +422,7 @@ class Results:
     carry: Any
     seconds: float
     compile_seconds: float
+    curve: Curve | None = None
 
 
 def check_resume(cfg: TrainConfig, out: Path) -> None:
@@ -402,15 +450,38 @@ def check_resume(cfg: TrainConfig, out: Path) -> None:
         raise ValueError(f"resume directory {out} holds a different config: {', '.join(fields)}")
 
 
+#: the checkpointed arrays of the learning curve, beside the per-iteration metrics
+#: (``[M, chunks]`` scores; ``[1, chunks]`` cumulative seconds)
+_CURVE_PREFIX = "curve_"
+
+
+def _curve_arrays(curve: Curve) -> dict[str, np.ndarray]:
+    return {**{_CURVE_PREFIX + name: v for name, v in curve.scores.items()},
+            _CURVE_PREFIX + "seconds": curve.seconds[None],
+            _CURVE_PREFIX + "eval_seconds": curve.eval_seconds[None]}
+
+
+def _restore_curve(curve: Curve, arrays: dict[str, np.ndarray]) -> None:
+    for name in curve.scores:
+        curve.scores[name] = np.asarray(arrays.pop(_CURVE_PREFIX + name), np.float64)
+    curve.seconds = np.asarray(arrays.pop(_CURVE_PREFIX + "seconds")[0], np.float64)
+    curve.eval_seconds = np.asarray(arrays.pop(_CURVE_PREFIX + "eval_seconds")[0], np.float64)
+
+
 def run(cfg: TrainConfig, out: str | Path | None = None, resume: bool = False,
         progress: bool = True, stop_after: int | None = None) -> Results:
     """Train all sweep members of ``cfg``, chunk by chunk.
 
+    The chunk function (and the curve's evaluation) are compiled first, timed apart; after
+    every chunk the greedy policy of every member plays the curve's ``curve_envs`` episodes
+    (:mod:`jaxauv.curves`), and the progress bar shows their mean window accuracy.
+
     Args:
         cfg: the config (validated first; a bad field raises ``ValueError`` before compiling).
-        out: run directory (config.json, checkpoints/, metrics, plots); ``None`` = in memory.
+        out: run directory (config.json, checkpoints/, metrics, curve, plots); ``None`` = in
+            memory.
         resume: continue from the latest checkpoint in ``out`` (its config must equal ``cfg``).
-        progress: show a tqdm bar (env-steps/s, latest mean return).
+        progress: show a tqdm bar (env-steps/s, latest mean return, curve accuracy).
         stop_after: stop after this many chunks (to simulate a killed run in tests).
     """
     from tqdm.auto import tqdm
@@ -431,26 +502,41 @@ def run(cfg: TrainConfig, out: str | Path | None = None, resume: bool = False,
     # restored checkpoint is committed, so mixing them would compile the chunk twice.
     place = fns.sharding or SingleDeviceSharding(jax.devices()[0])
     keys, hp = jax.device_put(jax.device_get((keys, hp)), place)  # host values: any process
+    # the keys of `jaxauv evaluate`: the trainer's scores are its numbers for the same number
+    # of episodes (one source: jaxauv.rollout.rollout); the curve plays the first of them
+    eval_keys = jax.device_put(np.stack([np.asarray(evaluation_key(int(s)))
+                                         for s in members.seed]), place)
     m, per_chunk = len(members), cfg.iterations_per_chunk
     # the carry's shapes without building it: a resumed run holds only the restored copy
     # (a sweep's replay buffers are most of its memory; two copies may not fit)
     template = jax.tree.map(lambda x: jax.ShapeDtypeStruct(x.shape, x.dtype, sharding=place),
                             jax.eval_shape(fns.init, keys, hp))
+    tick = time.perf_counter()
+    chunk_fn, curve_fn = compiled_functions(fns, template, hp, eval_keys, cfg.curve_envs > 0)
+    compile_seconds = time.perf_counter() - tick
     algo_names = set(jax.eval_shape(fns.chunk, template, hp)[1]) - set(METRICS)
     names = METRICS + tuple(sorted(algo_names))  # the trainer's, then the algorithm's
     metrics = {name: np.zeros((m, cfg.num_iterations), np.float32) for name in names}
+    curve = Curve.empty(cfg, m) if cfg.curve_envs else None
     writer = distributed.is_writer()  # process 0 writes the files; every process checkpoints
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
         if writer:
             (out / "config.json").write_text(json.dumps(cfg.to_dict(), indent=2))
-    restored = checkpoint.restore(out / "checkpoints", template, metrics) if resume else None
+    saved = {**metrics, **(_curve_arrays(curve) if curve else {})}
+    restored = checkpoint.restore(out / "checkpoints", template, saved) if resume else None
     if restored is None:
         carry, start = fns.init(keys, hp), 0
     else:
-        start, carry, metrics = restored
+        start, carry, saved = restored
         carry = jax.device_put(carry, place)
-    seconds = compile_seconds = 0.0
+        if curve is not None:
+            _restore_curve(curve, saved)
+        metrics = saved
+    env, params = env_for(cfg)
+    preset = float(env.env_params(params).best_track_distance)
+    seconds = 0.0 if curve is None or start == 0 else float(curve.seconds[start - 1])
+    eval_seconds = 0.0 if curve is None or start == 0 else float(curve.eval_seconds[start - 1])
     steps_per_chunk = per_chunk * cfg.update_every * cfg.num_envs * m
     bar = tqdm(total=cfg.chunks, initial=start, disable=not (progress and writer), unit="chunk",
                desc=f"{cfg.algo.name} {cfg.scenario}")
@@ -458,14 +544,11 @@ def run(cfg: TrainConfig, out: str | Path | None = None, resume: bool = False,
     warned = False
     for index in range(start, end):
         tick = time.perf_counter()
-        carry, chunk_metrics = fns.chunk(carry, hp)
+        carry, chunk_metrics = chunk_fn(carry, hp)
         # every member's metrics on the host (blocks); host work between chunks only
         chunk_metrics = distributed.host_values(chunk_metrics)
         elapsed = time.perf_counter() - tick
-        if index == start:
-            compile_seconds = elapsed
-        else:
-            seconds += elapsed
+        seconds += elapsed
         for name in names:
             metrics[name][:, index * per_chunk:(index + 1) * per_chunk] = chunk_metrics[name]
         broken = [name for name in names if not np.isfinite(chunk_metrics[name]).all()]
@@ -475,21 +558,24 @@ def run(cfg: TrainConfig, out: str | Path | None = None, resume: bool = False,
                                   for k in np.nonzero(~np.isfinite(chunk_metrics[name]))[0]})
             bar.write(f"WARNING: non-finite {', '.join(broken)} in chunk {index + 1} (members "
                       f"{members_hit}); the run continues but its results are suspect")
+        postfix = {"steps_s": f"{steps_per_chunk / elapsed:,.0f}",
+                   "ret": f"{chunk_metrics['episode_return'][:, -1].mean():.1f}",
+                   "dist": f"{chunk_metrics['final_distance'][:, -1].mean():.0f}m"}
+        if curve is not None:
+            tick = time.perf_counter()
+            episodes = distributed.host_values(curve_fn(carry, eval_keys))
+            eval_seconds += time.perf_counter() - tick
+            scores = score_episodes(episodes["distance"], episodes["alive"], preset)
+            curve.record(index, scores, seconds, eval_seconds)
+            postfix["acc"] = f"{100 * np.nanmean(scores['accuracy']):.0f}%"
         if out is not None:
-            checkpoint.save(out / "checkpoints", index + 1, carry, metrics)
-        bar.set_postfix(steps_s=f"{steps_per_chunk / elapsed:,.0f}",
-                        ret=f"{chunk_metrics['episode_return'][:, -1].mean():.1f}",
-                        dist=f"{chunk_metrics['final_distance'][:, -1].mean():.0f}m")
+            checkpoint.save(out / "checkpoints", index + 1, carry,
+                            {**metrics, **(_curve_arrays(curve) if curve else {})})
+        bar.set_postfix(postfix)
         bar.update(1)
     bar.close()
     evaluation: dict[str, np.ndarray] = {}
     if end == cfg.chunks:
-        # the keys of `jaxauv evaluate`: the trainer's scores are its numbers for the same
-        # number of episodes (one source: jaxauv.rollout.rollout)
-        eval_keys = jax.device_put(np.stack([np.asarray(evaluation_key(int(s)))
-                                             for s in members.seed]), place)
-        env, params = env_for(cfg)
-        preset = float(env.env_params(params).best_track_distance)
         for index, prefix in enumerate(("", "random_", "scripted_")):
             which = jax.device_put(np.full(m, index, np.int32), place)
             episodes = distributed.host_values(fns.evaluate(carry, eval_keys, which))
@@ -498,7 +584,13 @@ def run(cfg: TrainConfig, out: str | Path | None = None, resume: bool = False,
             for name, key in EVALUATION_SCORES.items():
                 evaluation[prefix + name] = np.asarray([s[key] for s in scores], np.float32)
             evaluation[prefix + "return"] = episodes["return"].mean((1, 2))
-    results = Results(cfg, members, metrics, evaluation, carry, seconds, compile_seconds)
+            if prefix == "scripted_" and curve is not None:  # its level on the curve's episodes
+                e = cfg.curve_envs
+                curve.scripted = score_episodes(episodes["distance"][:, :e],
+                                                episodes["alive"][:, :e], preset)
+    if curve is not None:
+        curve.compile_seconds = compile_seconds
+    results = Results(cfg, members, metrics, evaluation, carry, seconds, compile_seconds, curve)
     if out is not None and evaluation and writer:
         write_results(results, out, wall_seconds=time.perf_counter() - started,
                       first_chunk=start)
@@ -509,26 +601,29 @@ def run(cfg: TrainConfig, out: str | Path | None = None, resume: bool = False,
 def summary_table(results: Results) -> str:
     """Per-member final greedy evaluation, then the mean (95% t-interval over members) of the
     learned policy, the scripted controller and the random policy on the same keys: steady-state
-    tracking accuracy (second half of each episode, |d - 80 m| <= 5 m), mean |d - 80 m| there,
-    final distance, mean arrival step (first step within 100 m) and return per AUV."""
+    window accuracy (second half of each episode, |d - 80 m| <= 5 m), hold accuracy (the same
+    test on each AUV's steps after its own arrival), mean |d - 80 m| in the window, final
+    distance, mean arrival step (first step within 100 m) and return per AUV."""
     ev, mem = results.evaluation, results.members
     swept = [name for name, _ in results.config.sweep.knobs]
     lines = [f"{'member':>6} {'seed':>4} {'lr':>9} {'tau':>7} "
              + "".join(f"{name[:12]:>13}" for name in swept)
-             + f"{'accuracy %':>11} {'|d-80| m':>9} {'dist m':>8} {'arrival':>8} {'return':>9}"]
+             + f"{'accuracy %':>11} {'hold %':>7} {'|d-80| m':>9} {'dist m':>8} {'arrival':>8} "
+               f"{'return':>9}"]
     for k in range(len(mem)):
         knobs = "".join(f"{mem.knobs[name][k]:>13.4g}" for name in swept)
         lines.append(f"{k:>6} {mem.seed[k]:>4} {mem.lr[k]:>9.2e} {mem.tau[k]:>7.3f} {knobs}"
-                     f"{100 * ev['accuracy'][k]:>10.1f} {ev['error'][k]:>9.1f} "
-                     f"{ev['distance'][k]:>8.1f} {ev['arrival'][k]:>8.0f} {ev['return'][k]:>9.1f}")
+                     f"{100 * ev['accuracy'][k]:>10.1f} {100 * ev['hold_accuracy'][k]:>7.1f} "
+                     f"{ev['error'][k]:>9.1f} {ev['distance'][k]:>8.1f} {ev['arrival'][k]:>8.0f} "
+                     f"{ev['return'][k]:>9.1f}")
     lines.append("")
-    lines.append(f"{'policy':>9} {'accuracy %':>13} {'|d-80| m':>13} {'final dist m':>15} "
-                 f"{'arrival step':>13} {'return':>17}")
+    lines.append(f"{'policy':>9} {'accuracy %':>13} {'hold %':>13} {'|d-80| m':>13} "
+                 f"{'final dist m':>15} {'arrival step':>13} {'return':>17}")
     for label, prefix in (("learned", ""), ("scripted", "scripted_"), ("random", "random_")):
         cells = []
-        for name, scale, width in (("accuracy", 100.0, 13), ("error", 1.0, 13),
-                                   ("distance", 1.0, 15), ("arrival", 1.0, 13),
-                                   ("return", 1.0, 17)):
+        for name, scale, width in (("accuracy", 100.0, 13), ("hold_accuracy", 100.0, 13),
+                                   ("error", 1.0, 13), ("distance", 1.0, 15),
+                                   ("arrival", 1.0, 13), ("return", 1.0, 17)):
             values = np.asarray(ev[prefix + name], np.float64) * scale
             values = values[np.isfinite(values)]
             if values.size:
@@ -536,13 +631,16 @@ def summary_table(results: Results) -> str:
             else:  # e.g. no AUV ever arrived
                 cells.append(f"{'n/a':>{width}}")
         lines.append(f"{label:>9} " + " ".join(cells))
+    if results.curve is not None and results.curve.scripted:
+        lines += ["", describe(results.curve)]
     return "\n".join(lines)
 
 
 def write_results(results: Results, out: Path, wall_seconds: float | None = None,
                   first_chunk: int = 0) -> None:
     """metrics.npz ([M, iterations] arrays + member columns), metrics.csv (long format),
-    evaluation.json, summary.txt, timing.json, provenance.json (the command, commit, machine,
+    evaluation.json, summary.txt, timing.json, curve.json and accuracy_curve.png (with a
+    curve), provenance.json (the command, commit, machine,
     date, this process's wall time and peak memory: what :mod:`jaxauv.summary` records; with
     ``first_chunk``, the chunk a resumed process started from, since its wall time covers
     only the chunks from there) and learning_curve.png in ``out``."""
@@ -567,10 +665,14 @@ def write_results(results: Results, out: Path, wall_seconds: float | None = None
     (out / "evaluation.json").write_text(json.dumps(evaluation, indent=2))
     note = f"\n{SMOKE_NOTE}\n" if summary.budget_of(results.config) == "smoke" else ""
     (out / "summary.txt").write_text(summary_table(results) + "\n" + note)
-    (out / "timing.json").write_text(json.dumps({  # this process's chunks (a resume: the rest)
-        "train_seconds_after_first_chunk": results.seconds,
-        "first_chunk_seconds_with_compile": results.compile_seconds,
+    (out / "timing.json").write_text(json.dumps({  # a resume: the chunks of every process
+        "train_seconds": results.seconds,
+        "compile_seconds": results.compile_seconds,
         "transitions_per_member": results.config.total_steps * results.config.num_envs}))
+    if results.curve is not None:
+        results.curve.write(out)
+        plots.accuracy_curve(results.curve, out / "accuracy_curve.png",
+                             title=f"{results.config.algo.name} {results.config.scenario}")
     (out / "provenance.json").write_text(json.dumps(
         {**summary.provenance(summary.command_line(), wall_seconds),
          "resumed_at_chunk": first_chunk, "chunks": results.config.chunks}, indent=1))
