@@ -15,6 +15,8 @@ What JaxMARL expects, and what this adapter does:
 
 * ``reset(key)`` and ``step(key, state, actions)`` take no params: the :class:`EnvParams` are
   bound to the instance (``env.params``); :meth:`replace_params` returns an instance with others.
+  :func:`make` takes them as ``EnvParams`` or as a mapping of fields to change (what a
+  baseline's ``ENV_KWARGS`` in a config file can hold).
   The env is a static argument of JaxMARL's jitted methods, so each params value compiles once;
   to sweep params inside one program, vmap the core API (``jaxauv.make``) instead.
 * ``step`` is JaxMARL's own: ``step_env`` then its auto-reset on ``dones["__all__"]``.
@@ -41,7 +43,9 @@ it and says how to install it when it is needed.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
+from collections.abc import Mapping
 from typing import Any
 
 import jax
@@ -142,14 +146,29 @@ def wrap(env: Environment, params: Any, name: str | None = None):
     return adapter_class()(env, params, name)
 
 
-def make(scenario: str, current: bool | str = False, params: EnvParams | None = None,
-         **config):
+def params_with(params: EnvParams, changes: Mapping[str, Any]) -> EnvParams:
+    """``params`` with the fields in ``changes`` replaced, each value cast to the field's dtype
+    (so that a config file's ``5.0`` or ``1`` gives the same program as the float32 default)."""
+    fields = {f.name for f in dataclasses.fields(params)}
+    unknown = sorted(set(changes) - fields)
+    if unknown:
+        raise ValueError(f"unknown EnvParams field(s) {unknown}")
+    return params.replace(**{name: jnp.asarray(value, jnp.asarray(getattr(params, name)).dtype)
+                             for name, value in changes.items()})
+
+
+def make(scenario: str, current: bool | str = False,
+         params: EnvParams | Mapping[str, Any] | None = None, **config):
     """The scenario ``"4v2"``, ``"6v3"`` or ``"12v4"`` as a JaxMARL ``MultiAgentEnv``.
 
-    ``current`` and ``config`` as in :func:`jaxauv.make`; ``params`` replaces the scenario's
-    default :class:`EnvParams`.
+    ``current`` and ``config`` as in :func:`jaxauv.make`. ``params`` replaces the scenario's
+    default :class:`EnvParams`: an ``EnvParams``, or a mapping of the fields to change in the
+    default (:func:`params_with`), which a config file can hold, e.g. ``ENV_KWARGS: {current:
+    false, params: {w_precision: 5.0}}`` for a JaxMARL baseline.
     """
     env, default = make_core(scenario, current=current, **config)
+    if isinstance(params, Mapping):
+        params = params_with(default, params)
     return wrap(env, default if params is None else params, name=f"jaxauv_{scenario}")
 
 

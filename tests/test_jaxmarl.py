@@ -145,3 +145,23 @@ def test_ippo_trains_through_jaxmarl_log_wrapper():
     moved = jax.tree.map(lambda a, b: float(jnp.max(jnp.abs(a - b))),
                          out["runner_state"][0].params, start)
     assert max(jax.tree.leaves(moved)) > 1e-4  # the updates changed the policy
+
+
+def test_params_as_field_changes_build_the_trainers_reward():
+    """``params`` may be a mapping of EnvParams fields (what a baseline's ENV_KWARGS in a config
+    file can hold): the values take the fields' dtype, unknown fields are refused."""
+    import jaxmarl as jm
+
+    from jaxauv.config import PRECISION_WEIGHT
+
+    changes = {"w_precision": PRECISION_WEIGHT, "reshape_weight": 1}
+    env = auv_marl.make("4v2", params=changes)
+    assert float(env.params.w_precision) == PRECISION_WEIGHT
+    assert env.params.reshape_weight.dtype == jnp.float32
+    default = auv_marl.make("4v2")
+    assert float(default.params.w_precision) == 0.0  # the scenario's default: the paper's
+    auv_marl.register()
+    named = jm.make("jaxauv_4v2", current=False, params=changes)
+    assert float(named.params.w_precision) == PRECISION_WEIGHT
+    with pytest.raises(ValueError, match="unknown EnvParams field"):
+        auv_marl.make("4v2", params={"w_precison": 5.0})
