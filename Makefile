@@ -9,9 +9,13 @@ STAMP := $(VENV)/.installed
 ALGO ?= dsbm
 SCENARIO ?= 4v2
 CURRENT ?= off
-BUDGET ?= small
+# BUDGET: train and sweep default to `fast` (a third of `small`'s gradient-update work); tune,
+# comparison and paper to `small`, the budget of the committed comparison
+BUDGET ?=
+RUN_BUDGET = $(or $(BUDGET),fast)
+STUDY_BUDGET = $(or $(BUDGET),small)
 SEEDS ?= 8
-RUN_DIR ?= runs/$(ALGO)_$(SCENARIO)_current-$(CURRENT)_$(BUDGET)
+RUN_DIR ?= runs/$(ALGO)_$(SCENARIO)_current-$(CURRENT)_$(RUN_BUDGET)
 # CPU devices (one per core): `make sweep` shards its members over them, `make bench` its envs
 CORES ?= $(shell nproc 2>/dev/null || echo 1)
 
@@ -32,20 +36,20 @@ test-all: $(STAMP)  ## every test, including the slow end-to-end ones
 demo: $(STAMP)  ## random, pursuit and scripted 12v4 episodes with current; 3D PNGs, GIF, CSV in results/demo
 	$(PY) experiments/demo.py
 
-train: $(STAMP)  ## one seed of ALGO on SCENARIO (default: DSBM 4v2, small budget)
-	$(VENV)/bin/jaxauv train --algo $(ALGO) --scenario $(SCENARIO) --current $(CURRENT) --budget $(BUDGET) --seeds 1 --out $(RUN_DIR)_1seed
+train: $(STAMP)  ## one seed of ALGO on SCENARIO (default: DSBM 4v2, fast budget)
+	$(VENV)/bin/jaxauv train --algo $(ALGO) --scenario $(SCENARIO) --current $(CURRENT) --budget $(RUN_BUDGET) --seeds 1 --out $(RUN_DIR)_1seed
 
 sweep: $(STAMP)  ## SEEDS seeds in one vmapped program, members sharded over the CPU cores
-	$(VENV)/bin/jaxauv train --algo $(ALGO) --scenario $(SCENARIO) --current $(CURRENT) --budget $(BUDGET) --seeds $(SEEDS) --cpu-devices $(CORES) --out $(RUN_DIR)
+	$(VENV)/bin/jaxauv train --algo $(ALGO) --scenario $(SCENARIO) --current $(CURRENT) --budget $(RUN_BUDGET) --seeds $(SEEDS) --cpu-devices $(CORES) --out $(RUN_DIR)
 
 tune: $(STAMP)  ## tune ALGO on SCENARIO: its grid (jaxauv/data/tuning_grids.json) on held-out seeds, the selected config on 8 report seeds; PRECISION=0 for the paper's reward; FROM=<tuning summary> retrains its selection instead
-	$(VENV)/bin/jaxauv tune --algo $(ALGO) --scenario $(SCENARIO) --current $(CURRENT) --budget $(BUDGET) $(if $(PRECISION),--precision $(PRECISION)) $(if $(FROM),--selected-from $(FROM)) --cpu-devices $(CORES)
+	$(VENV)/bin/jaxauv tune --algo $(ALGO) --scenario $(SCENARIO) --current $(CURRENT) --budget $(STUDY_BUDGET) $(if $(PRECISION),--precision $(PRECISION)) $(if $(FROM),--selected-from $(FROM)) --cpu-devices $(CORES)
 
 comparison: $(STAMP)  ## every cell of the fair comparison, one run at a time (tune on 4v2; 12v4, cross-ablations, current, mean-field encoders, current under the paper's reward from the 4v2 selections; resumable); then make docs
-	$(PY) experiments/comparison.py --budget $(BUDGET) --cpu-devices $(CORES)
+	$(PY) experiments/comparison.py --budget $(STUDY_BUDGET) --cpu-devices $(CORES)
 
 paper: $(STAMP)  ## the paper's Sec. VI: all algorithms x scenarios x current + ablations, report in results/paper/BUDGET (resumable)
-	$(PY) experiments/paper.py --budget $(BUDGET) --seeds $(SEEDS)
+	$(PY) experiments/paper.py --budget $(STUDY_BUDGET) --seeds $(SEEDS)
 
 bench: $(STAMP)  ## environment, ocean-solver and JaxMARL-adapter throughput benchmarks (JSON in results/bench)
 	$(PY) experiments/bench_env.py --json results/bench/env.json

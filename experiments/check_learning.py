@@ -113,7 +113,7 @@ def main() -> None:
     parser.add_argument("--algos", nargs="+", default=list(ALGORITHMS), choices=ALGORITHMS)
     parser.add_argument("--scenarios", nargs="+", default=["4v2", "12v4"])
     parser.add_argument("--currents", nargs="+", default=["off", "on"], choices=("off", "on"))
-    parser.add_argument("--budget", default="small", choices=("smoke", "small", "paper"))
+    parser.add_argument("--budget", default="small", choices=("smoke", "fast", "small", "paper"))
     parser.add_argument("--workers", type=int, default=1,
                         help="sweeps run at once (each uses every core already)")
     parser.add_argument("--out", type=Path, default=None)

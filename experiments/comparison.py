@@ -159,7 +159,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--stages", nargs="+", default=list(STAGES), choices=STAGES)
     parser.add_argument("--algos", nargs="+", default=list(ALGORITHMS), choices=ALGORITHMS)
-    parser.add_argument("--budget", default="small", choices=("smoke", "small", "paper"))
+    parser.add_argument("--budget", default="small", choices=("smoke", "fast", "small", "paper"))
     parser.add_argument("--cpu-devices", type=int, default=1)
     parser.add_argument("--runs", type=Path, default=Path("runs"),
                         help="where the run directories go (tune/, ablations/)")

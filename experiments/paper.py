@@ -150,7 +150,7 @@ def run_job(out: Path, job: Job, budget: str, seeds: int, summary_dir: Path
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--budget", default="smoke", choices=("smoke", "small", "paper"))
+    parser.add_argument("--budget", default="smoke", choices=("smoke", "fast", "small", "paper"))
     parser.add_argument("--seeds", type=int, default=8)
     parser.add_argument("--out", type=Path, default=None)
     parser.add_argument("--scenarios", nargs="+", default=list(SCENARIOS), choices=SCENARIOS)

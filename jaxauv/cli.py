@@ -51,7 +51,7 @@ class TrainArgs:
     """independent seeds"""
     seed: int = 0
     """first seed number: the members train seeds SEED .. SEED + SEEDS - 1"""
-    budget: Literal["smoke", "small", "paper"] = "small"
+    budget: Literal["smoke", "fast", "small", "paper"] = "small"
     """smoke (seconds), small (96k transitions per seed, minutes on a CPU), paper (Table 2: 3M)"""
     out: Path | None = None
     """run directory (default runs/<algo>_<scenario>_current-<on|off>_<budget>)"""
@@ -114,6 +114,9 @@ class TrainArgs:
     """with current: ocean realisations a member's environments share (0: one per environment)"""
     total_steps: int | None = None
     """vectorised environment steps per member"""
+    curve_envs: int | None = None
+    """episodes of the learning curve's greedy evaluation after every chunk (0: no curve;
+    default 4)"""
     episode_length: int | None = None
     """decisions per episode"""
     batch_size: int | None = None
@@ -150,6 +153,7 @@ class TrainArgs:
         from jaxauv.config import HierarchyConfig, SweepConfig
 
         top = {k: v for k, v in (("num_envs", self.num_envs), ("total_steps", self.total_steps),
+                                 ("curve_envs", self.curve_envs),
                                  ("episode_length", self.episode_length),
                                  ("updates_per_iter", self.updates_per_iter),
                                  ("precision_weight", self.precision),
@@ -226,7 +230,7 @@ class TuneArgs:
     """4v2, 6v3 or 12v4"""
     current: Literal["on", "off"] = "off"
     """ocean current"""
-    budget: Literal["smoke", "small", "paper"] = "small"
+    budget: Literal["smoke", "fast", "small", "paper"] = "small"
     """training budget of every member"""
     precision: float | None = None
     """weight of the precision term (0 = the paper's reward; default: the budget's, 5)"""

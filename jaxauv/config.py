@@ -26,7 +26,7 @@ TEAM_REWARDS = ("mean", "sum")
 #: distance error (its sonar's, what every critic may see), or the action's outcome (ablation)
 BEST_AUV_RULES = ("previous", "measured", "outcome")
 FEATURE_MAPS = ("shared", "per_critic")  # DSBM: one f(o_k, a_k) of Eq. 19 for all critics, or one each
-BUDGETS = ("smoke", "small", "paper")
+BUDGETS = ("smoke", "fast", "small", "paper")
 CRITIC_SCOPES = ("all", "local")  # HSARL: every AUV, or those of the same local controller
 #: the off-policy algorithms: every option of one is an option of all (tests/test_symmetry.py)
 OFF_POLICY = tuple(name for name in ALGORITHMS if name not in ON_POLICY)
@@ -642,7 +642,13 @@ def budget(name: str, algo: str = "dsbm", **overrides: Any) -> TrainConfig:
     Budgets:
 
     * ``smoke``: seconds; for tests and a first look (tiny buffer, batch and 25-step episodes).
-    * ``small``: the default of ``make train`` / ``make sweep`` and of ``make check-learning``:
+    * ``fast``: the default of ``make train`` / ``make sweep``: ``small``'s recipe cut to
+      16 envs x 4,000 steps = 64,000 transitions per member and 2,000 updates of batch 128
+      (MAPPO: 40 rollouts of 100 steps), each transition replayed 4 times: a third of
+      ``small``'s gradient-update work (an update costs about its batch). The measured
+      trade-off (learning curves, time to accuracy, every recipe tried) is in
+      ``docs/time_to_accuracy.md``.
+    * ``small``: the default of ``make check-learning`` and of the fair comparison:
       16 envs x 6,000 steps = 96,000 transitions (160 episodes) per member, 3,000 updates of
       batch 256 (MAPPO: 60 rollouts of 100 steps). With current, a member's 16 environments
       share one ocean realisation per episode (``num_currents=1``).
@@ -662,12 +668,13 @@ def budget(name: str, algo: str = "dsbm", **overrides: Any) -> TrainConfig:
                           episode_length=25, num_envs=4, total_steps=100, update_every=5,
                           updates_per_iter=1, chunks=2, eval_envs=4, num_currents=1,
                           precision_weight=PRECISION_WEIGHT)
-    elif name == "small":
-        cfg = TrainConfig(algo=algo_config(algo, batch_size=256, buffer_size=100_000,
-                                           min_buffer=2_000, **learning),
-                          episode_length=600, num_envs=16, total_steps=6_000, update_every=2,
-                          updates_per_iter=1, chunks=10, eval_envs=16, num_currents=1,
-                          precision_weight=PRECISION_WEIGHT)
+    elif name in ("fast", "small"):
+        fast = name == "fast"
+        cfg = TrainConfig(algo=algo_config(algo, batch_size=128 if fast else 256,
+                                           buffer_size=100_000, min_buffer=2_000, **learning),
+                          episode_length=600, num_envs=16, total_steps=4_000 if fast else 6_000,
+                          update_every=2, updates_per_iter=1, chunks=10, eval_envs=16,
+                          num_currents=1, precision_weight=PRECISION_WEIGHT)
     else:
         cfg = TrainConfig(algo=algo_config(algo, batch_size=512, buffer_size=100_000,
                                            min_buffer=4_000, **learning),
@@ -685,4 +692,4 @@ PRECISION_WEIGHT = 5.0
 
 #: rollout length (vectorised steps per PPO update) of each budget for on-policy algorithms;
 #: each divides the budget's total_steps into a number of iterations its chunks divide
-ON_POLICY_ROLLOUT = {"smoke": 25, "small": 100, "paper": 2500}
+ON_POLICY_ROLLOUT = {"smoke": 25, "fast": 100, "small": 100, "paper": 2500}

@@ -45,7 +45,7 @@ ABLATION_LABELS = {
     **{f"{algo}-mean-field-encoder": f"{LABELS[algo]} with the mean-field encoder"
        for algo in FLAT_CRITICS},
 }
-BUDGET_ORDER = ("smoke", "small", "paper", "custom")
+BUDGET_ORDER = ("smoke", "fast", "small", "paper", "custom")
 
 
 # ------------------------------------------------------------------------------ cells

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+from collections.abc import Mapping
 from pathlib import Path
 
 from jaxauv.config import ON_POLICY_ROLLOUT, SweepConfig, TrainConfig, budget
@@ -46,7 +47,7 @@ class Recipe:
     points: int = 20
 
 
-#: the recipes measured; ``small`` is the ``small`` budget's own
+#: the recipes measured; ``small`` and ``fast`` are the budgets' own
 RECIPES: dict[str, Recipe] = {
     "small": Recipe(num_envs=16, total_steps=6_000, update_every=2),
     "updates-4": Recipe(num_envs=16, total_steps=6_000, update_every=4),
@@ -54,13 +55,18 @@ RECIPES: dict[str, Recipe] = {
     "envs-32": Recipe(num_envs=32, total_steps=3_000, update_every=2),
     "envs-64": Recipe(num_envs=64, total_steps=1_800, update_every=2),
     "envs-64-long": Recipe(num_envs=64, total_steps=2_400, update_every=2),
+    "batch-128": Recipe(num_envs=16, total_steps=6_000, update_every=2, batch_size=128),
+    "batch-64": Recipe(num_envs=16, total_steps=6_000, update_every=2, batch_size=64),
+    "fast": Recipe(num_envs=16, total_steps=4_000, update_every=2, batch_size=128),
+    "batch-64-short": Recipe(num_envs=16, total_steps=4_000, update_every=2, batch_size=64),
 }
 
 
 def config(name: str, algo: str, scenario: str, current: bool, seeds: int,
-           **overrides) -> TrainConfig:
+           selected: Mapping[str, float] | None = None, **overrides) -> TrainConfig:
     """The ``small`` budget of ``algo`` on ``scenario`` under recipe ``name``, ``seeds`` seeds;
-    ``overrides`` replace top-level fields last."""
+    ``selected``: hyperparameters (lr, tau, knobs) to use as the algorithm's own, e.g. a
+    tuning's selection (:func:`tuned_selection`); ``overrides`` replace top-level fields last."""
     if name not in RECIPES:
         raise ValueError(f"recipe {name!r} is unknown: choose one of {sorted(RECIPES)}")
     recipe = RECIPES[name]
@@ -73,6 +79,7 @@ def config(name: str, algo: str, scenario: str, current: bool, seeds: int,
         every = recipe.update_every
     algo_fields = {k: v for k, v in (("batch_size", recipe.batch_size),
                                      ("hidden", recipe.hidden)) if v is not None}
+    algo_fields.update(selected or {})
     iterations = recipe.total_steps // every
     chunks = max(c for c in range(1, recipe.points + 1) if iterations % c == 0)
     return dataclasses.replace(cfg, update_every=every, chunks=chunks,
@@ -80,19 +87,32 @@ def config(name: str, algo: str, scenario: str, current: bool, seeds: int,
                                **overrides).validate()
 
 
+def tuned_selection(algo: str, scenario: str = "4v2", current: bool = False,
+                    summary_dir: Path = Path("results/summary")) -> dict[str, float]:
+    """The configuration ``jaxauv tune`` selected for ``algo`` under the shaped reward at the
+    ``small`` budget (its tuning summary in ``summary_dir``)."""
+    from jaxauv.summary import cell_name
+
+    path = Path(summary_dir) / (cell_name("tuning", algo, scenario, current, "shaped", "small")
+                                + ".json")
+    if not path.exists():
+        raise ValueError(f"no tuning summary {path}: run `jaxauv tune --algo {algo} --scenario "
+                         f"{scenario}` first, or leave the selection out")
+    return dict(json.loads(path.read_text())["selected"])
+
+
 def run_and_summarise(cfg: TrainConfig, out: Path, label: str, summary_dir: Path) -> list[Path]:
-    """Train ``cfg`` into ``out`` (a finished run of the same config is read back; an
-    interrupted one resumes) and write its learning and time-to-accuracy summaries, named with
-    ``label``, into ``summary_dir``. Returns the paths written."""
+    """Train ``cfg`` into ``out`` without checkpoints (a finished run of the same config is
+    read back; an interrupted one starts again) and write its learning and time-to-accuracy
+    summaries, named with ``label``, into ``summary_dir``. Returns the paths written."""
     from jaxauv import summary, train
 
     out = Path(out)
     finished = (out / "evaluation.json").exists() and (out / "curve.json").exists()
     if finished:
         train.check_resume(cfg, out)
-    else:
-        resume = (out / "config.json").exists() and (out / "checkpoints").exists()
-        print(train.summary_table(train.run(cfg, out=out, resume=resume)), flush=True)
+    else:  # no checkpoints: a measurement, restarted if interrupted (saving costs seconds)
+        print(train.summary_table(train.run(cfg, out=out, checkpoints=False)), flush=True)
     paths = []
     for cell in summary.learning_summaries(out, label):
         paths.append(summary.write(cell, summary_dir))

@@ -87,10 +87,14 @@ def restore_carry(run: Run, policy_only: bool = False) -> Any:
     if policy_only:
         return checkpoint.restore_without(run.path / "checkpoints", template,
                                           [("carry", "algo", name) for name in EXPERIENCE])
-    shapes = jax.eval_shape(fns.chunk, template, hp)[1]
-    metrics = {name: np.zeros((len(run.members), run.config.num_iterations), np.float32)
-               for name in shapes}
-    restored = checkpoint.restore(run.path / "checkpoints", template, metrics)
+    names = tuple(jax.eval_shape(fns.chunk, template, hp)[1])
+    arrays = train.checkpointed_arrays(run.config, len(run.members), names)
+    try:
+        restored = checkpoint.restore(run.path / "checkpoints", template, arrays)
+    except ValueError:  # a run recorded without a learning curve
+        arrays = train.checkpointed_arrays(dataclasses.replace(run.config, curve_envs=0),
+                                           len(run.members), names)
+        restored = checkpoint.restore(run.path / "checkpoints", template, arrays)
     if restored is None:
         raise ValueError(f"{run.path} holds no checkpoint to restore")
     return restored[1]

@@ -342,12 +342,14 @@ def recipe_of(cfg: TrainConfig) -> dict[str, Any]:
 
     transitions = cfg.total_steps * cfg.num_envs
     updates = updates_done(cfg, cfg.num_iterations)
-    samples = update_cost(cfg)["samples"]
+    # on-policy: every transition is used once per epoch; off-policy: batches drawn / data
+    ratio = cfg.algo.ppo_epochs if cfg.algo.on_policy else \
+        updates * update_cost(cfg)["samples"] / transitions
     return {"num_envs": cfg.num_envs, "total_steps": cfg.total_steps,
             "update_every": cfg.update_every, "updates_per_iter": cfg.updates_per_iter,
             "batch_size": cfg.algo.batch_size, "hidden": cfg.algo.hidden,
             "transitions": transitions, "updates": updates,
-            "update_to_data": round(updates * samples / transitions, 4)}
+            "update_to_data": round(ratio, 4)}
 
 
 def time_to_accuracy_summary(cell: Mapping[str, Any], recipe: Mapping[str, Any],

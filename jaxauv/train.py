@@ -455,6 +455,15 @@ def check_resume(cfg: TrainConfig, out: Path) -> None:
 _CURVE_PREFIX = "curve_"
 
 
+def checkpointed_arrays(cfg: TrainConfig, members: int, names: tuple[str, ...]
+                        ) -> dict[str, np.ndarray]:
+    """Zeros shaped like the host arrays a checkpoint holds beside the carry: the per-iteration
+    metrics ``names`` (``[M, num_iterations]``) and, with a curve, its arrays (the template
+    :func:`jaxauv.checkpoint.restore` reads them into)."""
+    metrics = {name: np.zeros((members, cfg.num_iterations), np.float32) for name in names}
+    return {**metrics, **(_curve_arrays(Curve.empty(cfg, members)) if cfg.curve_envs else {})}
+
+
 def _curve_arrays(curve: Curve) -> dict[str, np.ndarray]:
     return {**{_CURVE_PREFIX + name: v for name, v in curve.scores.items()},
             _CURVE_PREFIX + "seconds": curve.seconds[None],
@@ -469,7 +478,8 @@ def _restore_curve(curve: Curve, arrays: dict[str, np.ndarray]) -> None:
 
 
 def run(cfg: TrainConfig, out: str | Path | None = None, resume: bool = False,
-        progress: bool = True, stop_after: int | None = None) -> Results:
+        progress: bool = True, stop_after: int | None = None,
+        checkpoints: bool = True) -> Results:
     """Train all sweep members of ``cfg``, chunk by chunk.
 
     The chunk function (and the curve's evaluation) are compiled first, timed apart; after
@@ -483,6 +493,9 @@ def run(cfg: TrainConfig, out: str | Path | None = None, resume: bool = False,
         resume: continue from the latest checkpoint in ``out`` (its config must equal ``cfg``).
         progress: show a tqdm bar (env-steps/s, latest mean return, curve accuracy).
         stop_after: stop after this many chunks (to simulate a killed run in tests).
+        checkpoints: with ``out``, checkpoint after every chunk (``False``: write the results
+            only, for measurements that will not be resumed or evaluated again; saving a
+            sweep's replay buffers takes seconds a chunk).
     """
     from tqdm.auto import tqdm
 
@@ -523,7 +536,7 @@ def run(cfg: TrainConfig, out: str | Path | None = None, resume: bool = False,
         out.mkdir(parents=True, exist_ok=True)
         if writer:
             (out / "config.json").write_text(json.dumps(cfg.to_dict(), indent=2))
-    saved = {**metrics, **(_curve_arrays(curve) if curve else {})}
+    saved = checkpointed_arrays(cfg, m, names)
     restored = checkpoint.restore(out / "checkpoints", template, saved) if resume else None
     if restored is None:
         carry, start = fns.init(keys, hp), 0
@@ -568,7 +581,7 @@ def run(cfg: TrainConfig, out: str | Path | None = None, resume: bool = False,
             scores = score_episodes(episodes["distance"], episodes["alive"], preset)
             curve.record(index, scores, seconds, eval_seconds)
             postfix["acc"] = f"{100 * np.nanmean(scores['accuracy']):.0f}%"
-        if out is not None:
+        if out is not None and checkpoints:
             checkpoint.save(out / "checkpoints", index + 1, carry,
                             {**metrics, **(_curve_arrays(curve) if curve else {})})
         bar.set_postfix(postfix)

@@ -166,5 +166,25 @@ def test_time_page_rows_and_order_from_hand_made_cells(tmp_path):
     assert "| 2 of 2 | 150 ± 635 | 15 ± 64 |" in rows[0]
     assert "| 1 of 2 | 50 (1 value) | 4 (1 value) |" in rows[1]
     assert "| 0 of 2 | n/a | n/a |" in rows[2]
+    assert text.count("### Measured in one call: `cmd`") == 1  # one call: one table
     (path,) = time_page.figures(cells, tmp_path)
     assert path.stat().st_size > 10_000
+
+
+@pytest.mark.parametrize("algo", ["dsbm", "mappo"])
+def test_the_budget_recipes_are_the_budgets(algo):
+    from jaxauv import recipes, summary
+
+    for name in ("fast", "small"):
+        made, named = recipes.config(name, algo, "4v2", False, 8), budget(name, algo=algo)
+        for field in ("num_envs", "total_steps", "update_every", "episode_length"):
+            assert getattr(made, field) == getattr(named, field), (name, field)
+        assert made.algo.batch_size == named.algo.batch_size
+        assert summary.budget_of(made) == name
+    # fast: 2,000 updates of batch 128 (MAPPO: 40 rollouts of 100 steps of 16 envs)
+    fast = budget("fast", algo=algo)
+    if algo == "mappo":
+        assert fast.num_iterations == 40 and fast.update_every * fast.num_envs == 1600
+    else:
+        assert curves.updates_done(fast, fast.num_iterations) == 2000 - 62
+        assert fast.algo.batch_size == 128
