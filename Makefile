@@ -4,7 +4,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: install test test-all demo train sweep tune comparison paper bench bench-train bench-gpu gpu-wheels check-learning docs lint clean
+.PHONY: install test test-all demo train sweep tune comparison paper recipes peers bench bench-train bench-gpu gpu-wheels check-learning docs lint clean
 
 ALGO ?= dsbm
 SCENARIO ?= 4v2
@@ -50,6 +50,15 @@ comparison: $(STAMP)  ## every cell of the fair comparison, one run at a time (t
 
 paper: $(STAMP)  ## the paper's Sec. VI: all algorithms x scenarios x current + ablations, report in results/paper/BUDGET (resumable)
 	$(PY) experiments/paper.py --budget $(STUDY_BUDGET) --seeds $(SEEDS)
+
+recipes: $(STAMP)  ## time to a tracking policy: every algorithm on SCENARIO under the fast recipe (DSBM, MAAC, MAPPO under small too), SEEDS seeds, tuned selections; then make docs
+	$(PY) experiments/recipes.py --algos dsbm maac mappo maddpg matd3 masac maddpg_sac --scenario $(SCENARIO) --recipes fast small:dsbm,maac,mappo --tuned --tuned-on 4v2 --seeds $(SEEDS) --cpu-devices $(CORES)
+
+peers: $(STAMP)  ## JaxMARL's IPPO and PQN-VDN scripts, unchanged, on SCENARIO with SEEDS seeds (fetches their checkout, installs the peers extra); then make docs
+	bash experiments/fetch_jaxmarl.sh
+	$(PY) -m pip install --quiet -e '.[peers]'
+	$(PY) experiments/peers.py --peers jaxmarl_ippo --scenario $(SCENARIO) --timesteps 250000 500000 --seeds $(SEEDS)
+	$(PY) experiments/peers.py --peers jaxmarl_pqn_vdn --scenario $(SCENARIO) --timesteps 100000 200000 --seeds $(SEEDS)
 
 bench: $(STAMP)  ## environment, ocean-solver and JaxMARL-adapter throughput benchmarks (JSON in results/bench)
 	$(PY) experiments/bench_env.py --json results/bench/env.json

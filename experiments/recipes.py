@@ -8,7 +8,8 @@ keep no checkpoint (saving the replay buffers costs seconds a chunk); runs that 
 read back, so an interrupted call goes on from the first unfinished one.
 
     .venv/bin/python experiments/recipes.py --algos dsbm maac ... --scenario 4v2 \\
-        --recipes small fast ... [--seeds 8] [--cpu-devices 2] [--summary-dir DIR] [--tuned]
+        --recipes small fast ... [--seeds 8] [--cpu-devices 2] [--summary-dir DIR] \\
+        [--tuned [--tuned-on 4v2]]
 
 Compare the seconds only between runs of one call (the generated page puts each call in a
 table of its own): the machine is shared and its speed drifts.
@@ -36,6 +37,9 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--tuned", action="store_true",
                         help="train each algorithm with its tuning's selection (its tuning "
                              "summary for the scenario, shaped reward, small budget)")
+    parser.add_argument("--tuned-on", default=None, metavar="SCENARIO",
+                        help="with --tuned: take the selection of this scenario's tuning "
+                             "(default: --scenario's), as the comparison's 12v4 cells do")
     args = parser.parse_args(argv)
 
     from jaxauv.cli import use_cpu_devices
@@ -47,8 +51,8 @@ def main(argv: list[str] | None = None) -> None:
     plan = [(entry.split(":")[0], set(entry.split(":")[1].split(",")) if ":" in entry else None)
             for entry in args.recipes]
     for algo in args.algos:
-        selected = recipes.tuned_selection(algo, args.scenario, args.current == "on") \
-            if args.tuned else None
+        selected = recipes.tuned_selection(algo, args.tuned_on or args.scenario,
+                                           args.current == "on") if args.tuned else None
         for name, only in plan:
             if only is not None and algo not in only:
                 continue

@@ -3,6 +3,8 @@ resilience under HSARL."""
 
 from __future__ import annotations
 
+import math
+
 from pathlib import Path
 from typing import Any
 
@@ -268,7 +270,8 @@ def accuracy_curves(series: dict[str, dict[str, np.ndarray]], path: str | Path,
     if not series:
         raise ValueError(f"accuracy_curves needs at least one curve to draw into {path}")
     plt = _pyplot()
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    legend_rows = math.ceil((len(series) + 2) / 3)  # the curves, scripted and target lines
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4 + 0.25 * legend_rows))
     for label, data in series.items():
         accuracy = 100 * np.atleast_2d(np.asarray(data["accuracy"], np.float64))
         valid = np.isfinite(accuracy).all(0)
@@ -289,9 +292,14 @@ def accuracy_curves(series: dict[str, dict[str, np.ndarray]], path: str | Path,
         ax.set_ylabel("window accuracy (%)")
         ax.set_ylim(-2, 102)
         ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=8, loc="lower right")
+    # below both panels: inside one, the legend would hide the curves it names
+    handles, labels = axes[0].get_legend_handles_labels()
+    legend = fig.legend(handles, labels, fontsize=8, loc="lower center", ncol=3)
     fig.suptitle(title)
     fig.tight_layout()
+    fig.canvas.draw()
+    height = legend.get_window_extent().height / fig.bbox.height
+    fig.subplots_adjust(bottom=height + 0.12)
     fig.savefig(path, dpi=120)
     plt.close(fig)
 

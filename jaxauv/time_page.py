@@ -35,13 +35,18 @@ def _array(values: Sequence[Any]) -> np.ndarray:
                        else (np.nan if row is None else row) for row in values], np.float64)
 
 
+def is_peer(cell: Mapping[str, Any]) -> bool:
+    """Whether ``cell`` is a peer's baseline (:mod:`jaxauv.peers`) rather than a jaxauv run."""
+    return cell["name"].rsplit("_", 1)[-1] == "peer"
+
+
 def cell_label(cell: Mapping[str, Any]) -> str:
     """An algorithm and the recipe it ran under, e.g. ``DSBM, recipe envs-64``; a peer's
     baseline (a name ending in ``_peer``, :mod:`jaxauv.peers`) runs its own script's recipe,
     which its label names: ``JaxMARL IPPO (ippo_ff_mpe.py)``."""
     name = LABELS.get(cell["algo"], cell.get("algo_label", cell["algo"]))
     tag = cell["name"].rsplit("_", 1)[-1]
-    if tag == "peer":
+    if is_peer(cell):
         return name
     recipe = tag[len("recipe-"):] if tag.startswith("recipe-") else f"budget {cell['budget']}"
     return f"{name}, {recipe}"
@@ -78,13 +83,15 @@ def groups(cells: Sequence[Mapping[str, Any]]) -> list[list[Mapping[str, Any]]]:
             key = (*condition_key(cell), str(cell["date"]), str(cell["command"]))
             found.setdefault(key, []).append(cell)
 
-    def order(cell):
-        seconds = _array(cell["seconds"])
-        reached = np.isfinite(seconds)
-        return (-reached.sum(), np.mean(seconds[reached]) if reached.any() else math.inf,
-                cell["name"])
+    return [sorted(found[k], key=rank) for k in sorted(found)]
 
-    return [sorted(found[k], key=order) for k in sorted(found)]
+
+def rank(cell: Mapping[str, Any]) -> tuple:
+    """Cells where more members reach the level first, then fewer mean seconds to it."""
+    seconds = _array(cell["seconds"])
+    reached = np.isfinite(seconds)
+    return (-int(reached.sum()), float(np.mean(seconds[reached])) if reached.any() else math.inf,
+            cell["name"])
 
 
 def section(group: Sequence[Mapping[str, Any]], base: str) -> list[str]:
@@ -98,7 +105,7 @@ def section(group: Sequence[Mapping[str, Any]], base: str) -> list[str]:
         rows.append([
             cell_label(cell), f"{recipe['num_envs']} x {recipe['total_steps']:,}",
             f"{recipe['transitions'] / 1e3:,.0f}k", f"{recipe['updates']:,}",
-            f"{recipe['update_to_data']:g}", f"{int(reached.sum())} of {len(seconds)}",
+            f"{recipe['update_to_data']:.3g}", f"{int(reached.sum())} of {len(seconds)}",
             interval(_array(cell["transitions"]) / 1e3, fmt=".0f"),
             interval(seconds, fmt=".0f"),
             "-" if train_seconds is None else f"{train_seconds:.0f}",
@@ -128,19 +135,99 @@ def page(cells: Sequence[Mapping[str, Any]]) -> str:
              "seconds are the wall time of the training chunks of the whole sweep (all its "
              "members together, compile and the curve's evaluations left out). Mean ± 95% "
              "t-interval over the members that reach it; how many do is its own column, and "
-             "the final accuracies count every member. Seconds compare only within one table, "
+             "the final accuracies count every member. The update-to-data ratio is the "
+             "samples the gradient updates draw per transition collected (PPO: its epochs over "
+             "each rollout). Seconds compare only within one table, "
              "the cells one call measured: the machine is shared and its speed drifts. See [training](training.md#recipes) for the "
              "recipes and [evaluation](evaluation.md) for the metrics.", ""]
     found = groups(cells)
     if not found:
         lines += ["No time-to-accuracy summary has been committed yet.", ""]
-    shown = None
-    for group in found:
-        if heading(group[0]) != shown:
-            shown = heading(group[0])
-            lines += [f"## {shown}", ""]
-        lines += section(group, "../results/summary/")
+    for condition in conditions(found):
+        lines += [f"## {heading(condition[0][0])}", ""]
+        for group in condition:
+            lines += section(group, "../results/summary/")
+        lines += peers_section([c for group in condition for c in group])
     return "\n".join(lines).rstrip() + "\n"
+
+
+def conditions(found: Sequence[list[Mapping[str, Any]]]) -> list[list[list[Mapping[str, Any]]]]:
+    """The groups of :func:`groups` gathered by condition (they come sorted by it)."""
+    gathered: dict[tuple, list] = {}
+    for group in found:
+        gathered.setdefault(condition_key(group[0]), []).append(group)
+    return list(gathered.values())
+
+
+def peer_comparison(cells: Sequence[Mapping[str, Any]]
+                    ) -> tuple[Mapping[str, Any], list[Mapping[str, Any]]] | None:
+    """jaxauv's best cell of one condition (by :func:`rank`, over every call) and the peers'
+    cells beside it; ``None`` when the condition lacks either."""
+    peers = sorted((c for c in cells if is_peer(c)), key=rank)
+    ours = [c for c in cells if not is_peer(c)]
+    if not peers or not ours:
+        return None
+    return min(ours, key=rank), peers
+
+
+def _reached_seconds(cell: Mapping[str, Any]) -> tuple[int, float]:
+    seconds = _array(cell["seconds"])
+    reached = np.isfinite(seconds)
+    return int(reached.sum()), float(np.mean(seconds[reached])) if reached.any() else math.nan
+
+
+def against_best(best: Mapping[str, Any], peer: Mapping[str, Any]) -> str:
+    """How much sooner ``best`` reaches the level than ``peer``: the ratio of their mean
+    seconds over the members that reach it, or that the peer never does within the longest
+    training its curve shows."""
+    best_count, best_seconds = _reached_seconds(best)
+    count, seconds = _reached_seconds(peer)
+    if count == 0:
+        shown = max(s for s in peer["curve"]["seconds"] if s is not None)
+        return (f"never reaches it within its longest run ({shown:.0f} s, "
+                f"{peer['curve']['transitions'][-1] / 1e3:,.0f}k transitions)")
+    if best_count == 0:
+        return "jaxauv's best never reaches it"
+    return f"{seconds / best_seconds:.1f}x the seconds of jaxauv's best"
+
+
+def peers_section(cells: Sequence[Mapping[str, Any]]) -> list[str]:
+    """JaxMARL's baselines against jaxauv's best cell of the condition, in one table and one
+    figure (empty when the condition has no peer or no jaxauv cell)."""
+    found = peer_comparison(cells)
+    if found is None:
+        return []
+    best, peers = found
+    rows = []
+    for cell in (best, *peers):
+        seconds = _array(cell["seconds"])
+        rows.append([cell_label(cell), str(cell["date"]),
+                     str((cell.get("machine") or {}).get("device_count", "?")),
+                     f"{int(np.isfinite(seconds).sum())} of {len(seconds)}",
+                     interval(_array(cell["transitions"]) / 1e3, fmt=".0f"),
+                     interval(seconds, fmt=".0f"),
+                     "-" if cell is best else against_best(best, cell),
+                     interval(cell["final_accuracy"], 100)])
+    lines = ["### JaxMARL's baselines beside jaxauv's best", "",
+             f"![peers against jaxauv's best](figures/{peers_figure_name(best)})", "",
+             "jaxauv's best cell of this condition (the most members reaching the level, then "
+             "the fewest seconds) against JaxMARL's own scripts, unchanged "
+             "([JaxMARL](jaxmarl.md#jaxmarls-baselines-beside-jaxauvs)), each scored by "
+             "jaxauv's evaluation on the same keys. A peer's curve point is a run from scratch "
+             "at that `TOTAL_TIMESTEPS`. The cells come from different calls, so their seconds "
+             "carry the machine's drift between them; the peers run with one intra-op thread "
+             "(`PJRT_NPROC=1`, which their seed-vmapped programs need on a CPU), so they use one "
+             "of the cores that jaxauv's devices share. Transitions do not depend on either.",
+             ""]
+    lines += table(["policy", "measured", "CPU devices", "members reaching it",
+                    "transitions to it (k)", "seconds to it", "against jaxauv's best",
+                    "final accuracy %"], rows)
+    return lines + [""]
+
+
+def peers_figure_name(best: Mapping[str, Any]) -> str:
+    return (f"time_to_accuracy_{best['scenario']}_current-{'on' if best['current'] else 'off'}"
+            f"_{best['reward']}_peers.png")
 
 
 def figures(cells: Sequence[Mapping[str, Any]], directory: Path) -> list[Path]:
@@ -148,15 +235,22 @@ def figures(cells: Sequence[Mapping[str, Any]], directory: Path) -> list[Path]:
     against training seconds, with the scripted controller's level on the curve's episodes."""
     from jaxauv.plots import accuracy_curves
 
-    paths = []
-    for group in groups(cells):
+    def draw(group: Sequence[Mapping[str, Any]], path: Path, title: str) -> Path:
         series = {cell_label(c): {"transitions": c["curve"]["transitions"],
                                   "seconds": _array(c["curve"]["seconds"]),
                                   "accuracy": _array(c["curve"]["accuracy"])} for c in group}
         scripted = float(np.nanmean(_array(group[0]["curve"]["scripted_accuracy"])))
-        path = directory / figure_name(group[0])
         directory.mkdir(parents=True, exist_ok=True)
-        accuracy_curves(series, path, scripted, group[0]["fraction"] * scripted,
-                        title=heading(group[0]))
-        paths.append(path)
+        accuracy_curves(series, path, scripted, group[0]["fraction"] * scripted, title=title)
+        return path
+
+    found = groups(cells)
+    paths = [draw(group, directory / figure_name(group[0]), heading(group[0]))
+             for group in found]
+    for condition in conditions(found):
+        compared = peer_comparison([c for group in condition for c in group])
+        if compared is not None:
+            best, peers = compared
+            paths.append(draw([best, *peers], directory / peers_figure_name(best),
+                              f"{heading(best)}: JaxMARL's baselines beside jaxauv's best"))
     return paths

@@ -188,3 +188,35 @@ def test_the_budget_recipes_are_the_budgets(algo):
     else:
         assert curves.updates_done(fast, fast.num_iterations) == 2000 - 62
         assert fast.algo.batch_size == 128
+
+
+def test_peers_stand_beside_the_best_jaxauv_cell_with_the_ratio_by_hand(tmp_path):
+    from jaxauv import summary, time_page
+
+    def peer(algo: str, seconds: list, transitions: list) -> dict:
+        cell = _synthetic_cell(f"time_to_accuracy_{algo}_4v2_current-off_shaped_custom_peer",
+                               seconds, transitions)
+        return {**cell, "algo": algo, "date": "p"}
+
+    best = _synthetic_cell("time_to_accuracy_dsbm_4v2_current-off_shaped_custom_recipe-fast",
+                           [10.0, 20.0], [100_000.0, 200_000.0])
+    worse = _synthetic_cell("time_to_accuracy_dsbm_4v2_current-off_shaped_custom_recipe-slow",
+                            [40.0, None], [300_000.0, None])
+    reaching = peer("jaxmarl_ippo", [60.0, 30.0], [900_000.0, 500_000.0])
+    never = peer("jaxmarl_pqn_vdn", [None, None], [None, None])
+    cells = [summary.validate(c) for c in (worse, never, best, reaching)]
+    text = time_page.page(cells)
+    section = text.split("### JaxMARL's baselines beside jaxauv's best")[1]
+    rows = [line for line in section.splitlines() if line.startswith("| ")][1:]  # no header
+    assert [r.split(" | ")[0] for r in rows] == ["| DSBM, fast", "| JaxMARL IPPO (ippo_ff_mpe.py)",
+                                                 "| JaxMARL PQN-VDN (pqn_vdn_ff.py)"]
+    # IPPO's mean 45 s against DSBM fast's mean 15 s: 3.0x; PQN never reaches it, and its
+    # longest run is the curve's last point (30 s, 200 transitions = 0k)
+    assert "3.0x the seconds of jaxauv's best" in rows[1]
+    assert "never reaches it within its longest run (30 s, 0k transitions)" in rows[2]
+    paths = time_page.figures(cells, tmp_path)
+    assert [p.name for p in paths][-1] == "time_to_accuracy_4v2_current-off_shaped_peers.png"
+    # without a peer, no such section or figure
+    alone = [summary.validate(c) for c in (best, worse)]
+    assert "beside jaxauv's best" not in time_page.page(alone)
+    assert all("peers" not in p.name for p in time_page.figures(alone, tmp_path / "alone"))
