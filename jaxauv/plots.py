@@ -4,7 +4,6 @@ resilience under HSARL."""
 from __future__ import annotations
 
 import math
-
 from pathlib import Path
 from typing import Any
 
