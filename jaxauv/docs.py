@@ -60,6 +60,13 @@ def ablation_of(cell: Mapping[str, Any]) -> str | None:
     return ablation if found else None
 
 
+def recipe_name(cell: Mapping[str, Any]) -> str | None:
+    """The training recipe a learning cell measured (its name's ``_recipe-`` part,
+    ``experiments/recipes.py``), or ``None``."""
+    _, found, recipe = cell["name"].partition("_recipe-")
+    return recipe if found else None
+
+
 def ablation_base(cell: Mapping[str, Any]) -> str:
     """The algorithm whose tuned row an ablation changes: the one its name begins with
     (``maddpg-mean-field-critic`` changes MADDPG though DSBM's learner trains it), else the
@@ -76,6 +83,9 @@ def algo_label(cell: Mapping[str, Any]) -> str:
     ablation = ablation_of(cell)
     if ablation is not None:
         return ABLATION_LABELS.get(ablation, f"{name}, {ablation}")
+    recipe = recipe_name(cell)
+    if recipe is not None:
+        return f"{name} (recipe {recipe})"
     return f"{name} (tuned)" if cell["name"].endswith("_tuned") else name
 
 
@@ -182,9 +192,11 @@ def glance_entry(values: Mapping[str, Any]) -> str:
 def glance_table(cells: Sequence[Mapping[str, Any]]) -> str:
     """The README's at-a-glance table: one row per policy, one column per condition, each entry
     the steady-state accuracy of a learning cell (every cell but the ablations, which are in the
-    comparison and results pages), with the scripted controller and the random policy on the
-    keys of the condition's first cell."""
-    groups = [[c for c in group if ablation_of(c) is None] for group in learning_groups(cells)]
+    comparison and results pages, and the recipe measurements, which are on the
+    time-to-accuracy page), with the scripted controller and the random policy on the keys of
+    the condition's first cell."""
+    groups = [[c for c in group if ablation_of(c) is None and recipe_name(c) is None]
+              for group in learning_groups(cells)]
     groups = [group for group in groups if group]
     if not groups:
         return "No learning summary has been committed yet."

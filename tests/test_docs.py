@@ -116,6 +116,11 @@ def test_results_page_and_readme_block_from_summaries(tmp_path):
     assert "| DSBM | 90.0 ± 24.8 | - |" in glance and "| MADDPG | 20.0 ± 24.8 | 10.0 ± 0.0 |" \
         in glance
     assert "no summary of that cell is committed" in glance  # the dash is explained
+    # a recipe measurement is named as one on the results page and left out of the glance
+    recipe = {**_cell("dsbm", [0.1, 0.1, 0.1])}
+    recipe["name"] += "_recipe-fast"
+    assert "| DSBM (recipe fast) |" in docs.results_page([*cells, recipe])
+    assert docs.glance_table([*cells, recipe]) == docs.glance_table(cells)
     assert "no summary of that cell" not in readme  # and only when one is shown
     # seed counts that differ within a condition go beside each entry, not in the header
     fewer = _cell("matd3", [0.5, 0.7], seeds=(0, 1))
