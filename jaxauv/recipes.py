@@ -59,6 +59,10 @@ RECIPES: dict[str, Recipe] = {
     "batch-64": Recipe(num_envs=16, total_steps=6_000, update_every=2, batch_size=64),
     "fast": Recipe(num_envs=16, total_steps=4_000, update_every=2, batch_size=128),
     "batch-64-short": Recipe(num_envs=16, total_steps=4_000, update_every=2, batch_size=64),
+    "fast-width-32": Recipe(num_envs=16, total_steps=4_000, update_every=2, batch_size=128,
+                            hidden=32),
+    "fast-width-128": Recipe(num_envs=16, total_steps=4_000, update_every=2, batch_size=128,
+                             hidden=128),
 }
 
 
