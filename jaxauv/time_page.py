@@ -159,15 +159,28 @@ def conditions(found: Sequence[list[Mapping[str, Any]]]) -> list[list[list[Mappi
     return list(gathered.values())
 
 
+def best_cell(cells: Sequence[Mapping[str, Any]]) -> Mapping[str, Any]:
+    """The cell with the fewest mean seconds to the level among those where at least half the
+    members reach it (by :func:`rank` when none does)."""
+    def majority(cell):
+        seconds = _array(cell["seconds"])
+        return 2 * np.isfinite(seconds).sum() >= len(seconds)
+
+    reaching = [c for c in cells if majority(c)]
+    if not reaching:
+        return min(cells, key=rank)
+    return min(reaching, key=lambda c: (_reached_seconds(c)[1], c["name"]))
+
+
 def peer_comparison(cells: Sequence[Mapping[str, Any]]
                     ) -> tuple[Mapping[str, Any], list[Mapping[str, Any]]] | None:
-    """jaxauv's best cell of one condition (by :func:`rank`, over every call) and the peers'
+    """jaxauv's best cell of one condition (:func:`best_cell`, over every call) and the peers'
     cells beside it; ``None`` when the condition lacks either."""
     peers = sorted((c for c in cells if is_peer(c)), key=rank)
     ours = [c for c in cells if not is_peer(c)]
     if not peers or not ours:
         return None
-    return min(ours, key=rank), peers
+    return best_cell(ours), peers
 
 
 def _reached_seconds(cell: Mapping[str, Any]) -> tuple[int, float]:
@@ -210,8 +223,9 @@ def peers_section(cells: Sequence[Mapping[str, Any]]) -> list[str]:
                      interval(cell["final_accuracy"], 100)])
     lines = ["### JaxMARL's baselines beside jaxauv's best", "",
              f"![peers against jaxauv's best](figures/{peers_figure_name(best)})", "",
-             "jaxauv's best cell of this condition (the most members reaching the level, then "
-             "the fewest seconds) against JaxMARL's own scripts, unchanged "
+             "jaxauv's best cell of this condition (the fewest seconds to the level among the "
+             "cells where at least half the members reach it) against JaxMARL's own scripts, "
+             "unchanged "
              "([JaxMARL](jaxmarl.md#jaxmarls-baselines-beside-jaxauvs)), each scored by "
              "jaxauv's evaluation on the same keys. A peer's curve point is a run from scratch "
              "at that `TOTAL_TIMESTEPS`. The cells come from different calls, so their seconds "

@@ -200,23 +200,31 @@ def test_peers_stand_beside_the_best_jaxauv_cell_with_the_ratio_by_hand(tmp_path
 
     best = _synthetic_cell("time_to_accuracy_dsbm_4v2_current-off_shaped_custom_recipe-fast",
                            [10.0, 20.0], [100_000.0, 200_000.0])
+    # half the members reach it, sooner than "best" on average: the best is this one
+    quick = _synthetic_cell("time_to_accuracy_dsbm_4v2_current-off_shaped_custom_recipe-quick",
+                            [5.0, None], [300_000.0, None])
     worse = _synthetic_cell("time_to_accuracy_dsbm_4v2_current-off_shaped_custom_recipe-slow",
-                            [40.0, None], [300_000.0, None])
+                            [50.0, 60.0], [300_000.0, 400_000.0])
+    none = _synthetic_cell("time_to_accuracy_maac_4v2_current-off_shaped_custom_recipe-none",
+                           [None, None], [None, None])
     reaching = peer("jaxmarl_ippo", [60.0, 30.0], [900_000.0, 500_000.0])
     never = peer("jaxmarl_pqn_vdn", [None, None], [None, None])
-    cells = [summary.validate(c) for c in (worse, never, best, reaching)]
+    cells = [summary.validate(c) for c in (worse, quick, never, best, none, reaching)]
     text = time_page.page(cells)
     section = text.split("### JaxMARL's baselines beside jaxauv's best")[1]
     rows = [line for line in section.splitlines() if line.startswith("| ")][1:]  # no header
-    assert [r.split(" | ")[0] for r in rows] == ["| DSBM, fast", "| JaxMARL IPPO (ippo_ff_mpe.py)",
+    assert [r.split(" | ")[0] for r in rows] == ["| DSBM, quick",
+                                                 "| JaxMARL IPPO (ippo_ff_mpe.py)",
                                                  "| JaxMARL PQN-VDN (pqn_vdn_ff.py)"]
-    # IPPO's mean 45 s against DSBM fast's mean 15 s: 3.0x; PQN never reaches it, and its
+    # IPPO's mean 45 s against DSBM quick's 5 s: 9.0x; PQN never reaches it, and its
     # longest run is the curve's last point (30 s, 200 transitions = 0k)
-    assert "3.0x the seconds of jaxauv's best" in rows[1]
+    assert "9.0x the seconds of jaxauv's best" in rows[1]
     assert "never reaches it within its longest run (30 s, 0k transitions)" in rows[2]
     paths = time_page.figures(cells, tmp_path)
     assert [p.name for p in paths][-1] == "time_to_accuracy_4v2_current-off_shaped_peers.png"
     # without a peer, no such section or figure
+    # where no cell reaches it on half its members, the one where most do
+    assert time_page.best_cell([summary.validate(none)])["name"] == none["name"]
     alone = [summary.validate(c) for c in (best, worse)]
     assert "beside jaxauv's best" not in time_page.page(alone)
     assert all("peers" not in p.name for p in time_page.figures(alone, tmp_path / "alone"))
