@@ -748,8 +748,14 @@ def main(argv: list[str] | None = None) -> int:
             path.write_text(content)
             print(f"wrote {path}")
     figures = args.root / "docs" / "figures"
-    for path in [*comparison_figures(cells, figures), *time_page.figures(cells, figures)]:
+    drawn = [*comparison_figures(cells, figures), *time_page.figures(cells, figures)]
+    for path in drawn:
         print(f"drew {path}")
+    # a figure of a cell or call that no summary holds any more is not referenced by any page
+    for path in sorted({*figures.glob("comparison_*.png"),
+                        *figures.glob("time_to_accuracy_*.png")} - set(drawn)):
+        path.unlink()
+        print(f"removed {path}")
     return 0
 
 
