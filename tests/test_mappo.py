@@ -293,8 +293,12 @@ def test_smoke_training_run(trained):
     assert res.metrics["critic_loss"][:, -1].min() > 0, "updates ran"
     assert res.metrics["entropy"][:, -1].min() > 0
     assert res.metrics["episodes"][:, -1].min() > 0
-    # arrival is NaN where no AUV comes within 100 m (25-step smoke episodes from 1 km)
-    assert all(np.isfinite(v).all() for k, v in res.evaluation.items() if "arrival" not in k)
+    # arrival, and the hold accuracy after it, are NaN where no AUV comes within 100 m
+    # (25-step smoke episodes from 1 km)
+    undefined = ("arrival", "hold_accuracy")
+    assert all(np.isfinite(v).all() for k, v in res.evaluation.items()
+               if not any(u in k for u in undefined))
+    assert np.isnan(res.evaluation["hold_accuracy"]).all()
     assert int(res.carry.algo.updates[0]) == cfg.num_iterations
 
 
