@@ -253,7 +253,7 @@ def comparison_bars(rows: list[tuple[str, np.ndarray]], references: dict[str, np
 
 def accuracy_curves(series: dict[str, dict[str, np.ndarray]], path: str | Path,
                     scripted: float | None = None, target: float | None = None,
-                    title: str = "") -> None:
+                    title: str = "", ylabel: str = "window accuracy (%)") -> None:
     """Window accuracy against transitions (left) and training wall seconds (right), one line
     per entry of ``series`` (mean over members, shaded 95% t-interval; points where a member
     has no value are left out of that member's mean).
@@ -265,6 +265,7 @@ def accuracy_curves(series: dict[str, dict[str, np.ndarray]], path: str | Path,
         scripted: the scripted controller's accuracy on the same episodes (0-1), drawn as a line.
         target: the time-to-accuracy threshold (0-1), drawn dotted.
         title: the figure's title.
+        ylabel: the vertical axis's label.
     """
     if not series:
         raise ValueError(f"accuracy_curves needs at least one curve to draw into {path}")
@@ -288,7 +289,7 @@ def accuracy_curves(series: dict[str, dict[str, np.ndarray]], path: str | Path,
         if target is not None:
             ax.axhline(100 * target, color="black", ls=":", lw=1.0, label="time-to-accuracy level")
         ax.set_xlabel(xlabel)
-        ax.set_ylabel("window accuracy (%)")
+        ax.set_ylabel(ylabel)
         ax.set_ylim(-2, 102)
         ax.grid(alpha=0.3)
     # below both panels: inside one, the legend would hide the curves it names
@@ -314,4 +315,5 @@ def accuracy_curve(curve: Any, path: str | Path, title: str = "") -> None:
     scripted = float(np.nanmean(curve.scripted["accuracy"])) if curve.scripted else None
     accuracy_curves(series, path, scripted,
                     None if scripted is None else TARGET_FRACTION * scripted,
-                    title=f"{title}: greedy policy on {curve.episodes} episodes per member")
+                    title=f"{title}: greedy policy on {curve.episodes} episodes per member",
+                    ylabel="tracking accuracy (%)")
