@@ -75,12 +75,14 @@ def figure_name(cell: Mapping[str, Any]) -> str:
 
 def groups(cells: Sequence[Mapping[str, Any]]) -> list[list[Mapping[str, Any]]]:
     """The time-to-accuracy cells by condition and, within one, by the call (command) that
-    measured them, since seconds compare only within a call; each group in the order of its
-    seconds to accuracy (cells where fewer members reach it after those where more do)."""
+    measured them (jaxauv's calls before the peers'), since seconds compare only within a call;
+    each group in the order of its seconds to accuracy (cells where fewer members reach it
+    after those where more do)."""
     found: dict[tuple, list] = {}
     for cell in cells:
         if cell["kind"] == "time_to_accuracy":
-            key = (*condition_key(cell), str(cell["date"]), str(cell["command"]))
+            # jaxauv's calls first, the peers' after them
+            key = (*condition_key(cell), is_peer(cell), str(cell["date"]), str(cell["command"]))
             found.setdefault(key, []).append(cell)
 
     return [sorted(found[k], key=rank) for k in sorted(found)]
