@@ -126,18 +126,29 @@ def command_line(argv: Sequence[str] | None = None, cwd: str | Path | None = Non
     relative to it, so the command reads the same on every machine that runs it from there."""
     argv = list(sys.argv if argv is None else argv)
     here = Path.cwd() if cwd is None else Path(cwd)
-
-    def portable(arg: str) -> str:
-        path = Path(arg)
-        return str(path.relative_to(here)) if path.is_absolute() and path.is_relative_to(here) \
-            else arg
-
     program = Path(argv[0]).name if argv else "python"
     if program in ("jaxauv", "cli.py", "__main__.py"):
         program = "jaxauv"
     elif argv and argv[0].endswith(".py"):
-        program = f"python {portable(argv[0])}"
-    return " ".join([program, *map(portable, argv[1:])])
+        program = f"python {_portable(argv[0], here)}"
+    return " ".join([program, *(_portable(arg, here) for arg in argv[1:])])
+
+
+def _portable(arg: str, root: Path) -> str:
+    path = Path(arg)
+    return str(path.relative_to(root)) if path.is_absolute() and path.is_relative_to(root) \
+        else arg
+
+
+def portable_command(command: str, root: str | Path) -> str:
+    """``command`` (a recorded summary's) with every absolute path inside ``root``, the
+    checkout it ran in, written relative to it, as :func:`command_line` records new ones."""
+    return " ".join(_portable(arg, Path(root)) for arg in command.split(" "))
+
+
+def absolute_paths(command: str) -> list[str]:
+    """The arguments of ``command`` that are absolute paths (a machine's, not the project's)."""
+    return [arg for arg in command.split(" ") if Path(arg).is_absolute()]
 
 
 def provenance(command: str, wall_seconds: float | None) -> dict[str, Any]:

@@ -75,6 +75,18 @@ def test_a_command_is_recorded_with_paths_relative_to_where_it_ran(tmp_path):
     assert summary.command_line(["/usr/bin/jaxauv", "tune", "--selected-from",
                                  str(tmp_path / "a.json")], cwd=tmp_path) == \
         "jaxauv tune --selected-from a.json"
+    # a recorded command from another checkout, rewritten relative to it
+    recorded = "jaxauv tune --selected-from /old/tree/results/a.json --out /elsewhere/runs"
+    assert summary.portable_command(recorded, "/old/tree") == \
+        "jaxauv tune --selected-from results/a.json --out /elsewhere/runs"
+    assert summary.absolute_paths(recorded) == ["/old/tree/results/a.json", "/elsewhere/runs"]
+
+
+def test_no_committed_summary_records_a_machine_path():
+    """A committed command reads the same on every machine (experiments/relativise_commands.py
+    rewrites one recorded elsewhere)."""
+    found = {c["name"]: summary.absolute_paths(c["command"]) for c in summary.load_all()}
+    assert not {name: paths for name, paths in found.items() if paths}
 
 
 def test_validate_names_what_a_summary_lacks():
