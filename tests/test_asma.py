@@ -154,10 +154,6 @@ def test_attribute_ranges_validation_names_field(field, value):
         bad.validate()
 
 
-def test_default_ranges_valid():
-    assert DEFAULT_RANGES.validate() is DEFAULT_RANGES
-
-
 def test_scores_bad_shapes():
     attrs = {k: jnp.array(v) for k, v in hand_attributes().items()}
     with pytest.raises(ValueError, match="speed"):

@@ -1,6 +1,7 @@
 """Results as data: summaries, the generated pages, the paper's numbers."""
 
 import json
+import re
 
 import numpy as np
 import pytest
@@ -28,7 +29,9 @@ def test_every_command_line_option_is_documented(command):
     text = "".join(page.read_text() for page in pages)
     fields = dataclasses.fields(getattr(cli, command))
     flags = [f"--{field.name.replace('_', '-')}" for field in fields if field.name != "run"]
-    assert [flag for flag in flags if flag not in text] == []
+    # a whole flag: "--seeds" does not document "--seed"
+    named = set(re.findall(r"--[a-z0-9][a-z0-9-]*", text))
+    assert [flag for flag in flags if flag not in named] == []
 
 
 def test_interval_matches_a_hand_computation():

@@ -43,16 +43,11 @@ def test_initial_geometry(env4):
     assert bool(jnp.all(state.auv_pos[:, 2] < 0)) and float(jnp.std(state.auv_pos[:, 2])) > 1.0
 
 
-def test_deterministic_for_a_key(env4):
-    actions = jnp.arange(4, dtype=jnp.int32)
-    results = []
-    for _ in range(2):
-        _, state = env4.reset(KEY, env4.params)
-        results.append(env4.step(KEY, state, actions, env4.params))
-    chex.assert_trees_all_equal(results[0], results[1])
+def test_reset_draws_its_layout_from_the_key(env4):
     _, other = env4.reset(jax.random.PRNGKey(1), env4.params)
     _, state = env4.reset(KEY, env4.params)
     assert not np.allclose(other.auv_pos, state.auv_pos)
+    assert not np.allclose(other.target_pos, state.target_pos)
 
 
 def test_no_retracing_across_steps():

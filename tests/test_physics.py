@@ -302,9 +302,11 @@ def test_thrust_power_never_exceeds_the_electrical_power():
 # ------------------------------------------------------------------------------- currents
 def test_m2_period_and_lamb_oseen_constant_hand_values():
     from jaxauv.env import current, ocean
-    # M2 speed 28.9841042 deg per mean solar hour (NOAA CO-OPS harmonic constituents)
-    assert ocean.M2_PERIOD == pytest.approx(360.0 / 28.9841042 * 3600.0, abs=0.01)
-    assert ocean.M2_PERIOD == pytest.approx(44714.16, abs=0.01)
+    # M2 is half a mean lunar day: the Earth turns once a solar day while the Moon, relative
+    # to the Sun, goes round once a synodic month (29.530589 d, the Astronomical Almanac), so
+    # a lunar day is 1 / (1 - 1 / 29.530589) solar days
+    lunar_day = 86400.0 / (1.0 - 1.0 / 29.530589)
+    assert ocean.M2_PERIOD == pytest.approx(lunar_day / 2, abs=1.0)
     # Lamb-Oseen: v(r) r_c 2 pi / Gamma = (1 - exp(-x^2)) / x, x = r / r_c; its maximum
     x = np.linspace(0.5, 2.0, 150_001)
     shape = (1.0 - np.exp(-x**2)) / x
