@@ -382,3 +382,15 @@ def test_comparison_notebook_reads_the_committed_summaries(tmp_path):
     diff = 100 * (np.array(rows["dsbm"]["accuracy"]) - np.array(rows["maddpg"]["accuracy"]))
     half = stats.t.ppf(0.975, diff.size - 1) * diff.std(ddof=1) / np.sqrt(diff.size)
     assert f"{diff.mean():+.1f} ± {half:.1f}" in markdown
+
+
+def test_budget_table_is_the_budgets():
+    table = docs.budget_table()
+    # fast: 16 environments x 4,000 steps; 4,000 / 2 = 2,000 updates of batch 128, and the
+    # buffer's warm-up of 2,000 transitions (125 vectorised steps: 62 update slots) runs none
+    assert "| `fast` | 64,000 | 106 of 600 decisions | 2,000 of batch 128 (1,938 after the " \
+           "warm-up) |" in table
+    # the paper: Table 2's 5000 episodes of 600 decisions
+    assert "| `paper` | 3,000,000 | 5,000 of 600 decisions |" in table
+    assert [line.split(" | ")[0] for line in table.splitlines()[2:]] == \
+        ["| `smoke`", "| `fast`", "| `small`", "| `paper`"]
