@@ -132,8 +132,9 @@ class TrainArgs:
     the run's results summary (one JSON per cell) into --summary-dir"""
     references: bool = False
     """with --evaluate: also the scripted controller and the random policy on the same keys"""
-    summary_dir: Path = Path("results/summary")
-    """with --evaluate: where the results summaries go (the data `make docs` reads)"""
+    summary_dir: Path | None = None
+    """with --evaluate: where the results summaries go (default: OUT/summary, beside the run;
+    results/summary records them among the data `make docs` reads, smoke budget excepted)"""
     label: str = ""
     """with --evaluate: appended to the summary's name (e.g. an ablation's)"""
     cpu_devices: int = 1
@@ -212,7 +213,8 @@ def train_command(args: TrainArgs) -> None:
     del results
     if args.evaluate:
         evaluate_command(EvaluateArgs(run=out, references=args.references))
-        summarise_command(SummariseArgs(run=out, out=args.summary_dir, label=args.label))
+        summarise_command(SummariseArgs(run=out, out=args.summary_dir or out / "summary",
+                                        label=args.label))
     print(f"results in {out}")
 
 
@@ -238,8 +240,10 @@ class TuneArgs:
     """tuning directory (default runs/tune/<algo>_<scenario>_current-<on|off>_<reward>_<budget>)"""
     resume: bool = False
     """continue an interrupted tuning in --out (finished stages are read back)"""
-    summary_dir: Path = Path("results/summary")
-    """where the report's learning summary and the tuning summary go"""
+    summary_dir: Path | None = None
+    """where the report's learning summary and the tuning summary go (default: OUT/summary,
+    beside the tuning; results/summary records them among the data `make docs` reads, smoke
+    budget excepted)"""
     selected_from: Path | None = None
     """a finished tuning (its tuning.json, directory or tuning summary) of the same algorithm,
     reward and budget in another condition: retrain its selection here (e.g. 12v4 from 4v2)"""
@@ -262,7 +266,8 @@ def tune_command(args: TuneArgs) -> None:
 
     out = args.run_dir()
     record = tune.tune(args.algo, args.scenario, args.current == "on", args.budget, out,
-                       precision=args.precision, summary_dir=args.summary_dir,
+                       precision=args.precision,
+                       summary_dir=args.summary_dir or out / "summary",
                        resume=args.resume, progress=args.progress,
                        selected_from=args.selected_from)
     if "tuned_on" in record:

@@ -500,9 +500,19 @@ def validate(cell: Mapping[str, Any]) -> dict[str, Any]:
     return cell
 
 
+#: the committed summaries of this checkout (what ``make docs`` reads)
+COMMITTED_DIR = Path(__file__).resolve().parent.parent / SUMMARY_DIR
+
+
 def write(cell: Mapping[str, Any], directory: str | Path = SUMMARY_DIR) -> Path:
-    """Write ``cell`` (validated) to ``directory/<name>.json``; return the path."""
+    """Write ``cell`` (validated) to ``directory/<name>.json``; return the path. A smoke-budget
+    cell (a pipeline check, every accuracy 0) is refused in the checkout's committed
+    ``results/summary``."""
     cell = validate(cell)
+    if cell.get("budget") == "smoke" and Path(directory).resolve() == COMMITTED_DIR:
+        raise ValueError(f"{cell['name']} is a smoke-budget cell: it is not recorded in "
+                         f"{COMMITTED_DIR} (the committed data); write it elsewhere "
+                         f"(--summary-dir)")
     path = Path(directory) / f"{cell['name']}.json"
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(cell, indent=1, allow_nan=False) + "\n")

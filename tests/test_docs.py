@@ -394,3 +394,12 @@ def test_budget_table_is_the_budgets():
     assert "| `paper` | 3,000,000 | 5,000 of 600 decisions |" in table
     assert [line.split(" | ")[0] for line in table.splitlines()[2:]] == \
         ["| `smoke`", "| `fast`", "| `small`", "| `paper`"]
+
+
+def test_a_smoke_cell_is_never_written_among_the_committed_summaries(tmp_path):
+    smoke = _cell("dsbm", [0.0] * 3, budget="smoke")
+    with pytest.raises(ValueError, match="smoke-budget cell"):
+        summary.write(smoke, summary.COMMITTED_DIR)
+    assert not (summary.COMMITTED_DIR / f"{smoke['name']}.json").exists()
+    assert summary.write(smoke, tmp_path).exists()  # anywhere else it is written
+
