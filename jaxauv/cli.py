@@ -58,9 +58,10 @@ class TrainArgs:
     resume: bool = False
     """continue the run in --out from its latest checkpoint (same config required)"""
     lr: tuple[float, ...] = ()
-    """learning rates to sweep (default: the algorithm's, 3e-3)"""
+    """learning rates to sweep (default: the algorithm's own, jaxauv.config.algo_config(ALGO).lr:
+    3e-3 for the off-policy methods, 7e-4 for MAPPO)"""
     tau: tuple[float, ...] = ()
-    """soft-update coefficients to sweep (default: 0.01)"""
+    """soft-update coefficients to sweep (default: the algorithm's own, 0.01 for every one)"""
     reshape: Literal["on", "off"] = "on"
     """reward reshaping (Eq. 29-30)"""
     precision: float | None = None

@@ -403,3 +403,20 @@ def test_a_smoke_cell_is_never_written_among_the_committed_summaries(tmp_path):
     assert not (summary.COMMITTED_DIR / f"{smoke['name']}.json").exists()
     assert summary.write(smoke, tmp_path).exists()  # anywhere else it is written
 
+
+
+def test_the_learning_rate_help_names_every_algorithms_default():
+    """The --lr help states the defaults that jaxauv.config.algo_config gives."""
+    import ast
+    import inspect
+
+    from jaxauv import cli
+    from jaxauv.config import ALGORITHMS, algo_config
+
+    source = inspect.getsource(cli.TrainArgs)
+    fields = ast.parse(source).body[0].body
+    helps = {f.target.id: fields[i + 1].value.value for i, f in enumerate(fields[:-1])
+             if isinstance(f, ast.AnnAssign) and isinstance(fields[i + 1], ast.Expr)}
+    for algo in ALGORITHMS:
+        lr = algo_config(algo).lr
+        assert f"{lr:.0e}".replace("e-0", "e-") in helps["lr"], (algo, lr)
