@@ -56,6 +56,15 @@ def updates_done(cfg: TrainConfig, iterations: int) -> int:
     return max(0, iterations - first + 1) * cfg.updates_per_iter
 
 
+def json_array(values: Any, dtype: Any = np.float64) -> np.ndarray:
+    """JSON numbers as an array: nested lists become axes, ``null`` becomes NaN."""
+    def nan(x):
+        return [nan(v) for v in x] if isinstance(x, list | tuple) else \
+            (np.nan if x is None else x)
+
+    return np.asarray(nan(values), dtype)
+
+
 @dataclasses.dataclass
 class Curve:
     """A run's learning curve (host numpy).
@@ -119,11 +128,7 @@ class Curve:
     @staticmethod
     def from_dict(data: Mapping[str, Any]) -> Curve:
         """Read :meth:`to_dict`'s data."""
-        def array(x, dtype=np.float64):
-            return np.asarray([np.nan if v is None else v for v in np.ravel(x)] if
-                              np.ndim(x) <= 1 else
-                              [[np.nan if v is None else v for v in row] for row in x], dtype)
-
+        array = json_array
         return Curve(transitions=np.asarray(data["transitions"], np.int64),
                      updates=np.asarray(data["updates"], np.int64),
                      seconds=array(data["seconds"]), eval_seconds=array(data["eval_seconds"]),

@@ -375,19 +375,17 @@ def time_to_accuracy_summary(cell: Mapping[str, Any], recipe: Mapping[str, Any],
     ``cell`` needs the common fields and coordinates, ``name`` (``learning_...``; the summary
     is named ``time_to_accuracy_...``), ``seeds``, ``accuracy``, ``scripted.accuracy``,
     ``curve`` (:func:`curve_values`) and, where measured, ``hold_accuracy``."""
-    from jaxauv.curves import TARGET_FRACTION, time_to_accuracy
+    from jaxauv.curves import TARGET_FRACTION, json_array, time_to_accuracy
 
     fraction = TARGET_FRACTION if fraction is None else fraction
     curve = cell.get("curve")
     if curve is None:
         raise ValueError(f"learning cell {cell.get('name')!r} has no curve: it was recorded "
                          f"with curve_envs=0 or before curves were recorded")
-    accuracy = np.asarray([[np.nan if v is None else v for v in row]
-                           for row in curve["accuracy"]], np.float64)
-    scripted = np.asarray([np.nan if v is None else v for v in curve["scripted_accuracy"]])
-    seconds = np.asarray([np.nan if v is None else v for v in curve["seconds"]])
-    reached = time_to_accuracy(accuracy, scripted, np.asarray(curve["transitions"], np.float64),
-                               seconds, fraction)
+    reached = time_to_accuracy(json_array(curve["accuracy"]),
+                               json_array(curve["scripted_accuracy"]),
+                               json_array(curve["transitions"]), json_array(curve["seconds"]),
+                               fraction)
     out = {**{k: cell[k] for k in (*COMMON_FIELDS, *COORDINATES)}, "kind": "time_to_accuracy",
            "name": "time_to_accuracy" + cell["name"][len("learning"):],
            "seeds": list(cell["seeds"]), "fraction": fraction,

@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from jaxauv.curves import json_array
 from jaxauv.markdown import (
     GENERATED,
     LABELS,
@@ -28,11 +29,6 @@ from jaxauv.markdown import (
 
 #: the page, relative to the repository root
 PAGE = Path("docs") / "time_to_accuracy.md"
-
-
-def _array(values: Sequence[Any]) -> np.ndarray:
-    return np.asarray([[np.nan if v is None else v for v in row] if isinstance(row, list)
-                       else (np.nan if row is None else row) for row in values], np.float64)
 
 
 def is_peer(cell: Mapping[str, Any]) -> bool:
@@ -88,12 +84,24 @@ def groups(cells: Sequence[Mapping[str, Any]]) -> list[list[Mapping[str, Any]]]:
     return [sorted(found[k], key=rank) for k in sorted(found)]
 
 
+def reached_seconds(cell: Mapping[str, Any]) -> tuple[int, float]:
+    """How many members reach the level, and their mean seconds to it (NaN when none does)."""
+    seconds = json_array(cell["seconds"])
+    reached = np.isfinite(seconds)
+    return int(reached.sum()), float(np.mean(seconds[reached])) if reached.any() else math.nan
+
+
 def rank(cell: Mapping[str, Any]) -> tuple:
     """Cells where more members reach the level first, then fewer mean seconds to it."""
-    seconds = _array(cell["seconds"])
-    reached = np.isfinite(seconds)
-    return (-int(reached.sum()), float(np.mean(seconds[reached])) if reached.any() else math.inf,
-            cell["name"])
+    count, seconds = reached_seconds(cell)
+    return -count, seconds if count else math.inf, cell["name"]
+
+
+def reaching_columns(cell: Mapping[str, Any]) -> list[str]:
+    """Members reaching the level, and the transitions (thousands) and seconds to it."""
+    return [f"{reached_seconds(cell)[0]} of {len(cell['seconds'])}",
+            interval(json_array(cell["transitions"]) / 1e3, fmt=".0f"),
+            interval(json_array(cell["seconds"]), fmt=".0f")]
 
 
 def section(group: Sequence[Mapping[str, Any]], base: str) -> list[str]:
@@ -101,15 +109,11 @@ def section(group: Sequence[Mapping[str, Any]], base: str) -> list[str]:
     rows = []
     for cell in group:
         recipe = cell["recipe"]
-        seconds = _array(cell["seconds"])
-        reached = np.isfinite(seconds)
         train_seconds = cell["curve"]["seconds"][-1]
         rows.append([
             cell_label(cell), f"{recipe['num_envs']} x {recipe['total_steps']:,}",
             f"{recipe['transitions'] / 1e3:,.0f}k", f"{recipe['updates']:,}",
-            f"{recipe['update_to_data']:.3g}", f"{int(reached.sum())} of {len(seconds)}",
-            interval(_array(cell["transitions"]) / 1e3, fmt=".0f"),
-            interval(seconds, fmt=".0f"),
+            f"{recipe['update_to_data']:.3g}", *reaching_columns(cell),
             "-" if train_seconds is None else f"{train_seconds:.0f}",
             interval(cell["final_accuracy"], 100), interval(cell["final_hold_accuracy"], 100)])
     scripted = interval(first["scripted_accuracy"], 100)
@@ -164,14 +168,10 @@ def conditions(found: Sequence[list[Mapping[str, Any]]]) -> list[list[list[Mappi
 def best_cell(cells: Sequence[Mapping[str, Any]]) -> Mapping[str, Any]:
     """The cell with the fewest mean seconds to the level among those where at least half the
     members reach it (by :func:`rank` when none does)."""
-    def majority(cell):
-        seconds = _array(cell["seconds"])
-        return 2 * np.isfinite(seconds).sum() >= len(seconds)
-
-    reaching = [c for c in cells if majority(c)]
+    reaching = [c for c in cells if 2 * reached_seconds(c)[0] >= len(c["seconds"])]
     if not reaching:
         return min(cells, key=rank)
-    return min(reaching, key=lambda c: (_reached_seconds(c)[1], c["name"]))
+    return min(reaching, key=lambda c: (reached_seconds(c)[1], c["name"]))
 
 
 def peer_comparison(cells: Sequence[Mapping[str, Any]]
@@ -185,18 +185,12 @@ def peer_comparison(cells: Sequence[Mapping[str, Any]]
     return best_cell(ours), peers
 
 
-def _reached_seconds(cell: Mapping[str, Any]) -> tuple[int, float]:
-    seconds = _array(cell["seconds"])
-    reached = np.isfinite(seconds)
-    return int(reached.sum()), float(np.mean(seconds[reached])) if reached.any() else math.nan
-
-
 def against_best(best: Mapping[str, Any], peer: Mapping[str, Any]) -> str:
     """How much sooner ``best`` reaches the level than ``peer``: the ratio of their mean
     seconds over the members that reach it, or that the peer never does within the longest
     training its curve shows."""
-    best_count, best_seconds = _reached_seconds(best)
-    count, seconds = _reached_seconds(peer)
+    best_count, best_seconds = reached_seconds(best)
+    count, seconds = reached_seconds(peer)
     if count == 0:
         shown = max(s for s in peer["curve"]["seconds"] if s is not None)
         return (f"never reaches it within its longest run ({shown:.0f} s, "
@@ -215,12 +209,9 @@ def peers_section(cells: Sequence[Mapping[str, Any]]) -> list[str]:
     best, peers = found
     rows = []
     for cell in (best, *peers):
-        seconds = _array(cell["seconds"])
         rows.append([cell_label(cell), str(cell["date"]),
                      str((cell.get("machine") or {}).get("device_count", "?")),
-                     f"{int(np.isfinite(seconds).sum())} of {len(seconds)}",
-                     interval(_array(cell["transitions"]) / 1e3, fmt=".0f"),
-                     interval(seconds, fmt=".0f"),
+                     *reaching_columns(cell),
                      "-" if cell is best else against_best(best, cell),
                      interval(cell["final_accuracy"], 100)])
     lines = ["### JaxMARL's baselines beside jaxauv's best", "",
@@ -253,9 +244,9 @@ def figures(cells: Sequence[Mapping[str, Any]], directory: Path) -> list[Path]:
 
     def draw(group: Sequence[Mapping[str, Any]], path: Path, title: str) -> Path:
         series = {cell_label(c): {"transitions": c["curve"]["transitions"],
-                                  "seconds": _array(c["curve"]["seconds"]),
-                                  "accuracy": _array(c["curve"]["accuracy"])} for c in group}
-        scripted = float(np.nanmean(_array(group[0]["curve"]["scripted_accuracy"])))
+                                  "seconds": json_array(c["curve"]["seconds"]),
+                                  "accuracy": json_array(c["curve"]["accuracy"])} for c in group}
+        scripted = float(np.nanmean(json_array(group[0]["curve"]["scripted_accuracy"])))
         directory.mkdir(parents=True, exist_ok=True)
         accuracy_curves(series, path, scripted, group[0]["fraction"] * scripted, title=title)
         return path
