@@ -31,7 +31,14 @@ from jaxauv.config import (
     algo_config,
     budget,
 )
-from jaxauv.markdown import GENERATED, LABELS, SCENARIO_ORDER, condition, interval
+from jaxauv.markdown import (
+    GENERATED,
+    LABELS,
+    SCENARIO_ORDER,
+    condition,
+    interval,
+    recipe_name,
+)
 from jaxauv.markdown import finite as _finite
 from jaxauv.markdown import provenance as _provenance
 from jaxauv.markdown import table as _table
@@ -69,13 +76,6 @@ def ablation_of(cell: Mapping[str, Any]) -> str | None:
     """The ablation a learning cell runs (its name's ``_ablation-`` part), or ``None``."""
     _, found, ablation = cell["name"].partition("_ablation-")
     return ablation if found else None
-
-
-def recipe_name(cell: Mapping[str, Any]) -> str | None:
-    """The training recipe a learning cell measured (its name's ``_recipe-`` part,
-    ``experiments/recipes.py``), or ``None``."""
-    _, found, recipe = cell["name"].partition("_recipe-")
-    return recipe if found else None
 
 
 def ablation_base(cell: Mapping[str, Any]) -> str:

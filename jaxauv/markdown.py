@@ -37,6 +37,13 @@ def finite(values: Iterable[float | None]) -> np.ndarray:
     return np.asarray([v for v in values if v is not None and math.isfinite(v)], np.float64)
 
 
+def recipe_name(cell: Mapping[str, Any]) -> str | None:
+    """The training recipe a cell measured (its name's ``_recipe-`` part,
+    ``experiments/recipes.py``), or ``None``."""
+    _, found, recipe = cell["name"].partition("_recipe-")
+    return recipe if found else None
+
+
 def condition(cell: Mapping[str, Any]) -> str:
     return (f"{cell['scenario']}, current {'on' if cell['current'] else 'off'}, "
             f"{cell['reward']} reward, budget {cell['budget']}")

@@ -24,6 +24,7 @@ from jaxauv.markdown import (
     SCENARIO_ORDER,
     interval,
     provenance,
+    recipe_name,
     table,
 )
 
@@ -41,11 +42,9 @@ def cell_label(cell: Mapping[str, Any]) -> str:
     baseline (a name ending in ``_peer``, :mod:`jaxauv.peers`) runs its own script's recipe,
     which its label names: ``JaxMARL IPPO (ippo_ff_mpe.py)``."""
     name = LABELS.get(cell["algo"], cell.get("algo_label", cell["algo"]))
-    tag = cell["name"].rsplit("_", 1)[-1]
     if is_peer(cell):
         return name
-    recipe = tag[len("recipe-"):] if tag.startswith("recipe-") else f"budget {cell['budget']}"
-    return f"{name}, {recipe}"
+    return f"{name}, {recipe_name(cell) or 'budget ' + cell['budget']}"
 
 
 def condition_key(cell: Mapping[str, Any]) -> tuple:
