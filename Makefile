@@ -85,7 +85,7 @@ check-learning: $(STAMP)  ## every algorithm, SEEDS seeds, 4v2 and 12v4 with and
 	$(PY) experiments/check_learning.py --seeds $(SEEDS)
 
 docs: $(STAMP)  ## regenerate docs/results.md, comparison.md, benchmarks.md, resilience.md, their figures and the README table from results/summary
-	$(PY) -m jaxauv.docs
+	$(PY) -m jaxauv.study.docs
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .

@@ -27,7 +27,9 @@ import jax.numpy as jnp
 from jax.sharding import NamedSharding, PartitionSpec
 
 import jaxauv
-from jaxauv import summary, train
+from jaxauv import training
+from jaxauv.study import summary
+from jaxauv.training import provenance
 
 
 def make_rollout(env, params, num_envs: int, num_steps: int, num_currents: int | None):
@@ -58,8 +60,8 @@ def parse_current(spec: str) -> tuple[str, int | None]:
 def shard_batch(tree, batch_sizes: set[int], devices: list) -> tuple:
     """Place the leaves of ``tree`` whose leading axis has one of ``batch_sizes`` split over that
     axis, the rest replicated, on as many of ``devices`` as divide every batch size (the trainer's
-    :func:`jaxauv.train.member_sharding` rule). Returns the placed tree and the device count."""
-    split = train.member_sharding(math.gcd(*batch_sizes), devices)
+    :func:`jaxauv.training.trainer.member_sharding` rule). Returns the placed tree and the device count."""
+    split = training.member_sharding(math.gcd(*batch_sizes), devices)
     whole = NamedSharding(split.mesh, PartitionSpec())
 
     def place(x):
@@ -148,7 +150,7 @@ def main() -> None:
         print(f"wrote {path}")
     if args.summary:
         cell = summary.benchmark_summary(
-            f"benchmark_{args.summary}", summary.command_line(), time.perf_counter() - started,
+            f"benchmark_{args.summary}", provenance.command_line(), time.perf_counter() - started,
             [{"scenario": r["scenario"], "current": r["current"], "envs": r["num_envs"],
               "devices": r["devices"], "values": r["agent_steps_per_s_repeats"]} for r in rows],
             metric="agent-steps/s", unit="agent steps per second",

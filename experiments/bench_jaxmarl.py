@@ -3,7 +3,7 @@
 ``experiments/jaxmarl_ippo.py``'s loop (JaxMARL's feed-forward IPPO shape: 16 envs x 128 steps,
 4 epochs x 4 minibatches, 64-64 actor-critic) runs twice per scenario, compiled apart:
 
-* ``jaxmarl``: ``jaxmarl.wrappers.baselines.LogWrapper(jaxauv.jaxmarl.make(...))``: per-agent
+* ``jaxmarl``: ``jaxmarl.wrappers.baselines.LogWrapper(jaxauv.env.jaxmarl.make(...))``: per-agent
   dicts, JaxMARL's auto-reset and episode log;
 * ``raw``: the jaxauv env behind :class:`jaxmarl_ippo.RawEnv`: arrays, jaxauv's own
   ``LogWrapper`` (auto-reset included), the same per-agent info.
@@ -38,7 +38,7 @@ import jaxmarl_ippo as ippo  # noqa: E402
 from jaxmarl.wrappers.baselines import LogWrapper  # noqa: E402
 
 import jaxauv  # noqa: E402
-from jaxauv import jaxmarl as auv_marl  # noqa: E402
+from jaxauv.env import jaxmarl as auv_marl  # noqa: E402
 
 
 def compiled(env, config):
@@ -53,7 +53,7 @@ def mappo_chunk(scenario: str, config: dict, updates: int):
     rollouts and PPO updates, its carry passed on) and its compile-plus-first-call seconds."""
     import dataclasses
 
-    from jaxauv import train
+    from jaxauv import training
     from jaxauv.config import budget
 
     env, _ = jaxauv.make(scenario, current=False)
@@ -63,8 +63,8 @@ def mappo_chunk(scenario: str, config: dict, updates: int):
     cfg = dataclasses.replace(cfg, algo=dataclasses.replace(
         cfg.algo, ppo_epochs=config["UPDATE_EPOCHS"], num_minibatches=config["NUM_MINIBATCHES"],
         hidden=64)).validate()
-    fns = train.compiled_sweep(cfg, shard=False)
-    _, keys, hp = train.sweep_members(cfg)
+    fns = training.compiled_sweep(cfg, shard=False)
+    _, keys, hp = training.sweep_members(cfg)
     state = {"carry": fns.init(keys, hp)}
 
     def run(_key):

@@ -23,7 +23,7 @@ from pathlib import Path
 
 import jax
 
-from jaxauv import train
+from jaxauv import training
 from jaxauv.config import ALGORITHMS, HierarchyConfig, SweepConfig, budget
 
 
@@ -34,8 +34,8 @@ def bench(algo: str, scenario: str, seeds: int, budget_name: str, repeats: int =
     # a short chunk of the budget's shape, with the buffer already past min_buffer
     cfg = dataclasses.replace(cfg, total_steps=cfg.update_every * iterations * 4, chunks=4)
     cfg = dataclasses.replace(cfg, algo=dataclasses.replace(cfg.algo, min_buffer=cfg.num_envs))
-    fns = train.compiled_sweep(cfg)
-    _, keys, hp = train.sweep_members(cfg)
+    fns = training.compiled_sweep(cfg)
+    _, keys, hp = training.sweep_members(cfg)
     tick = time.perf_counter()
     carry = jax.block_until_ready(fns.init(keys, hp))
     carry, _ = jax.block_until_ready(fns.chunk(carry, hp))

@@ -8,7 +8,7 @@ same keys.
 
 The sweeps are ``make paper``'s jobs (``experiments/paper.py``, one process per sweep, run
 directories under ``<out>/runs``, resumable). Each trained sweep is then evaluated with
-``jaxauv.evaluate.evaluate_run``: ``eval_envs`` greedy episodes of the run's length per seed;
+``jaxauv.training.run_dir.evaluate_run``: ``eval_envs`` greedy episodes of the run's length per seed;
 the first algorithm's run of each scenario also runs the scripted and the random controllers on
 the same keys. Columns, each the mean over seeds with its 95% Student-t interval:
 
@@ -35,11 +35,12 @@ from pathlib import Path
 
 import numpy as np
 
-from jaxauv import evaluate, report, results
 from jaxauv.config import ALGORITHMS
-from jaxauv.metrics import format_interval, t_interval
-from jaxauv.paper_numbers import paper_value
-from jaxauv.plots import ALGO_LABELS
+from jaxauv.evaluation.metrics import format_interval, t_interval
+from jaxauv.evaluation.plots import ALGO_LABELS
+from jaxauv.study import report
+from jaxauv.study.paper_numbers import paper_value
+from jaxauv.training import run_dir as results
 
 #: column -> (key of an ``evaluate.summarise`` member, scale, format)
 COLUMNS = {
@@ -77,7 +78,7 @@ def evaluated(run_dir: Path, references: bool) -> dict:
     run = results.load_run(run_dir)
     episodes = report.load_episodes(run)
     if episodes is None or (references and "scripted" not in episodes):
-        episodes = evaluate.evaluate_run(run_dir, references=references)
+        episodes = results.evaluate_run(run_dir, references=references)
     return episodes
 
 

@@ -7,7 +7,7 @@ Each run directory must hold the ``resilience.json`` that ``jaxauv evaluate --ru
 writes (the same grid of link losses and failures for every run). The tables give the
 steady-state accuracy and the share of targets tracked per policy (each run's learned policy, then the scripted controller of the
 first run) at each number of failed AUVs and each link loss; the figure is
-:func:`jaxauv.plots.resilience` over all of them.
+:func:`jaxauv.evaluation.plots.resilience` over all of them.
 """
 
 from __future__ import annotations
@@ -16,7 +16,8 @@ import argparse
 import json
 from pathlib import Path
 
-from jaxauv import plots, report, resilience
+from jaxauv.evaluation import plots
+from jaxauv.study import report, resilience
 
 
 def main() -> None:

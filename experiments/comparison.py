@@ -19,7 +19,7 @@ whole comparison can be stopped and started again. Each run is printed with the 
 take: the median wall time of the finished cells of the same algorithm and scenario (tuning
 included for a tuning run; resumed cells, whose wall time covers only part of a run, left
 out). When a cell finishes, the replay buffers of its checkpoints are released
-(:func:`jaxauv.checkpoint.release`; gigabytes for an 8-seed 12v4 cell): the runs can still be
+(:func:`jaxauv.training.checkpoint.release`; gigabytes for an 8-seed 12v4 cell): the runs can still be
 evaluated and plotted, not continued (``--keep-buffers`` keeps them). Then ``make docs``.
 
     python experiments/comparison.py [--stages tune 12v4 ablations current encoders
@@ -42,8 +42,9 @@ from typing import Any
 # scripts beside this one (their directory is on sys.path)
 from cross_ablations import ABLATIONS, ENCODER_ABLATIONS, trained_algo
 
-from jaxauv import checkpoint, summary
-from jaxauv.results import EXPERIENCE
+from jaxauv.study import summary
+from jaxauv.training import checkpoint
+from jaxauv.training.run_dir import EXPERIENCE
 
 ALGORITHMS = ("dsbm", "maac", "matd3", "maddpg", "mappo", "maddpg_sac", "masac")
 STAGES = ("tune", "12v4", "ablations", "current", "encoders", "current_paper")

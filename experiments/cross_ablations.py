@@ -38,8 +38,9 @@ import argparse
 import dataclasses
 from pathlib import Path
 
-from jaxauv import summary, train, tune
-from jaxauv.config import FLAT_CRITICS
+from jaxauv import training
+from jaxauv.config import FLAT_CRITICS, reward_label
+from jaxauv.study import summary, tune
 
 #: ablation name -> (algorithm whose tuned configuration it starts from, AlgoConfig fields
 #: changed from it; a changed ``name`` trains that algorithm's learner with the configuration)
@@ -84,7 +85,7 @@ def main() -> None:
     if args.cpu_devices > 1:
         import jax
         jax.config.update("jax_num_cpu_devices", args.cpu_devices)
-    reward = "paper" if args.precision == 0 else "shaped"
+    reward = reward_label(args.precision)
     for name in args.only:
         algo, changes = ABLATIONS[name]
         cell = summary.condition_name(trained_algo(name), args.scenario, False, reward,
@@ -102,7 +103,7 @@ def main() -> None:
         cfg = dataclasses.replace(cfg, algo=dataclasses.replace(cfg.algo, **changes)).validate()
         out = args.out / f"{cell}_{name}"
         if not (out / "evaluation.json").exists():  # a finished ablation is only summarised
-            train.run(cfg, out=out, resume=(out / "config.json").exists())
+            training.run(cfg, out=out, resume=(out / "config.json").exists())
         for learning in summary.learning_summaries(out, label=f"ablation-{name}"):
             print(f"wrote {summary.write(learning, args.summary_dir)}")
 

@@ -14,8 +14,8 @@ import jax
 import numpy as np
 
 import jaxauv
-from jaxauv import render
-from jaxauv.rollout import pursuit_policy, random_policy, rollout, scripted_policy
+from jaxauv.env import render
+from jaxauv.evaluation.rollout import pursuit_policy, random_policy, rollout, scripted_policy
 
 
 def main() -> None:

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Fetch JaxMARL's baselines (baselines/ of FLAIROx/JaxMARL, at a pinned commit) into .jaxmarl/,
-# the gitignored checkout that jaxauv.peers runs them from, unchanged.
+# the gitignored checkout that jaxauv.study.peers runs them from, unchanged.
 #
 #   bash experiments/fetch_jaxmarl.sh                  # clone from GitHub
 #   JAXMARL_SOURCE=/path/to/JaxMARL bash experiments/fetch_jaxmarl.sh   # a local clone (or a

@@ -1,6 +1,6 @@
 """Independent PPO in the shape of JaxMARL's feed-forward IPPO baseline, on a jaxauv environment.
 
-How a JaxMARL user trains on jaxauv: build the environment with :func:`jaxauv.jaxmarl.make`, wrap it
+How a JaxMARL user trains on jaxauv: build the environment with :func:`jaxauv.env.jaxmarl.make`, wrap it
 in JaxMARL's own ``LogWrapper`` and hand it to the baseline. This file is such a baseline, written
 for jaxauv's tests and benchmarks in the structure of JaxMARL's ``ippo_ff_mpe.py``: one shared
 64-64 tanh actor-critic over every agent's observation, ``NUM_ENVS`` vmapped environments,
@@ -31,7 +31,7 @@ import optax
 from flax.training.train_state import TrainState
 
 import jaxauv
-from jaxauv.jaxmarl import per_agent_info
+from jaxauv.env.jaxmarl import per_agent_info
 
 DEFAULT_CONFIG = {
     "LR": 2.5e-4, "NUM_ENVS": 16, "NUM_STEPS": 128, "TOTAL_TIMESTEPS": 200_000,
@@ -233,7 +233,7 @@ def episode_returns(metrics: dict) -> np.ndarray:
 def main() -> None:
     from jaxmarl.wrappers.baselines import LogWrapper
 
-    from jaxauv import jaxmarl as auv_marl
+    from jaxauv.env import jaxmarl as auv_marl
 
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--scenario", default="4v2", choices=sorted(jaxauv.SCENARIOS))

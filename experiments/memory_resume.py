@@ -17,7 +17,7 @@ from pathlib import Path
 
 import jax
 
-from jaxauv import train
+from jaxauv import training
 from jaxauv.config import ALGORITHMS, SweepConfig, budget
 
 
@@ -37,7 +37,7 @@ def main() -> None:
                  sweep=SweepConfig(seeds=args.members))
     cfg = dataclasses.replace(cfg, total_steps=4 * cfg.update_every, chunks=2)
     started = time.perf_counter()
-    train.run(cfg, out=out, progress=False, stop_after=1 if args.phase == "stop" else None,
+    training.run(cfg, out=out, progress=False, stop_after=1 if args.phase == "stop" else None,
               resume=args.phase == "resume")
     print(f"{args.phase}: {args.members} members of {args.algo} {args.scenario}, "
           f"{time.perf_counter() - started:.1f} s; checkpoints in {out}")

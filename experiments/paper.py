@@ -15,9 +15,9 @@ controller on the same keys). Each run is ``jaxauv train ... --evaluate`` in its
 directory under ``<out>/runs``), ``--workers`` at a time: XLA compiles on one core, so two
 processes use a 2-core machine fully. A killed ``make paper`` resumes: finished runs are skipped
 and an interrupted one continues from its last checkpoint (``--dry-run`` lists what would run).
-Each sweep writes its results summaries (:mod:`jaxauv.summary`) into ``--summary-dir``. The
+Each sweep writes its results summaries (:mod:`jaxauv.study.summary`) into ``--summary-dir``. The
 report (figures, markdown tables beside the paper's numbers) is then written by
-:mod:`jaxauv.report` into ``<out>``.
+:mod:`jaxauv.study.report` into ``<out>``.
 """
 
 from __future__ import annotations
@@ -40,7 +40,7 @@ SCENARIOS = ("4v2", "6v3", "12v4")
 ABLATIONS = {
     "no-attention": ("4v2", ["--attention", "False"]),
     "no-resampling": ("4v2", ["--resample", "False"]),
-    "no-reshaping": ("4v2", ["--reshape", "off"]),
+    "no-reshaping": ("4v2", ["--reshape-weight", "0"]),
     "outcome-selection": ("4v2", ["--best-auv", "outcome"]),  # Eq. 15 literally (leaky)
     "literal-weights": ("6v3", ["--weights", "literal"]),
 }
@@ -170,7 +170,7 @@ def main() -> None:
     args = parser.parse_args()
     from tqdm.auto import tqdm
 
-    from jaxauv import report
+    from jaxauv.study import report
 
     out = args.out or Path("results") / "paper" / args.budget
     summary_dir = args.summary_dir or out / "summary"

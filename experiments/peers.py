@@ -1,6 +1,6 @@
 """JaxMARL's own baselines (ippo_ff_mpe.py, pqn_vdn_ff.py), unchanged, on a jaxauv scenario: a
 learning curve over TOTAL_TIMESTEPS budgets, scored by jaxauv's evaluation, written as
-``time_to_accuracy`` summaries (:mod:`jaxauv.peers`; docs/jaxmarl.md, "JaxMARL's baselines
+``time_to_accuracy`` summaries (:mod:`jaxauv.study.peers`; docs/jaxmarl.md, "JaxMARL's baselines
 beside jaxauv's").
 
     bash experiments/fetch_jaxmarl.sh          # once: JaxMARL's baselines into .jaxmarl/
@@ -24,7 +24,8 @@ from pathlib import Path  # noqa: E402
 
 
 def main() -> None:
-    from jaxauv import peers, summary
+    from jaxauv.study import peers, summary
+    from jaxauv.training import provenance
 
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--peers", nargs="+", default=list(peers.PEERS),
@@ -47,7 +48,7 @@ def main() -> None:
     except FileNotFoundError as err:
         parser.exit(2, f"{err}\n")
     cfg = peers.evaluation_config(args.scenario, args.current == "on", args.reward)
-    command = summary.command_line()
+    command = provenance.command_line()
     for name in args.peers:
         tick = time.perf_counter()
         measurement = peers.measure(peers.PEERS[name], cfg, args.timesteps, args.seeds,

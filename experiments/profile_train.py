@@ -39,7 +39,7 @@ from pathlib import Path
 import jax
 import jax.numpy as jnp
 
-from jaxauv import train
+from jaxauv import training
 from jaxauv.algos import dsbm
 from jaxauv.algos.common import (
     EnvSpec,
@@ -142,7 +142,7 @@ def ppo_update_gflop(cfg: TrainConfig, env, state, key: jax.Array, hp: HParams) 
     ``prepare + epochs * minibatches * m``."""
     def counted(minibatches: int) -> float:
         algo_cfg = dataclasses.replace(cfg.algo, num_minibatches=minibatches)
-        fns = train.algorithm_for(dataclasses.replace(cfg, algo=algo_cfg), env)
+        fns = training.algorithm_for(dataclasses.replace(cfg, algo=algo_cfg), env)
         return gflop(lambda s, k: fns.update(s, k, hp)[0], state, key)
 
     if cfg.algo.num_minibatches != 2:
@@ -196,9 +196,9 @@ def profile(algo: str, scenario: str, budget_name: str, repeats: int,
     cfg = budget(budget_name, algo=algo, scenario=scenario, sweep=SweepConfig(seeds=1))
     if variant is not None:  # (AlgoConfig field, value)
         cfg = dataclasses.replace(cfg, algo=dataclasses.replace(cfg.algo, **dict([variant])))
-    env, params = train.env_for(cfg)
-    algo_fns = train.algorithm_for(cfg, env)
-    spec = train.env_spec(env)
+    env, params = training.env_for(cfg)
+    algo_fns = training.algorithm_for(cfg, env)
+    spec = training.env_spec(env)
     hp = hparams_of(cfg.algo)
     key = jax.random.PRNGKey(0)
     state = jax.jit(algo_fns.init)(key, hp)

@@ -1,6 +1,6 @@
 """Time to a tracking policy under several training recipes, one run at a time.
 
-Each recipe (:data:`jaxauv.recipes.RECIPES`) changes only how the budget's learning is
+Each recipe (:data:`jaxauv.study.recipes.RECIPES`) changes only how the budget's learning is
 bought: environments per member, steps, update-to-data ratio, batch size or width. Every run
 records its learning curve (the greedy policy on fixed episodes after every chunk), and this
 script writes its learning and ``time_to_accuracy`` summaries (label ``recipe-<name>``). Runs
@@ -28,7 +28,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--scenario", default="4v2")
     parser.add_argument("--current", choices=("on", "off"), default="off")
     parser.add_argument("--recipes", nargs="+", required=True,
-                        help="recipe names (jaxauv.recipes.RECIPES); NAME:algo,algo runs one "
+                        help="recipe names (jaxauv.study.recipes.RECIPES); NAME:algo,algo runs one "
                              "for those algorithms only")
     parser.add_argument("--seeds", type=int, default=8)
     parser.add_argument("--cpu-devices", type=int, default=1)
@@ -45,7 +45,7 @@ def main(argv: list[str] | None = None) -> None:
     from jaxauv.cli import use_cpu_devices
 
     use_cpu_devices(args.cpu_devices)
-    from jaxauv import recipes
+    from jaxauv.study import recipes
 
     # "NAME:algo,algo" runs recipe NAME for those algorithms only
     plan = [(entry.split(":")[0], set(entry.split(":")[1].split(",")) if ":" in entry else None)

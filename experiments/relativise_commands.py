@@ -1,5 +1,5 @@
 """Rewrite the recorded commands of committed summaries that name absolute paths inside the
-checkout they ran in (``--root``), relative to it, as :func:`jaxauv.summary.command_line`
+checkout they ran in (``--root``), relative to it, as :func:`jaxauv.training.provenance.command_line`
 records new ones. Nothing else in a summary changes; run ``make docs`` afterwards.
 
     .venv/bin/python experiments/relativise_commands.py --root /path/of/that/checkout
@@ -11,7 +11,8 @@ import argparse
 import json
 from pathlib import Path
 
-from jaxauv import summary
+from jaxauv.study import summary
+from jaxauv.training import provenance
 
 
 def main() -> None:
@@ -22,11 +23,11 @@ def main() -> None:
     args = parser.parse_args()
     for path in sorted(args.summary_dir.glob("*.json")):
         cell = json.loads(path.read_text())
-        command = summary.portable_command(cell["command"], args.root)
+        command = provenance.portable_command(cell["command"], args.root)
         if command != cell["command"]:
             summary.write({**cell, "command": command}, args.summary_dir)
             print(f"{path.name}: {command}")
-    left = {p.name: summary.absolute_paths(json.loads(p.read_text())["command"])
+    left = {p.name: provenance.absolute_paths(json.loads(p.read_text())["command"])
             for p in sorted(args.summary_dir.glob("*.json"))}
     for name, paths in left.items():
         if paths:

@@ -1,6 +1,6 @@
 """What each reward optimises: the return of a controller that holds 60, 70, ..., 100 m.
 
-The scripted controller (:func:`jaxauv.rollout.scripted_policy`) is told to hold distance ``h``
+The scripted controller (:func:`jaxauv.evaluation.rollout.scripted_policy`) is told to hold distance ``h``
 instead of the task's 80 m; the episodes are scored under the shaped reward (the budgets'
 precision term), the paper's reward (Eq. 24-30) and the paper's reward without reshaping
 (Eq. 29-30 off), on the evaluation keys of seeds 0..7 (16 episodes each), the keys every report
@@ -21,11 +21,12 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxauv import summary
 from jaxauv.config import PRECISION_WEIGHT
 from jaxauv.env.scenarios import make as make_env
-from jaxauv.metrics import evaluation_key, steady_state
-from jaxauv.rollout import rollout, scripted_policy
+from jaxauv.evaluation.metrics import evaluation_key, steady_state
+from jaxauv.evaluation.rollout import rollout, scripted_policy
+from jaxauv.study import summary
+from jaxauv.training import provenance
 
 #: the rewards compared: (name, precision weight, reshaping weight)
 REWARDS = (("shaped", PRECISION_WEIGHT, 1.0), ("paper", 0.0, 1.0), ("paper_unshaped", 0.0, 0.0))
@@ -78,7 +79,7 @@ def main() -> None:
     rows = measure(args.scenario, args.holds, list(range(args.seeds)), args.episodes)
     env, params = make_env(args.scenario)
     cell = {"kind": "reward", "name": f"reward_optimum_{args.scenario}_current-off",
-            **summary.provenance(summary.command_line(), time.perf_counter() - started),
+            **provenance.provenance(provenance.command_line(), time.perf_counter() - started),
             "scenario": args.scenario, "current": False, "episodes": args.episodes,
             "episode_length": env.env_config.episode_length,
             "best_track_distance_m": float(params.best_track_distance),

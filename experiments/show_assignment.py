@@ -19,7 +19,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 import jaxauv  # noqa: E402
-from jaxauv import hsarl  # noqa: E402
+from jaxauv import hierarchy as hsarl  # noqa: E402
 
 
 def main() -> None:

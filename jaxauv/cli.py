@@ -21,27 +21,34 @@ from __future__ import annotations
 import dataclasses
 import os
 import time
+import typing
 from pathlib import Path
-from typing import Literal
+from typing import Annotated, Any, Literal
 
 import numpy as np
 import tyro
 
-from jaxauv import distributed
-from jaxauv.config import SMOKE_NOTE, TrainConfig, budget
-from jaxauv.metrics import format_interval
+from jaxauv.config import (
+    ALGORITHMS,
+    BUDGETS,
+    SMOKE_NOTE,
+    AlgoConfig,
+    HierarchyConfig,
+    SweepConfig,
+    TrainConfig,
+    budget,
+    reward_label,
+)
+from jaxauv.config.fields import CHOICES, CONFIG_OPTIONS, attribute_docs, budget_values, flag, plain
+from jaxauv.evaluation.metrics import format_interval
+from jaxauv.training import distributed
 
 
 @dataclasses.dataclass(frozen=True)
-class TrainArgs:
-    """Train an algorithm: all seeds and the lr x tau grid in one vmapped (sharded) program.
+class RunOptions:
+    """What a training run is (the options that are not a config field of their own)."""
 
-    Unset options (None) keep the budget's value. Prints a summary table at the end and writes
-    config.json, metrics.npz / metrics.csv, evaluation.json, summary.txt, learning_curve.png and
-    checkpoints/ to the run directory.
-    """
-
-    algo: Literal["dsbm", "maddpg", "matd3", "masac", "maddpg_sac", "maac", "mappo"] = "dsbm"
+    algo: Literal[ALGORITHMS] = "dsbm"
     """algorithm: DSBM or one of the paper's six baselines"""
     scenario: str = "4v2"
     """4v2, 6v3 or 12v4 (or 1v1, a single AUV: the smallest task)"""
@@ -51,8 +58,9 @@ class TrainArgs:
     """independent seeds"""
     seed: int = 0
     """first seed number: the members train seeds SEED .. SEED + SEEDS - 1"""
-    budget: Literal["smoke", "fast", "small", "paper"] = "small"
-    """smoke (seconds), small (96k transitions per seed, minutes on a CPU), paper (Table 2: 3M)"""
+    budget: Literal[BUDGETS] = "small"
+    """smoke (seconds), fast (the default of make train), small (96k transitions per seed),
+    paper (Table 2: 3M); docs/training.md tabulates them"""
     out: Path | None = None
     """run directory (default runs/<algo>_<scenario>_current-<on|off>_<budget>)"""
     resume: bool = False
@@ -62,70 +70,9 @@ class TrainArgs:
     3e-3 for the off-policy methods, 7e-4 for MAPPO)"""
     tau: tuple[float, ...] = ()
     """soft-update coefficients to sweep (default: the algorithm's own, 0.01 for every one)"""
-    reshape: Literal["on", "off"] = "on"
-    """reward reshaping (Eq. 29-30)"""
-    precision: float | None = None
-    """weight of the precision term (not in the paper; 0 = the paper's reward; budgets: 5)"""
-    observation: Literal["egocentric", "paper"] | None = None
-    """observation layout: egocentric blocks in front of the paper's, or Sec. III-C as written"""
-    best_auv: Literal["previous", "measured", "outcome"] | None = None
-    """DSBM: rank AUVs by the rewards before the action, by their own measured distance error
-    (sonar), or by the action's outcome (Eq. 15 literally)"""
-    feature_map: Literal["shared", "per_critic"] | None = None
-    """DSBM: one feature map f of Eq. 19 for every critic, or one per critic"""
-    share_actor: bool | None = None
-    """off-policy algorithms: one actor network shared by every AUV (parameter sharing)"""
-    share_critic: bool | None = None
-    """off-policy algorithms: one critic shared by every AUV, own AUV first (parameter sharing;
-    the default) instead of one each"""
-    start_distance: tuple[float, float] | None = None
-    """horizontal start distance range from the targets in m (default: the paper's ~1 km)"""
-    weights: Literal["softmax", "literal"] | None = None
-    """Eq. 50 attention weights"""
-    attention: bool | None = None
-    """DSBM's Dynamic-Switching Attention (off: ablation with a mean-field critic)"""
-    resample: bool | None = None
-    """Dynamic-Switching Resampling (second critic update on the top half of D1): DSBM's
-    (default on); MADDPG offers it as an ablation (default off)"""
-    critic_scope: Literal["all", "local"] | None = None
-    """AUVs a critic selects from: all N, or the local controller's formation (HSARL)"""
-    critic_state: Literal["observations", "world", "own_world"] | None = None
-    """what a centralised critic reads besides the actions: every observation (default; MAPPO:
-    world), the world state, or the own observation and the world state"""
-    critic_encoder: Literal["concat", "mean_field"] | None = None
-    """MADDPG, MATD3, MASAC, MADDPG-SAC: how the critic reads the other AUVs: concatenated
-    (default, their papers') or as the mean of one feature layer applied to each of them
-    (DSBM's structure)"""
     hsarl: bool = False
     """train under the HSARL hierarchy (paper Sec. IV): formations planned by the USV global
-    controller, beacons over a lossy acoustic link, AUV failures"""
-    beacon_interval: int = 5
-    """with --hsarl: decision steps between beacon rounds"""
-    link_loss: float = 0.1
-    """with --hsarl: probability that an acoustic message is lost"""
-    bit_rate: float = 2400.0
-    """with --hsarl: acoustic modem bit rate, bit/s"""
-    failures: int = 0
-    """with --hsarl: AUVs that fail in every episode, at random times"""
-    failure_window: tuple[int, int] | None = None
-    """with --hsarl: decision steps the failure times are drawn from (default: [T/6, 5T/6))"""
-    num_envs: int | None = None
-    """parallel environments per member"""
-    num_currents: int | None = None
-    """with current: ocean realisations a member's environments share (0: one per environment)"""
-    total_steps: int | None = None
-    """vectorised environment steps per member"""
-    curve_envs: int | None = None
-    """episodes of the learning curve's greedy evaluation after every chunk (0: no curve;
-    default 4)"""
-    episode_length: int | None = None
-    """decisions per episode"""
-    batch_size: int | None = None
-    """critic batch (D1)"""
-    num_minibatches: int | None = None
-    """MAPPO: minibatches per epoch over each rollout"""
-    updates_per_iter: int | None = None
-    """gradient updates per training iteration"""
+    controller, beacons over a lossy acoustic link, AUV failures (HierarchyConfig.enabled)"""
     progress: bool = True
     """show a progress bar"""
     evaluate: bool = False
@@ -151,62 +98,76 @@ class TrainArgs:
     """with --distributed: this process's index, 0 .. num-processes - 1"""
 
     def config(self) -> TrainConfig:
-        """The resolved, validated :class:`TrainConfig`."""
-        from jaxauv.config import HierarchyConfig, SweepConfig
-
-        top = {k: v for k, v in (("num_envs", self.num_envs), ("total_steps", self.total_steps),
-                                 ("curve_envs", self.curve_envs),
-                                 ("episode_length", self.episode_length),
-                                 ("updates_per_iter", self.updates_per_iter),
-                                 ("precision_weight", self.precision),
-                                 ("observation", self.observation),
-                                 ("start_distance", self.start_distance)) if v is not None}
-        if self.num_currents is not None:
-            top["num_currents"] = self.num_currents or None
-        if not self.hsarl and (self.failures or self.failure_window is not None
-                               or self.beacon_interval != 5 or self.link_loss != 0.1
-                               or self.bit_rate != 2400.0):
-            raise ValueError("--beacon-interval, --link-loss, --bit-rate, --failures and "
-                             "--failure-window need --hsarl")
-        top["hsarl"] = HierarchyConfig(
-            enabled=self.hsarl, beacon_interval=self.beacon_interval, link_loss=self.link_loss,
-            bit_rate=self.bit_rate, failures=self.failures,
-            failure_window=None if self.failure_window is None else tuple(self.failure_window))
-        cfg = budget(self.budget, algo=self.algo, scenario=self.scenario, current=self.current == "on",
-                     reshape_weight=1.0 if self.reshape == "on" else 0.0,
+        """The resolved, validated :class:`TrainConfig`: the budget's, with every config field
+        given on the command line in its place."""
+        given = {name: getattr(self, name) for name in CONFIG_OPTIONS
+                 if getattr(self, name) is not None}
+        algo = {k: v for k, v in given.items() if CONFIG_OPTIONS[k] is AlgoConfig}
+        top = {k: v for k, v in given.items() if CONFIG_OPTIONS[k] is TrainConfig}
+        hierarchy = {k: v for k, v in given.items() if CONFIG_OPTIONS[k] is HierarchyConfig}
+        if hierarchy and not self.hsarl:
+            flags = ", ".join(flag(name) for name in hierarchy)
+            raise ValueError(f"{flags} need --hsarl")
+        if "num_currents" in top:  # 0: one ocean per environment
+            top["num_currents"] = top["num_currents"] or None
+        cfg = budget(self.budget, algo=self.algo, scenario=self.scenario,
+                     current=self.current == "on",
                      sweep=SweepConfig(seeds=self.seeds, seed=self.seed, lr=tuple(self.lr),
                                        tau=tuple(self.tau)), **top)
-        algo = {k: v for k, v in (("weights", self.weights),
-                                  ("resample", self.resample), ("attention", self.attention),
-                                  ("critic_scope", self.critic_scope),
-                                  ("critic_state", self.critic_state),
-                                  ("critic_encoder", self.critic_encoder),
-                                  ("best_auv", self.best_auv),
-                                  ("feature_map", self.feature_map),
-                                  ("share_actor", self.share_actor),
-                                  ("share_critic", self.share_critic),
-                                  ("batch_size", self.batch_size),
-                                  ("num_minibatches", self.num_minibatches)) if v is not None}
-        return dataclasses.replace(cfg, algo=dataclasses.replace(cfg.algo, **algo)).validate()
+        return dataclasses.replace(
+            cfg, algo=dataclasses.replace(cfg.algo, **algo),
+            hsarl=HierarchyConfig(enabled=self.hsarl, **hierarchy)).validate()
 
     def run_dir(self) -> Path:
         return self.out or Path("runs") / f"{self.algo}_{self.scenario}_current-{self.current}_" \
                                           f"{self.budget}"
 
 
+#: one more name an option answers to
+_ALIASES = {"precision_weight": ("--precision",)}
+
+
+def _config_option(name: str, cls: type) -> tuple[str, Any, Any]:
+    """The ``jaxauv train`` option of config field ``name``: unset (``None``) keeps the budget's
+    value; the help is the field's own documentation and the value each algorithm gets."""
+    hint = typing.get_type_hints(cls)[name]
+    if name in CHOICES:
+        hint = Literal[CHOICES[name]]
+    default = (f"default {budget_values(name, DEFAULT_BUDGET)}; needs --hsarl"
+               if cls is HierarchyConfig else
+               f"the budget's; {DEFAULT_BUDGET}: {budget_values(name, DEFAULT_BUDGET)}")
+    doc = plain(attribute_docs(cls)[name])
+    arg = tyro.conf.arg(help=f"{doc} [{default}]", aliases=_ALIASES.get(name, ()))
+    return name, Annotated[hint | None, arg], dataclasses.field(default=None)
+
+
+#: the budget whose values the help shows
+DEFAULT_BUDGET = "small"
+
+TrainArgs = dataclasses.make_dataclass(
+    "TrainArgs", [_config_option(name, cls) for name, cls in CONFIG_OPTIONS.items()],
+    bases=(RunOptions,), frozen=True)
+TrainArgs.__doc__ = """Train an algorithm: all seeds and the lr x tau grid in one vmapped (sharded) program.
+
+Every field of AlgoConfig, TrainConfig and HierarchyConfig is an option; unset, it keeps the
+budget's value. Prints a summary table at the end and writes config.json, metrics.npz /
+metrics.csv, evaluation.json, summary.txt, learning_curve.png and checkpoints/ to the run
+directory."""
+
+
 def train_command(args: TrainArgs) -> None:
     """Run ``jaxauv train``."""
-    from jaxauv import train
+    from jaxauv import training
 
     cfg = args.config()
     out = args.run_dir()
-    results = train.run(cfg, out=out, resume=args.resume, progress=args.progress)
+    results = training.run(cfg, out=out, resume=args.resume, progress=args.progress)
     if not distributed.is_writer():
         return
     print(f"\n{cfg.algo.name} {cfg.scenario} current={args.current} budget={args.budget}: "
           f"{len(results.members)} member(s), {cfg.total_steps * cfg.num_envs:,} transitions each; "
           f"final greedy evaluation ({cfg.eval_envs} episodes per member; mean ± 95% t-interval)")
-    print(train.summary_table(results))
+    print(training.summary_table(results))
     if args.budget == "smoke":
         print(f"\nnote: {SMOKE_NOTE}")
     # the evaluation restores the trained carry from its checkpoint: let this one go first
@@ -227,13 +188,13 @@ class TuneArgs:
     controllers on the same keys). Writes OUT/tuning.json, OUT/tuning/ and OUT/report/ (run
     directories) and the summaries."""
 
-    algo: Literal["dsbm", "maddpg", "matd3", "masac", "maddpg_sac", "maac", "mappo"] = "dsbm"
+    algo: Literal[ALGORITHMS] = "dsbm"
     """algorithm"""
     scenario: str = "4v2"
     """4v2, 6v3 or 12v4"""
     current: Literal["on", "off"] = "off"
     """ocean current"""
-    budget: Literal["smoke", "fast", "small", "paper"] = "small"
+    budget: Literal[BUDGETS] = "small"
     """training budget of every member"""
     precision: float | None = None
     """weight of the precision term (0 = the paper's reward; default: the budget's, 5)"""
@@ -254,16 +215,16 @@ class TuneArgs:
     """show progress bars"""
 
     def run_dir(self) -> Path:
-        from jaxauv.summary import condition_name
+        from jaxauv.study.summary import condition_name
 
-        reward = "paper" if self.precision == 0 else "shaped"
+        reward = reward_label(self.precision)
         return self.out or Path("runs") / "tune" / condition_name(
             self.algo, self.scenario, self.current == "on", reward, self.budget)
 
 
 def tune_command(args: TuneArgs) -> None:
     """Run ``jaxauv tune``."""
-    from jaxauv import tune
+    from jaxauv.study import tune
 
     out = args.run_dir()
     record = tune.tune(args.algo, args.scenario, args.current == "on", args.budget, out,
@@ -304,7 +265,7 @@ class SummariseArgs:
 
 def summarise_command(args: SummariseArgs) -> None:
     """Run ``jaxauv summarise``."""
-    from jaxauv import summary
+    from jaxauv.study import summary
 
     for cell in summary.learning_summaries(args.run, args.label):
         print(f"wrote {summary.write(cell, args.out)}")
@@ -336,13 +297,13 @@ class EvaluateArgs:
 
 def evaluate_command(args: EvaluateArgs) -> None:
     """Run ``jaxauv evaluate``."""
-    from jaxauv import evaluate
+    from jaxauv.training import run_dir
 
     if args.hsarl:
         resilience_command(args)
         return
 
-    out = evaluate.evaluate_run(args.run, args.num_envs, args.references, args.settle_steps)
+    out = run_dir.evaluate_run(args.run, args.num_envs, args.references, args.settle_steps)
     print(f"\n{out['algo']} {out['scenario']} current={'on' if out['current'] else 'off'}: "
           f"{out['num_envs']} episodes per seed, window from step "
           f"{out['learned']['members'][0]['settle_steps']}")
@@ -366,16 +327,18 @@ def evaluate_command(args: EvaluateArgs) -> None:
 
 def resilience_command(args: EvaluateArgs) -> None:
     """Run ``jaxauv evaluate --hsarl``: print one row per (link loss, failures) setting."""
-    from jaxauv import resilience
+    from jaxauv.study import resilience
 
     started = time.perf_counter()
     out = resilience.resilience_run(args.run, args.link_loss, args.failures, args.num_envs)
     if args.summary_dir is not None:
-        from jaxauv import results, summary
+        from jaxauv.study import summary
+        from jaxauv.training import provenance
+        from jaxauv.training import run_dir as results
 
         run = results.load_run(args.run)
         cell = summary.resilience_summary(out, run.config, run.members.seed,
-                                          summary.command_line(), time.perf_counter() - started)
+                                          provenance.command_line(), time.perf_counter() - started)
         print(f"wrote {summary.write(cell, args.summary_dir)}")
     print(f"\n{resilience.label_of(out)}, {out['scenario']} current="
           f"{'on' if out['current'] else 'off'}: {out['members']} seed(s) x {out['num_envs']} "
@@ -411,7 +374,7 @@ class PlotArgs:
 
 def plot_command(args: PlotArgs) -> None:
     """Run ``jaxauv plot``."""
-    from jaxauv import report
+    from jaxauv.study import report
 
     if not (Path(args.run) / "episodes.json").exists():
         evaluate_command(EvaluateArgs(run=args.run))

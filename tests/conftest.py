@@ -50,15 +50,16 @@ def env4_short():
 
 
 def load_results(out: Path):
-    """A finished run directory as the :class:`jaxauv.train.Results` that trained it (the carry
+    """A finished run directory as the :class:`jaxauv.training.trainer.Results` that trained it (the carry
     from its checkpoint, bit for bit; no timing)."""
     import numpy as np
 
-    from jaxauv import results, train
+    from jaxauv import training
+    from jaxauv.training import run_dir as results
 
     run = results.load_run(out)
     evaluation = {k: np.asarray(v, np.float32) for k, v in run.evaluation.items()}
-    return train.Results(run.config, run.members, run.metrics, evaluation,
+    return training.Results(run.config, run.members, run.metrics, evaluation,
                          results.restore_carry(run), 0.0, 0.0)
 
 
@@ -69,7 +70,7 @@ def trained(tmp_path_factory, worker_id):
     to ask trains it under a file lock; the others load its run directory)."""
     import fcntl
 
-    from jaxauv import train
+    from jaxauv import training
     from jaxauv.config import SweepConfig, budget
 
     root = tmp_path_factory.getbasetemp()
@@ -86,7 +87,7 @@ def trained(tmp_path_factory, worker_id):
                     cache[algo] = out, load_results(out)
                 else:
                     cfg = budget("smoke", algo=algo, sweep=SweepConfig(seeds=2))
-                    cache[algo] = out, train.run(cfg, out=out, progress=False)
+                    cache[algo] = out, training.run(cfg, out=out, progress=False)
         return cache[algo]
 
     return get

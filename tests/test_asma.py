@@ -14,8 +14,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.optimize import linear_sum_assignment
 
-from jaxauv import asma
-from jaxauv.asma import (
+from jaxauv.env import asma
+from jaxauv.env.asma import (
     DEFAULT_RANGES,
     AttributeRanges,
     AUVAttributes,

@@ -9,7 +9,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxauv import checkpoint
+from jaxauv.training import checkpoint
 
 
 def _carry(offset: float = 0.0) -> dict:

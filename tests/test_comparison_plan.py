@@ -12,6 +12,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "experiments"))
 
 import comparison  # noqa: E402
 
+from jaxauv.config import reward_label  # noqa: E402
+
 
 def _args(tmp_path: Path, **changes) -> argparse.Namespace:
     values = {"stages": list(comparison.STAGES), "algos": list(comparison.ALGORITHMS),
@@ -40,7 +42,7 @@ def test_the_plan_tunes_first_and_retrains_each_algorithms_own_selection(tmp_pat
         source = _flag(command, "--selected-from")
         if source is None or "cross_ablations" in command[1]:
             continue
-        reward = "paper" if _flag(command, "--precision") == "0" else "shaped"
+        reward = reward_label(float(_flag(command, "--precision") or 1))
         algo = _flag(command, "--algo")
         assert Path(source).name == f"tuning_{algo}_4v2_current-off_{reward}_small.json"
         assert done.name.startswith(f"learning_{algo}_") and done.name.endswith("_tuned.json")

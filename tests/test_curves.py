@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from jaxauv import curves, metrics
-from jaxauv.config import budget
+from jaxauv.config import budget, budget_of
+from jaxauv.evaluation import curves, metrics
 
 
 def test_first_reached_needs_the_next_point_too():
@@ -95,15 +95,15 @@ def test_trainer_curve_is_the_final_evaluations_first_episodes(trained):
     restricted to those episodes, and the scripted level must be that evaluation's."""
     import jax
 
-    from jaxauv import train
-    from jaxauv.metrics import evaluation_key
+    from jaxauv import training
+    from jaxauv.evaluation.metrics import evaluation_key
 
     run_dir, results = trained("dsbm")
     cfg = results.config
     curve = curves.Curve.read(run_dir)
     assert curve is not None and curve.episodes == cfg.curve_envs
     assert np.isfinite(curve.seconds).all() and (np.diff(curve.seconds) > 0).all()
-    fns = train.compiled_sweep(cfg)
+    fns = training.compiled_sweep(cfg)
     keys = np.stack([np.asarray(evaluation_key(int(s))) for s in results.members.seed])
     full = jax.device_get(fns.evaluate(results.carry, keys, np.zeros(len(keys), np.int32)))
     part = jax.device_get(fns.curve(results.carry, keys))
@@ -114,7 +114,7 @@ def test_trainer_curve_is_the_final_evaluations_first_episodes(trained):
 
 
 def test_summaries_carry_hold_accuracy_and_the_curve(trained):
-    from jaxauv import summary
+    from jaxauv.study import summary
 
     run_dir, results = trained("dsbm")
     (cell,) = summary.learning_summaries(run_dir)
@@ -148,7 +148,7 @@ def _synthetic_cell(name: str, seconds: list, transitions: list) -> dict:
 
 
 def test_time_page_rows_and_order_from_hand_made_cells(tmp_path):
-    from jaxauv import summary, time_page
+    from jaxauv.study import summary, time_page
 
     slow = _synthetic_cell("time_to_accuracy_dsbm_4v2_current-off_shaped_custom_recipe-slow",
                            [10.0, 20.0], [100_000.0, 200_000.0])
@@ -173,14 +173,14 @@ def test_time_page_rows_and_order_from_hand_made_cells(tmp_path):
 
 @pytest.mark.parametrize("algo", ["dsbm", "mappo"])
 def test_the_budget_recipes_are_the_budgets(algo):
-    from jaxauv import recipes, summary
+    from jaxauv.study import recipes
 
     for name in ("fast", "small"):
         made, named = recipes.config(name, algo, "4v2", False, 8), budget(name, algo=algo)
         for field in ("num_envs", "total_steps", "update_every", "episode_length"):
             assert getattr(made, field) == getattr(named, field), (name, field)
         assert made.algo.batch_size == named.algo.batch_size
-        assert summary.budget_of(made) == name
+        assert budget_of(made) == name
     # fast: 2,000 updates of batch 128 (MAPPO: 40 rollouts of 100 steps of 16 envs)
     fast = budget("fast", algo=algo)
     if algo == "mappo":
@@ -191,7 +191,7 @@ def test_the_budget_recipes_are_the_budgets(algo):
 
 
 def test_peers_stand_beside_the_best_jaxauv_cell_with_the_ratio_by_hand(tmp_path):
-    from jaxauv import summary, time_page
+    from jaxauv.study import summary, time_page
 
     def peer(algo: str, seconds: list, transitions: list) -> dict:
         cell = _synthetic_cell(f"time_to_accuracy_{algo}_4v2_current-off_shaped_custom_peer",

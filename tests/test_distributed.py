@@ -13,8 +13,9 @@ import jax
 import numpy as np
 import pytest
 
-from jaxauv import distributed, train
+from jaxauv import training
 from jaxauv.config import SweepConfig, budget
+from jaxauv.training import distributed
 
 # the smallest shapes: MADDPG on one AUV and one target, the smoke budget
 CFG = budget("smoke", algo="maddpg", scenario="1v1", sweep=SweepConfig(seeds=2))
@@ -48,7 +49,7 @@ def test_two_processes_equal_one(two_process_run, tmp_path):
     out, logs = two_process_run
     assert "results in" in logs[0] and "results in" not in logs[1], "process 0 reports"
     assert json.loads((out / "config.json").read_text()) == json.loads(json.dumps(CFG.to_dict()))
-    single = train.run(CFG, progress=False)  # the same members in one process
+    single = training.run(CFG, progress=False)  # the same members in one process
     with np.load(out / "metrics.npz") as saved:  # every member's rows, from both processes
         for name, values in single.metrics.items():
             # the same program per member; XLA's fusion may differ: float32 round-off
@@ -59,7 +60,7 @@ def test_two_processes_equal_one(two_process_run, tmp_path):
     # the two processes' checkpoint (each wrote its member's shards) resumes in one process
     copy = tmp_path / "run"
     shutil.copytree(out, copy)
-    resumed = train.run(CFG, out=copy, resume=True, progress=False)
+    resumed = training.run(CFG, out=copy, resume=True, progress=False)
     assert resumed.seconds == 0.0, "nothing left to train"
     for a, b in zip(jax.tree.leaves(resumed.carry), jax.tree.leaves(single.carry), strict=True):
         np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-3, atol=1e-4)

@@ -7,8 +7,9 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from jaxauv import docs, paper_numbers, summary
-from jaxauv.config import SweepConfig, budget
+from jaxauv.config import SweepConfig, budget, budget_of, reward_label
+from jaxauv.study import cells, comparison_page, docs, paper_numbers, ranking, summary
+from jaxauv.training import provenance
 
 
 def test_generated_pages_match_their_data():
@@ -73,22 +74,22 @@ def _tuned_4v2(algo: str, accuracy: list[float]) -> dict:
 def test_a_command_is_recorded_with_paths_relative_to_where_it_ran(tmp_path):
     inside = tmp_path / "experiments" / "cross_ablations.py"
     argv = [str(inside), "--tuned", str(tmp_path / "results"), "--out", "/elsewhere/runs", "-x"]
-    assert summary.command_line(argv, cwd=tmp_path) == (
+    assert provenance.command_line(argv, cwd=tmp_path) == (
         "python experiments/cross_ablations.py --tuned results --out /elsewhere/runs -x")
-    assert summary.command_line(["/usr/bin/jaxauv", "tune", "--selected-from",
+    assert provenance.command_line(["/usr/bin/jaxauv", "tune", "--selected-from",
                                  str(tmp_path / "a.json")], cwd=tmp_path) == \
         "jaxauv tune --selected-from a.json"
     # a recorded command from another checkout, rewritten relative to it
     recorded = "jaxauv tune --selected-from /old/tree/results/a.json --out /elsewhere/runs"
-    assert summary.portable_command(recorded, "/old/tree") == \
+    assert provenance.portable_command(recorded, "/old/tree") == \
         "jaxauv tune --selected-from results/a.json --out /elsewhere/runs"
-    assert summary.absolute_paths(recorded) == ["/old/tree/results/a.json", "/elsewhere/runs"]
+    assert provenance.absolute_paths(recorded) == ["/old/tree/results/a.json", "/elsewhere/runs"]
 
 
 def test_no_committed_summary_records_a_machine_path():
     """A committed command reads the same on every machine (experiments/relativise_commands.py
     rewrites one recorded elsewhere)."""
-    found = {c["name"]: summary.absolute_paths(c["command"]) for c in summary.load_all()}
+    found = {c["name"]: provenance.absolute_paths(c["command"]) for c in summary.load_all()}
     assert not {name: paths for name, paths in found.items() if paths}
 
 
@@ -177,19 +178,19 @@ def test_learning_summaries_read_a_run_directory(tmp_path):
 def test_budget_reward_and_config_coordinates():
     import dataclasses
     cfg = budget("small", algo="maddpg", precision_weight=0.0)
-    assert summary.budget_of(cfg) == "small" and summary.reward_of(cfg) == "paper"
+    assert budget_of(cfg) == "small" and reward_label(cfg.precision_weight) == "paper"
     assert summary.config_of(cfg, {"lr": 1e-3, "tau": 0.01}) == {
         "lr": 1e-3, "tau": 0.01, "precision_weight": 0.0}
     custom = dataclasses.replace(cfg, total_steps=1234)
-    assert summary.budget_of(custom) == "custom"
+    assert budget_of(custom) == "custom"
     tuned = dataclasses.replace(cfg, algo=dataclasses.replace(cfg.algo, batch_size=64))
     assert summary.config_of(tuned, {"lr": 1e-3, "tau": 0.01})["algo.batch_size"] == 64
 
 
 def test_config_text_leaves_tau_out_only_for_on_policy_algorithms():
     config = {"lr": 3e-4, "tau": 0.01, "clip_eps": 0.2}
-    assert docs.config_text(config, "mappo") == "lr 0.0003, clip_eps 0.2"
-    assert docs.config_text(config, "maddpg") == "lr 0.0003, tau 0.01, clip_eps 0.2"
+    assert cells.config_text(config, "mappo") == "lr 0.0003, clip_eps 0.2"
+    assert cells.config_text(config, "maddpg") == "lr 0.0003, tau 0.01, clip_eps 0.2"
 
 
 def _tuning(cell: dict) -> dict:
@@ -234,12 +235,12 @@ def test_ablations_are_labelled_paired_with_their_tuned_row_and_kept_off_the_gla
     tuned = _tuned_4v2("maddpg", [0.6, 0.7, 0.8])
     ablation = _cell("maddpg", [0.3, 0.5, 0.5],
                      name="learning_maddpg_4v2_ablation-maddpg-critic-per-auv", scenario="4v2")
-    assert docs.algo_label(ablation) == "MADDPG, one critic per AUV"
-    assert docs.algo_label({**ablation, "name": "learning_dsbm_x_ablation-new"}) == "MADDPG, new"
+    assert cells.algo_label(ablation) == "MADDPG, one critic per AUV"
+    assert cells.algo_label({**ablation, "name": "learning_dsbm_x_ablation-new"}) == "MADDPG, new"
     # seed by seed: -0.3, -0.2, -0.3 -> mean -26.7 points, t(0.975, 2) * s / sqrt(3)
     half = 4.302653 * np.std([-30.0, -20.0, -30.0], ddof=1) / np.sqrt(3)
-    assert docs.paired_change(ablation, tuned) == f"-26.7 ± {half:.1f}"
-    assert docs.paired_change(ablation, {**tuned, "seeds": [5, 6, 7]}) == "-"
+    assert ranking.paired_change(ablation, tuned) == f"-26.7 ± {half:.1f}"
+    assert ranking.paired_change(ablation, {**tuned, "seeds": [5, 6, 7]}) == "-"
     glance = docs.glance_table([summary.validate(c) for c in (tuned, ablation)])
     assert "MADDPG (tuned)" in glance and "one critic per AUV" not in glance
     # the gap column: each row minus MADDPG (tuned), seed by seed
@@ -275,9 +276,9 @@ def test_an_ablation_trained_by_another_learner_is_read_against_the_algorithm_it
     dsbm = _tuned_4v2("dsbm", [0.9, 0.9, 1.0])
     mean_field = _cell("dsbm", [0.9, 0.8, 0.9], scenario="4v2",
                        name="learning_dsbm_4v2_ablation-maddpg-mean-field-critic")
-    assert docs.ablation_base(mean_field) == "maddpg"
-    assert docs.ablation_base(dsbm) == "dsbm"
-    assert docs.algo_label(mean_field) == "MADDPG with DSBM's mean-field critic"
+    assert cells.ablation_base(mean_field) == "maddpg"
+    assert cells.ablation_base(dsbm) == "dsbm"
+    assert cells.algo_label(mean_field) == "MADDPG with DSBM's mean-field critic"
     page = docs.comparison_page([summary.validate(c) for c in
                                  (maddpg, dsbm, mean_field, _tuning(maddpg), _tuning(dsbm))])
     # seed by seed minus MADDPG's: +30, +10, +10 -> +16.7; DSBM's lead is 23.3, 16.7 / 23.3
@@ -291,7 +292,7 @@ def test_an_ablation_trained_by_another_learner_is_read_against_the_algorithm_it
     # the condition's figure of its ablations, named in the page, drawn beside the comparison's
     figure = "ablations_4v2_current-off_shaped_small.png"
     assert f"](figures/{figure})" in page
-    drawn = docs.comparison_figures([summary.validate(c) for c in
+    drawn = comparison_page.comparison_figures([summary.validate(c) for c in
                                      (maddpg, dsbm, mean_field, _tuning(maddpg), _tuning(dsbm))],
                                     tmp_path)
     assert sorted(p.name for p in drawn) == sorted([figure, figure.replace("ablations",
@@ -306,8 +307,8 @@ def test_an_ablation_of_another_baseline_is_read_against_its_own_tuned_row():
     matd3 = _tuned_4v2("matd3", [0.1, 0.2, 0.1])
     encoder = _cell("matd3", [0.8, 0.8, 0.9], scenario="4v2",
                     name="learning_matd3_4v2_ablation-matd3-mean-field-encoder")
-    assert docs.ablation_base(encoder) == "matd3"
-    assert docs.algo_label(encoder) == "MATD3 with the mean-field encoder"
+    assert cells.ablation_base(encoder) == "matd3"
+    assert cells.algo_label(encoder) == "MATD3 with the mean-field encoder"
     page = docs.comparison_page([summary.validate(c) for c in (
         maddpg, dsbm, matd3, encoder, _tuning(maddpg), _tuning(dsbm), _tuning(matd3))])
     # seed by seed minus MATD3's: +70, +60, +80 -> +70.0
@@ -333,7 +334,7 @@ def test_reward_section_finds_each_optimum_and_the_precision_rule():
             "best_track_distance_m": 80.0,
             "rewards": {"shaped": {"precision_weight": 5.0, "reshape_weight": 1.0},
                         "paper": {"precision_weight": 0.0, "reshape_weight": 1.0}}, "rows": rows}
-    text = "\n".join(docs.reward_section(summary.validate(cell), ""))
+    text = "\n".join(comparison_page.reward_section(summary.validate(cell), ""))
     assert "80 m under the shaped reward, 70 m under the paper reward" in text
     # paired differences 70 m - 80 m: shaped [-40, -40]; paper [20, 0]: mean 10, standard
     # error 10, t(0.975, 1) = 12.706 -> 10.0 ± 127.1
@@ -352,13 +353,13 @@ def test_ranking_marks_only_the_differences_beyond_the_interval():
     # is 37.0 ± 50.0 points by hand (t = 3.18, sd = 31.4 over 4 seeds): within the interval
     for cell in (top, below, noisy):
         cell["seeds"] = [0, 1, 2, 3]
-    label = docs.algo_label
-    assert docs.ranking([noisy, below, top], label) == "MAAC (90.0) > DSBM (89.5) ≈ MAPPO (52.5)"
-    assert docs.clear_leads([noisy, below, top], label) == "MAAC leads DSBM"
+    label = cells.algo_label
+    assert ranking.ranking([noisy, below, top], label) == "MAAC (90.0) > DSBM (89.5) ≈ MAPPO (52.5)"
+    assert ranking.clear_leads([noisy, below, top], label) == "MAAC leads DSBM"
     # on other seeds the two intervals are compared: 90.0 ± 2.6 against 52.5 ± 52.6 overlap
-    assert not docs.leads(top, {**noisy, "seeds": [4, 5, 6, 7]})
+    assert not ranking.leads(top, {**noisy, "seeds": [4, 5, 6, 7]})
     far = {**_cell("masac", [0.10, 0.12, 0.08, 0.10]), "seeds": [4, 5, 6, 7]}
-    assert docs.leads(top, far) and not docs.leads(far, top)
+    assert ranking.leads(top, far) and not ranking.leads(far, top)
 
 
 def test_comparison_notebook_reads_the_committed_summaries(tmp_path):
@@ -413,7 +414,7 @@ def test_the_learning_rate_help_names_every_algorithms_default():
     from jaxauv import cli
     from jaxauv.config import ALGORITHMS, algo_config
 
-    source = inspect.getsource(cli.TrainArgs)
+    source = inspect.getsource(cli.RunOptions)
     fields = ast.parse(source).body[0].body
     helps = {f.target.id: fields[i + 1].value.value for i, f in enumerate(fields[:-1])
              if isinstance(f, ast.AnnAssign) and isinstance(fields[i + 1], ast.Expr)}

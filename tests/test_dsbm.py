@@ -236,7 +236,7 @@ def test_local_scope_selects_within_the_samples_formation():
     """The local scope comes from the transition's formation (data, not observation offsets):
     a critic draws only alive AUVs of its own formation, and DSBM needs no layout for it."""
     from jaxauv.algos.dsbm import select_auvs
-    from jaxauv.hsarl import critic_mask
+    from jaxauv.hierarchy import critic_mask
 
     formation = jnp.asarray([1, 0, 1, 1, -1, 0])  # AUV 4 failed
     scope = np.asarray(critic_mask(formation, "local")[0])

@@ -13,7 +13,7 @@ import pytest
 from jaxauv.algos import dsbm
 from jaxauv.algos.common import EnvSpec, Transition, hparams_of
 from jaxauv.config import budget
-from jaxauv.hsarl import critic_mask
+from jaxauv.hierarchy import critic_mask
 
 B, N, D, A = 16, 5, 4, 7
 SMOKE = budget("smoke", algo="dsbm").algo

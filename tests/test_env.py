@@ -289,7 +289,7 @@ def test_importing_jaxauv_leaves_device_choice_to_the_user():
     import subprocess
     import sys
 
-    code = ("import jaxauv, jaxauv.train, jaxauv.evaluate, jaxauv.cli, jaxauv.rollout, jax; "
+    code = ("import jaxauv, jaxauv.training.trainer, jaxauv.evaluation.evaluate, jaxauv.cli, jaxauv.evaluation.rollout, jax; "
             "jax.config.update('jax_num_cpu_devices', 2); "
             "assert len(jax.devices('cpu')) == 2, jax.devices()")
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,

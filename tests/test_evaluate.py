@@ -9,11 +9,11 @@ import pytest
 from scipy import stats
 
 import jaxauv
-from jaxauv import evaluate as ev
-from jaxauv import metrics
 from jaxauv.algos.common import Algorithm
 from jaxauv.env.dynamics import NUM_ACTIONS, STAY
-from jaxauv.rollout import scripted_policy
+from jaxauv.evaluation import evaluate as ev
+from jaxauv.evaluation import metrics
+from jaxauv.evaluation.rollout import scripted_policy
 
 
 def consistency(actions, assignment, alive=None, num_targets=2, size=None):
@@ -83,7 +83,7 @@ def test_interquartile_mean_known():
 
 
 def test_t_interval_against_the_t_table_and_undefined_for_one_value():
-    from jaxauv.metrics import format_interval, t_interval
+    from jaxauv.evaluation.metrics import format_interval, t_interval
 
     # {1, 2, 3}: mean 2, sample std 1, t(0.975, 2 dof) = 4.303 from the t table
     mean, half = t_interval(np.array([1.0, 2.0, 3.0]))

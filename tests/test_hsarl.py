@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 import jaxauv
-from jaxauv import asma
-from jaxauv.hsarl import (
+from jaxauv.env import asma
+from jaxauv.hierarchy import (
     HSARLConfig,
     HSARLWrapper,
     LinkParams,

@@ -9,9 +9,9 @@ import jax
 import numpy as np
 import pytest
 
-from jaxauv import train
+from jaxauv import training
 from jaxauv.config import HierarchyConfig, SweepConfig, budget
-from jaxauv.hsarl import HSARLWrapper, critic_mask
+from jaxauv.hierarchy import HSARLWrapper, critic_mask
 
 # a lossless link, so no reply is missed and only the failure at step 5 re-plans; beacons
 # every 5 steps detect it after 3 silent rounds, well inside a 60-step episode
@@ -24,7 +24,7 @@ CFG = dataclasses.replace(BASE, algo=dataclasses.replace(BASE.algo, critic_scope
 @pytest.fixture(scope="module")
 def hsarl_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("hsarl_run")
-    return out, train.run(CFG, out=out, progress=False)
+    return out, training.run(CFG, out=out, progress=False)
 
 
 def _episodes(res, member):
@@ -38,7 +38,7 @@ def _episodes(res, member):
 
 
 def test_the_trainer_runs_the_hierarchy(hsarl_run):
-    env, params = train.env_for(CFG)
+    env, params = training.env_for(CFG)
     assert isinstance(env, HSARLWrapper) and env.hsarl_config.critic_scope == "local"
     assert env.obs_dim == env.env.obs_dim + 4 * env.num_targets  # the LC's target estimates
     _, res = hsarl_run
@@ -80,8 +80,8 @@ def test_a_failure_replans_and_the_stored_formation_follows_it(hsarl_run):
 
 def test_hsarl_resume_is_bit_identical(hsarl_run, tmp_path):
     _, full = hsarl_run
-    train.run(CFG, out=tmp_path, progress=False, stop_after=1)
-    resumed = train.run(CFG, out=tmp_path, resume=True, progress=False)
+    training.run(CFG, out=tmp_path, progress=False, stop_after=1)
+    resumed = training.run(CFG, out=tmp_path, resume=True, progress=False)
     for a, b in zip(jax.tree.leaves(full.carry), jax.tree.leaves(resumed.carry), strict=True):
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
 
@@ -103,7 +103,8 @@ def test_resilience_sweep_on_the_trained_run(hsarl_run, capsys):
     half, and the JSON and figure are written."""
     import json
 
-    from jaxauv import cli, report
+    from jaxauv import cli
+    from jaxauv.study import report
 
     out, _ = hsarl_run
     cli.main(["evaluate", "--run", str(out), "--hsarl", "--link-loss", "0", "0.5",
@@ -157,8 +158,8 @@ def test_paper_plans_the_resilience_comparison():
 def test_policy_only_restore_reads_no_experience(hsarl_run):
     """Evaluations restore the carry without its replay buffer: every other leaf equals the
     full restore, the buffer's leaves are zeros with only the member axis."""
-    from jaxauv import results
     from jaxauv.algos.common import EnvSpec, buffer_init, example_transition
+    from jaxauv.training import run_dir as results
 
     out, _ = hsarl_run
     run = results.load_run(out)

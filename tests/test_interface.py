@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import jaxauv
-from jaxauv.hsarl import HSARLConfig, HSARLWrapper
+from jaxauv.hierarchy import HSARLConfig, HSARLWrapper
 
 KEY = jax.random.PRNGKey(0)
 EPISODE = 2  # steps: three steps cross an episode boundary

@@ -14,7 +14,7 @@ from jaxmarl.environments.multi_agent_env import MultiAgentEnv
 from jaxmarl.wrappers.baselines import LogWrapper, MPELogWrapper
 
 import jaxauv
-from jaxauv import jaxmarl as auv_marl
+from jaxauv.env import jaxmarl as auv_marl
 
 KEY = jax.random.PRNGKey(0)
 EPISODE = 8

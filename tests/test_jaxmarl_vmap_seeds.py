@@ -44,7 +44,7 @@ def make_train(config: dict):
     from flax.training.train_state import TrainState
     from jaxmarl.wrappers.baselines import LogWrapper
 
-    from jaxauv import jaxmarl as auv_marl
+    from jaxauv.env import jaxmarl as auv_marl
 
     auv_marl.register()
     env = LogWrapper(jaxmarl.make(config["ENV_NAME"], **config["ENV_KWARGS"]))

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from jaxauv import train
+from jaxauv import training
 from jaxauv.config import SweepConfig, TrainConfig, algo_config
 
 
@@ -20,7 +20,7 @@ def test_trained_policy_tracks_better_than_random():
                       episode_length=60, num_envs=8, total_steps=2400, update_every=1,
                       updates_per_iter=1, chunks=2, eval_envs=32, precision_weight=1.0,
                       start_distance=(100.0, 140.0))
-    ev = train.run(cfg, progress=False).evaluation
+    ev = training.run(cfg, progress=False).evaluation
     learned, rand, scripted = ev["error"][0], ev["random_error"][0], ev["scripted_error"][0]
     # mean |d - 80 m| over the second half of the episodes, same keys for all three
     assert scripted < 10.0, "the reference controller holds the distance on this task"

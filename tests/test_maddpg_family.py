@@ -429,14 +429,14 @@ def test_the_mean_field_critic_is_an_option_of_the_flat_critics_only():
         common.flat_critic(algo_config("maddpg", critic_encoder="mean_field"),
                            EnvSpec(1, 4, 7), 1)
     # summaries record the encoder in their layout, and the docs show it
-    from jaxauv import docs, summary
     from jaxauv.config import budget
+    from jaxauv.study import cells, summary
 
     cfg = budget("smoke", algo="matd3")
     cfg = dataclasses.replace(cfg, algo=dataclasses.replace(cfg.algo, critic_encoder="mean_field"))
     layout = summary.layout_of(cfg)
     assert layout["critic_encoder"] == "mean_field"
-    assert docs.layout_text(layout) == "shared actor, shared critic, critic on observations, " \
+    assert cells.layout_text(layout) == "shared actor, shared critic, critic on observations, " \
         "mean-field critic"
     assert summary.layout_of(budget("smoke", algo="dsbm"))["critic_encoder"] is None
 

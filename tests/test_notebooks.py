@@ -19,7 +19,8 @@ import nbformat
 import pytest
 from notebook_runner import ROOT, execute, outputs
 
-from jaxauv import plots, results
+from jaxauv.evaluation import plots
+from jaxauv.training import run_dir as results
 
 BIN = Path(sys.executable).parent  # the venv's console scripts: jaxauv, jupyter-execute
 SUMMARIES = {"JAXAUV_SUMMARIES": str(ROOT / "results" / "summary")}

@@ -1,4 +1,4 @@
-"""JaxMARL's baselines beside jaxauv's (jaxauv.peers), without JaxMARL's checkout: a peer's
+"""JaxMARL's baselines beside jaxauv's (jaxauv.study.peers), without JaxMARL's checkout: a peer's
 policy is scored exactly as the trainer scores its own (the scripted controller and a trained
 jaxauv policy played through the peers' scoring give the trainer's numbers), the peers'
 environment is the trainer's, the Q-learner's input is JaxMARL's own, and a measurement
@@ -13,10 +13,11 @@ import jax.numpy as jnp
 import numpy as np
 from jaxmarl.wrappers.baselines import CTRolloutManager, LogWrapper
 
-from jaxauv import curves, peers, summary, time_page
-from jaxauv import jaxmarl as auv_marl
 from jaxauv.config import PRECISION_WEIGHT
-from jaxauv.train import algorithm_for, env_for
+from jaxauv.env import jaxmarl as auv_marl
+from jaxauv.evaluation import curves
+from jaxauv.study import peers, summary, time_page
+from jaxauv.training.trainer import algorithm_for, env_for
 
 KEY = jax.random.PRNGKey(0)
 

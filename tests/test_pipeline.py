@@ -43,7 +43,7 @@ def test_report_tables_parse_and_figures_open(paper_out):
     assert "1 sweeps, 0 already done" in stdout
     text = (out / "README.md").read_text()
     assert "checks the pipeline only" in text  # the smoke budget says what it shows
-    from jaxauv import summary
+    from jaxauv.study import summary
     [cell] = summary.load_all(out / "summary")  # each sweep records its cell as data
     assert (cell["algo"], cell["budget"], len(cell["seeds"])) == ("dsbm", "smoke", 2)
     final = _table_rows(text, "| scenario | current | algorithm |")

@@ -12,9 +12,9 @@ from matplotlib import animation
 from PIL import Image
 
 import jaxauv
-from jaxauv import render
 from jaxauv.env import current as current_model
-from jaxauv.rollout import pursuit_policy, rollout
+from jaxauv.env import render
+from jaxauv.evaluation.rollout import pursuit_policy, rollout
 
 STEPS = 30
 GRID = 13  # the phase figure's default grid: every sampled slice shares one compile

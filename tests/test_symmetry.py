@@ -11,7 +11,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxauv import cli, tune
+from jaxauv import cli
 from jaxauv.algos import REGISTRY, dsbm
 from jaxauv.algos.common import EnvSpec, Transition, clip_by_network_norm, hparams_of
 from jaxauv.config import (
@@ -28,6 +28,7 @@ from jaxauv.config import (
 )
 from jaxauv.env.observation import ObservationLayout
 from jaxauv.env.world_state import world_state_dim
+from jaxauv.study import tune
 
 #: the layout options a comparison must offer every off-policy algorithm alike
 LAYOUT_OPTIONS = {"share_actor": (True, False), "share_critic": (True, False),
@@ -199,7 +200,7 @@ def test_tuned_knobs_are_leaves_of_one_compiled_update():
 
 
 def test_sweep_members_take_every_knob_value_on_every_seed():
-    from jaxauv.train import sweep_members
+    from jaxauv.training.trainer import sweep_members
 
     cfg = budget("smoke", algo="masac", sweep=SweepConfig(
         seeds=2, seed=5, lr=(1e-3, 3e-3), knobs=(("target_entropy_ratio", (0.2, 0.5)),)))

@@ -14,8 +14,9 @@ import jax
 import numpy as np
 import pytest
 
-from jaxauv import train
+from jaxauv import training
 from jaxauv.config import AlgoConfig, SweepConfig, budget
+from jaxauv.training import runner, trainer
 
 CFG = budget("smoke", sweep=SweepConfig(seeds=2))
 
@@ -59,7 +60,8 @@ def test_smoke_run_is_finite_and_writes_results(smoke_run):
 def test_run_directory_gives_its_results_summary(smoke_run, tmp_path):
     """`jaxauv summarise` turns a finished run into its cell: the trainer's per-seed scores of
     the learned, scripted and random policies, and the process's provenance."""
-    from jaxauv import cli, summary
+    from jaxauv import cli
+    from jaxauv.study import summary
 
     out, res = smoke_run
     provenance = json.loads((out / "provenance.json").read_text())
@@ -79,7 +81,7 @@ def test_run_directory_gives_its_results_summary(smoke_run, tmp_path):
 
 def test_same_key_same_result(smoke_run):
     _, res = smoke_run
-    again = train.run(CFG, progress=False)
+    again = training.run(CFG, progress=False)
     for a, b in zip(_leaves(res.carry), _leaves(again.carry), strict=True):
         np.testing.assert_array_equal(a, b)
     # the two seeds differ
@@ -88,23 +90,23 @@ def test_same_key_same_result(smoke_run):
 
 def test_resume_is_bit_identical(smoke_run, tmp_path, monkeypatch):
     _, full = smoke_run
-    partial = train.run(CFG, out=tmp_path, progress=False, stop_after=1)
+    partial = training.run(CFG, out=tmp_path, progress=False, stop_after=1)
     assert not partial.evaluation, "a stopped run has not finished"
-    fns = train.compiled_sweep(CFG)
+    fns = training.compiled_sweep(CFG)
 
     def no_init(keys, hp):  # shapes (traced, eval_shape) only; running it would build a carry
         if not isinstance(keys, jax.core.Tracer):
             raise AssertionError("a resumed run builds no fresh carry beside the restored one")
         return fns.init(keys, hp)
 
-    monkeypatch.setattr(train, "compiled_sweep", lambda cfg: fns._replace(init=no_init))
-    resumed = train.run(CFG, out=tmp_path, resume=True, progress=False)
+    monkeypatch.setattr(runner, "compiled_sweep", lambda cfg: fns._replace(init=no_init))
+    resumed = training.run(CFG, out=tmp_path, resume=True, progress=False)
     for a, b in zip(_leaves(full.carry), _leaves(resumed.carry), strict=True):
         np.testing.assert_array_equal(a, b)
     for name in full.metrics:
         np.testing.assert_array_equal(full.metrics[name], resumed.metrics[name])
     # the summary says that its wall time and memory are the resumed process's, from chunk 1
-    from jaxauv import docs, summary
+    from jaxauv.study import docs, summary
 
     cell = summary.learning_summaries(tmp_path)[0]
     assert (cell["resumed_at_chunk"], cell["chunks"]) == (1, CFG.chunks)
@@ -116,8 +118,8 @@ def test_chunk_consumes_its_carry(smoke_run):
     are deleted and the returned carry is live."""
     from jax.sharding import SingleDeviceSharding
 
-    fns = train.compiled_sweep(CFG)
-    _, keys, hp = train.sweep_members(CFG)
+    fns = training.compiled_sweep(CFG)
+    _, keys, hp = training.sweep_members(CFG)
     keys, hp = jax.device_put((keys, hp), fns.sharding or SingleDeviceSharding(jax.devices()[0]))
     given = fns.init(keys, hp)
     returned, _ = fns.chunk(given, hp)
@@ -128,7 +130,7 @@ def test_chunk_consumes_its_carry(smoke_run):
 @pytest.mark.slow
 def test_whole_run_is_one_jitted_function():
     cfg = dataclasses.replace(CFG, sweep=SweepConfig(seeds=1))
-    trainer = train.make_train(cfg)
+    trainer = training.make_train(cfg)
     carry, metrics = jax.jit(trainer.train)(jax.random.PRNGKey(0), trainer.hparams)
     assert metrics["episode_return"].shape == (cfg.num_iterations,)
     assert all(np.isfinite(np.asarray(v)).all() for v in metrics.values())
@@ -136,12 +138,12 @@ def test_whole_run_is_one_jitted_function():
 
 SHARDED = textwrap.dedent("""
     import jax, numpy as np
-    from jaxauv import train
+    from jaxauv import training
     from jaxauv.config import HierarchyConfig, SweepConfig, budget
     assert len(jax.devices()) == 2
     cfg = budget("smoke", sweep=SweepConfig(seeds=2, lr=(3e-3, 1e-3)), hsarl=HIERARCHY)
-    members, keys, hp = train.sweep_members(cfg)
-    plain, sharded = train.compiled_sweep(cfg, shard=False), train.compiled_sweep(cfg, shard=True)
+    members, keys, hp = training.sweep_members(cfg)
+    plain, sharded = training.compiled_sweep(cfg, shard=False), training.compiled_sweep(cfg, shard=True)
     start = plain.init(keys, hp)
     copy = jax.tree.map(np.asarray, start)  # chunk donates (consumes) the carry it is given
     outs = [plain.chunk(start, hp),
@@ -186,21 +188,21 @@ def test_bad_config_raises_before_compiling(change, field, monkeypatch):
     def no_compile(*args, **kwargs):
         raise AssertionError("compiled before validating")
 
-    monkeypatch.setattr(train, "make_train", no_compile)
+    monkeypatch.setattr(trainer, "make_train", no_compile)
     with pytest.raises(ValueError, match=field.replace(".", r"\.")):
-        train.run(dataclasses.replace(CFG, **change), progress=False)
+        training.run(dataclasses.replace(CFG, **change), progress=False)
 
 
 def test_resume_with_different_config_raises(smoke_run):
     out, _ = smoke_run
     other = dataclasses.replace(CFG, algo=dataclasses.replace(CFG.algo, tau=0.5))
     with pytest.raises(ValueError, match=r"algo\.tau"):
-        train.run(other, out=out, resume=True, progress=False)
+        training.run(other, out=out, resume=True, progress=False)
 
 
 def test_checkpoint_of_another_structure_raises_a_clear_error(tmp_path):
     # E.g. a run written before the state gained a field: say what is wrong, not only which key.
-    from jaxauv import checkpoint
+    from jaxauv.training import checkpoint
     metrics = {"m": np.zeros(2, np.float32)}
     checkpoint.save(tmp_path, 1, {"a": np.ones(3, np.float32)}, metrics)
     newer = {"a": np.ones(3, np.float32), "b": np.ones(2, np.float32)}
@@ -249,8 +251,8 @@ def test_shared_currents_step_one_solver_per_group():
     from jaxauv.env import current as current_model
 
     cfg = dataclasses.replace(CFG, current=True, num_envs=4, num_currents=2)
-    trainer = train.make_train(cfg)
-    env, params = train.env_for(cfg)
+    trainer = training.make_train(cfg)
+    env, params = training.env_for(cfg)
 
     def check_groups(carry):
         vstate = carry.env_state.env_state
@@ -274,6 +276,6 @@ def test_shared_currents_step_one_solver_per_group():
 def test_cli_rejects_a_bad_cpu_device_count_before_training(monkeypatch):
     from jaxauv import cli
 
-    monkeypatch.setattr(train, "run", lambda *a, **k: pytest.fail("trained with a bad count"))
+    monkeypatch.setattr(training, "run", lambda *a, **k: pytest.fail("trained with a bad count"))
     with pytest.raises(SystemExit, match=r"--cpu-devices=0 is invalid"):
         cli.main(["train", "--budget", "smoke", "--cpu-devices", "0"])

@@ -81,13 +81,13 @@ def test_resume_refuses_another_critic_state(tmp_path):
     import dataclasses
     import json
 
-    from jaxauv import train
+    from jaxauv import training
     from jaxauv.config import SweepConfig, budget
 
     cfg = budget("smoke", algo="mappo", sweep=SweepConfig(seeds=1))
     cfg = dataclasses.replace(cfg, algo=dataclasses.replace(cfg.algo,
                                                             critic_state="observations"))
     (tmp_path / "config.json").write_text(json.dumps(cfg.to_dict()))
-    train.check_resume(cfg, tmp_path)
+    training.check_resume(cfg, tmp_path)
     with pytest.raises(ValueError, match="critic_state"):
-        train.check_resume(budget("smoke", algo="mappo", sweep=SweepConfig(seeds=1)), tmp_path)
+        training.check_resume(budget("smoke", algo="mappo", sweep=SweepConfig(seeds=1)), tmp_path)

@@ -10,17 +10,11 @@ import importlib
 from collections.abc import Callable, Mapping
 
 from jaxauv.algos.common import Algorithm, EnvSpec, HParams, Transition
+from jaxauv.config import ALGORITHMS
 
-#: algorithm name -> (module under jaxauv.algos, builder function)
-_BUILDERS = {
-    "dsbm": ("dsbm", "make_dsbm"),
-    "maddpg": ("maddpg", "make_maddpg"),
-    "matd3": ("matd3", "make_matd3"),
-    "masac": ("masac", "make_masac"),
-    "maddpg_sac": ("maddpg_sac", "make_maddpg_sac"),
-    "maac": ("maac", "make_maac"),
-    "mappo": ("mappo", "make_mappo"),
-}
+#: algorithm name (the registry of names, :data:`jaxauv.config.ALGORITHMS`) -> (its module under
+#: jaxauv.algos, its builder function): each algorithm ``x`` is ``jaxauv.algos.x.make_x``
+_BUILDERS = {name: (name, f"make_{name}") for name in ALGORITHMS}
 
 
 class _Registry(Mapping):

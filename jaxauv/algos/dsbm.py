@@ -34,7 +34,7 @@ A MADDPG-style actor-critic over the 7 discrete actions, read top to bottom:
      which costs N times more (``N^2`` feature maps per sample);
    * ``Q_i = MLP(m1, m2)`` with three layers (Eq. 20).
    ``AlgoConfig.attention=False`` is the ablation without it (:func:`static_selection`).
-   The AUVs a critic may draw from form its *scope* (:func:`jaxauv.hsarl.critic_mask` of the
+   The AUVs a critic may draw from form its *scope* (:func:`jaxauv.hierarchy.critic_mask` of the
    sample's ``Transition.formation``): every alive AUV, as Eq. 15-20 are written, or with
    ``AlgoConfig.critic_scope="local"`` the alive AUVs of its own formation (HSARL: one local
    controller). The formation travels with the sample, so after an HSARL re-plan the critics
@@ -87,7 +87,7 @@ from jaxauv.algos.common import (
 )
 from jaxauv.config import AlgoConfig
 from jaxauv.env.observation import POSITION_SCALE, TARGET_FIELDS
-from jaxauv.hsarl import critic_mask
+from jaxauv.hierarchy import critic_mask
 
 SELECTED = 3  # |AUV_ad|: i itself plus two more (Eq. 16), fixed so shapes are static
 
@@ -420,7 +420,7 @@ def make_dsbm(cfg: AlgoConfig, spec: EnvSpec, total_steps: int) -> Algorithm:
 
     def selections(key, rewards, formation):
         """Selections for every sample and critic: leaves ``[B, N, ...]``; each critic's scope
-        is the sample's formation (``formation [B, N]``, see :func:`jaxauv.hsarl.critic_mask`)."""
+        is the sample's formation (``formation [B, N]``, see :func:`jaxauv.hierarchy.critic_mask`)."""
         b = rewards.shape[0]
         noise = jax.random.uniform(key, (b, n, n))
         scopes = critic_mask(formation, cfg.critic_scope)

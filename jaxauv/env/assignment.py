@@ -1,7 +1,7 @@
 """Target assignment rules: which target each AUV's formation tracks.
 
 ``balanced_nearest`` is the simple geometric rule (an ablation baseline for ASMA): a greedy
-global matching by distance under balanced formation sizes. ASMA (:mod:`jaxauv.asma`) is the
+global matching by distance under balanced formation sizes. ASMA (:mod:`jaxauv.env.asma`) is the
 paper's rule (Eq. 8-14, Algorithm 2).
 """
 

@@ -123,7 +123,7 @@ class TrackingEnv(Environment):
         rule = self.env_config.assignment
         if rule == "balanced_nearest":
             return assignment_rules.balanced_nearest(distances)
-        from jaxauv import asma
+        from jaxauv.env import asma
         attrs = asma.AUVAttributes(
             speed=state.attrs.max_speed, acceleration=state.attrs.acceleration,
             battery=state.energy, capacity=state.attrs.payload,

@@ -269,7 +269,7 @@ class AgentDictWrapper(Wrapper):
     ``reset(key, params) -> (obs_dict, state)``;
     ``step(key, state, actions_dict, params) -> (obs_dict, state, rewards, dones, infos)``.
     Each agent's action may have shape ``()`` or ``(1,)``. For JaxMARL code (params bound,
-    JaxMARL spaces, JaxMARL's own base class) use :func:`jaxauv.jaxmarl.make` instead.
+    JaxMARL spaces, JaxMARL's own base class) use :func:`jaxauv.env.jaxmarl.make` instead.
     """
 
     def __init__(self, env: Environment):
