@@ -43,7 +43,7 @@ sweep: $(STAMP)  ## SEEDS seeds in one vmapped program, members sharded over the
 	$(VENV)/bin/jaxauv train --algo $(ALGO) --scenario $(SCENARIO) --current $(CURRENT) --budget $(RUN_BUDGET) --seeds $(SEEDS) --cpu-devices $(CORES) --out $(RUN_DIR)
 
 tune: $(STAMP)  ## tune ALGO on SCENARIO: its grid (jaxauv/data/tuning_grids.json) on held-out seeds, the selected config on 8 report seeds; PRECISION=0 for the paper's reward; FROM=<tuning summary> retrains its selection instead
-	$(VENV)/bin/jaxauv tune --algo $(ALGO) --scenario $(SCENARIO) --current $(CURRENT) --budget $(STUDY_BUDGET) --summary-dir results/summary $(if $(PRECISION),--precision $(PRECISION)) $(if $(FROM),--selected-from $(FROM)) --cpu-devices $(CORES)
+	$(VENV)/bin/jaxauv tune --algo $(ALGO) --scenario $(SCENARIO) --current $(CURRENT) --budget $(STUDY_BUDGET) --summary-dir results/summary $(if $(PRECISION),--precision-weight $(PRECISION)) $(if $(FROM),--selected-from $(FROM)) --cpu-devices $(CORES)
 
 comparison: $(STAMP)  ## every cell of the fair comparison, one run at a time (tune on 4v2; 12v4, cross-ablations, current, mean-field encoders, current under the paper's reward from the 4v2 selections; resumable); then make docs
 	$(PY) experiments/comparison.py --budget $(STUDY_BUDGET) --cpu-devices $(CORES)

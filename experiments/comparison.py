@@ -78,7 +78,7 @@ def tune_run(args: argparse.Namespace, algo: str, scenario: str, current: bool,
                "--scenario", scenario, "--current", "on" if current else "off",
                "--budget", args.budget, "--out", str(out), "--summary-dir", str(args.summary_dir),
                "--cpu-devices", str(args.cpu_devices), "--no-progress"]
-    command += ["--precision", "0"] if reward == "paper" else []
+    command += ["--precision-weight", "0"] if reward == "paper" else []
     tunes = (scenario, current) == (TUNED_ON, False)
     if not tunes:
         source = args.summary_dir / f"tuning_{source_name(args, algo, reward)}.json"

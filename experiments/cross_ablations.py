@@ -39,7 +39,7 @@ import dataclasses
 from pathlib import Path
 
 from jaxauv import training
-from jaxauv.config import FLAT_CRITICS, reward_label
+from jaxauv.config import FLAT_CRITICS, budget, reward_label
 from jaxauv.study import summary, tune
 
 #: ablation name -> (algorithm whose tuned configuration it starts from, AlgoConfig fields
@@ -69,7 +69,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--scenario", default="4v2")
     parser.add_argument("--budget", default="small")
-    parser.add_argument("--precision", type=float, default=None,
+    parser.add_argument("--precision-weight", "--precision", type=float, default=None,
                         help="precision weight (0: the paper's reward; default: the budget's)")
     parser.add_argument("--tuned", type=Path, default=summary.SUMMARY_DIR,
                         help="the tuning summaries (tuning_<cell>.json) or a directory of "
@@ -85,14 +85,15 @@ def main() -> None:
     if args.cpu_devices > 1:
         import jax
         jax.config.update("jax_num_cpu_devices", args.cpu_devices)
-    reward = reward_label(args.precision)
+    reward = reward_label(budget(args.budget).precision_weight
+                          if args.precision_weight is None else args.precision_weight)
     for name in args.only:
         algo, changes = ABLATIONS[name]
         cell = summary.condition_name(trained_algo(name), args.scenario, False, reward,
                                       args.budget)
         source = summary.condition_name(algo, args.tuned_on or args.scenario, False, reward,
                                         args.budget)
-        tuning = tune.tuning_config(algo, args.scenario, False, args.budget, args.precision)
+        tuning = tune.tuning_config(algo, args.scenario, False, args.budget, args.precision_weight)
         paths = [args.tuned / source / "tuning.json", args.tuned / f"tuning_{source}.json"]
         found = [p for p in paths if p.exists()]
         if not found:

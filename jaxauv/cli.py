@@ -11,8 +11,8 @@ Examples::
     jaxauv evaluate --run runs/x [--references]                 # episodes.json, record.npz
     jaxauv plot --run runs/x                                    # figures, GIF, CSV
     jaxauv summarise --run runs/x                               # results/summary/<cell>.json
-    jaxauv tune --algo maddpg --scenario 4v2 --precision 0      # equal grid, held-out seeds
-    jaxauv tune --algo maddpg --scenario 12v4 --precision 0 \
+    jaxauv tune --algo maddpg --scenario 4v2 --precision-weight 0   # equal grid, held-out seeds
+    jaxauv tune --algo maddpg --scenario 12v4 --precision-weight 0 \
         --selected-from runs/tune/maddpg_4v2_current-off_paper_small   # retrain 4v2's selection
 """
 
@@ -196,8 +196,9 @@ class TuneArgs:
     """ocean current"""
     budget: Literal[BUDGETS] = "small"
     """training budget of every member"""
-    precision: float | None = None
-    """weight of the precision term (0 = the paper's reward; default: the budget's, 5)"""
+    precision_weight: Annotated[float | None, tyro.conf.arg(aliases=("--precision",))] = None
+    """weight of the precision term, TrainConfig.precision_weight (0 = the paper's reward;
+    default: the budget's)"""
     out: Path | None = None
     """tuning directory (default runs/tune/<algo>_<scenario>_current-<on|off>_<reward>_<budget>)"""
     resume: bool = False
@@ -217,7 +218,8 @@ class TuneArgs:
     def run_dir(self) -> Path:
         from jaxauv.study.summary import condition_name
 
-        reward = reward_label(self.precision)
+        reward = reward_label(budget(self.budget).precision_weight
+                              if self.precision_weight is None else self.precision_weight)
         return self.out or Path("runs") / "tune" / condition_name(
             self.algo, self.scenario, self.current == "on", reward, self.budget)
 
@@ -228,7 +230,7 @@ def tune_command(args: TuneArgs) -> None:
 
     out = args.run_dir()
     record = tune.tune(args.algo, args.scenario, args.current == "on", args.budget, out,
-                       precision=args.precision,
+                       precision_weight=args.precision_weight,
                        summary_dir=args.summary_dir or out / "summary",
                        resume=args.resume, progress=args.progress,
                        selected_from=args.selected_from)

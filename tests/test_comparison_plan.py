@@ -42,14 +42,14 @@ def test_the_plan_tunes_first_and_retrains_each_algorithms_own_selection(tmp_pat
         source = _flag(command, "--selected-from")
         if source is None or "cross_ablations" in command[1]:
             continue
-        reward = reward_label(float(_flag(command, "--precision") or 1))
+        reward = reward_label(float(_flag(command, "--precision-weight") or 1))
         algo = _flag(command, "--algo")
         assert Path(source).name == f"tuning_{algo}_4v2_current-off_{reward}_small.json"
         assert done.name.startswith(f"learning_{algo}_") and done.name.endswith("_tuned.json")
     commands = [r.command for r in runs]
     current = [c for c in commands if _flag(c, "--current") == "on"]
-    shaped = [c for c in current if _flag(c, "--precision") is None]
-    paper = [c for c in current if _flag(c, "--precision") == "0"]
+    shaped = [c for c in current if _flag(c, "--precision-weight") is None]
+    paper = [c for c in current if _flag(c, "--precision-weight") == "0"]
     assert len(shaped) == len(paper) == 2 * algos
     # the shaped cells with current, then the mean-field encoders of the flat critics (the
     # ablations that explain the baselines' collapse), then the paper's reward with current
@@ -76,7 +76,7 @@ def test_finished_runs_are_skipped_and_an_interrupted_one_resumes(tmp_path):
     done.parent.mkdir(parents=True)
     done.write_text("{}")
     todo = [r.command for r in comparison.runs_of(args) if not r.done.exists()]
-    assert len(todo) == 1 and _flag(todo[0], "--precision") == "0"
+    assert len(todo) == 1 and _flag(todo[0], "--precision-weight") == "0"
 
 
 def test_an_ablation_is_named_after_the_learner_it_trains_and_listed_with_its_source(tmp_path):

@@ -60,9 +60,9 @@ def configurations(grid: Mapping[str, list[float]]) -> list[dict[str, float]]:
 
 
 def tuning_config(algo: str, scenario: str, current: bool, budget_name: str,
-                  precision: float | None = None, **overrides: Any) -> TrainConfig:
+                  precision_weight: float | None = None, **overrides: Any) -> TrainConfig:
     """The tuning sweep's :class:`TrainConfig`: the budget of ``algo`` with the grid's values as
-    sweep axes on the tuning seeds (``precision``: the precision weight, ``None`` the budget's;
+    sweep axes on the tuning seeds (``precision_weight``: the precision term's weight, ``None`` the budget's;
     ``overrides``: top-level fields, e.g. ``algo=`` for a layout)."""
     spec = load_grids()
     grid = spec["grids"][algo]
@@ -75,7 +75,7 @@ def tuning_config(algo: str, scenario: str, current: bool, budget_name: str,
     first = seeds_of(spec["tuning_seeds"])
     sweep = SweepConfig(seeds=len(first), seed=first[0], lr=tuple(grid.get("lr", ())),
                         tau=tuple(grid.get("tau", ())), knobs=knobs)
-    top = {} if precision is None else {"precision_weight": precision}
+    top = {} if precision_weight is None else {"precision_weight": precision_weight}
     return budget(budget_name, algo=algo, scenario=scenario, current=current, sweep=sweep,
                   **top, **overrides).validate()
 
@@ -121,7 +121,7 @@ def select(scores: list[dict[str, Any]]) -> dict[str, float]:
 
 
 def tune(algo: str, scenario: str, current: bool, budget_name: str, out: str | Path,
-         precision: float | None = None, summary_dir: str | Path | None = None,
+         precision_weight: float | None = None, summary_dir: str | Path | None = None,
          resume: bool = False, progress: bool = True, selected_from: str | Path | None = None,
          **overrides: Any) -> dict[str, Any]:
     """Tune ``algo`` on its grid, select on the tuning seeds, retrain and evaluate the selected
@@ -136,7 +136,7 @@ def tune(algo: str, scenario: str, current: bool, budget_name: str, out: str | P
     (``tuned_on``) and only the report's learning summary is written."""
     out = Path(out)
     spec = load_grids()
-    cfg = tuning_config(algo, scenario, current, budget_name, precision, **overrides)
+    cfg = tuning_config(algo, scenario, current, budget_name, precision_weight, **overrides)
     if selected_from is None:
         members, evaluation = _run_stage(cfg, out / "tuning", resume, progress)
         scores = score_configurations(members, evaluation)
