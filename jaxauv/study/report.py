@@ -22,6 +22,7 @@ from jaxauv.evaluation.plots import ALGO_LABELS
 from jaxauv.study import resilience
 from jaxauv.study.paper_numbers import paper_value
 from jaxauv.training import run_dir as results
+from jaxauv.training import trainer
 
 
 def load_runs(out: str | Path) -> list[results.Run]:
@@ -182,7 +183,7 @@ def plot_run(path: str | Path) -> list[Path]:
     if episodes is None:
         raise ValueError(f"{run.path} has no episodes.json; run `jaxauv evaluate --run {path}`")
     figures = run.path / "figures"
-    env, params = results.train.env_for(run.config)
+    env, params = trainer.env_for(run.config)
     policies = {name: episodes[name] for name in ("learned", "scripted", "random")
                 if name in episodes}
     written = [plots.distributions(policies, figures / "distributions.png", run.label),
@@ -252,7 +253,7 @@ def write_report(out: str | Path, paper_budget: str = "") -> Path:
                     by_task[task][name] = ep[name]
                     energy[task][name] = ep[name]["energy_fraction_curve"]
         sections += ["## Distributions (Fig. 4-7) and energy over an episode (Fig. 9)", ""]
-        dt = results.train.env_for(main_eval[0][0].config)[0].env_config.decision_dt
+        dt = trainer.env_for(main_eval[0][0].config)[0].env_config.decision_dt
         for (scenario, current), series in sorted(by_task.items()):
             tag = f"{scenario}_current-{'on' if current else 'off'}"
             title = f"{scenario}, current {'on' if current else 'off'}"
