@@ -5,6 +5,7 @@ generated from these, so that an option is declared once, on its config class.""
 from __future__ import annotations
 
 import dataclasses
+import functools
 import re
 import textwrap
 
@@ -78,6 +79,12 @@ def plain(text: str) -> str:
     return text.replace("``", "")
 
 
+@functools.cache
+def _budget_configs(budget_name: str) -> dict[str, TrainConfig]:
+    """``algorithm -> budget(budget_name, algorithm)``, built once per budget."""
+    return {algo: budget(budget_name, algo) for algo in ALGORITHMS}
+
+
 def budget_values(name: str, budget_name: str) -> str:
     """``"0.003; mappo: 0.0007"``: config field ``name``'s value under budget ``budget_name``
     for every algorithm, the most common first, then the algorithms whose value differs
@@ -85,7 +92,7 @@ def budget_values(name: str, budget_name: str) -> str:
     cls = CONFIG_OPTIONS[name]
     if cls is HierarchyConfig:
         return repr(getattr(HierarchyConfig(), name))
-    made = {algo: budget(budget_name, algo) for algo in ALGORITHMS}
+    made = _budget_configs(budget_name)
     values = [repr(getattr(cfg.algo if cls is AlgoConfig else cfg, name)) for cfg in made.values()]
     common = max(values, key=values.count)
     others = [f"{algo}: {v}" for algo, v in zip(made, values, strict=True) if v != common]
