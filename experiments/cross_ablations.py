@@ -39,7 +39,7 @@ import dataclasses
 from pathlib import Path
 
 from jaxauv import training
-from jaxauv.config import FLAT_CRITICS, budget, reward_label
+from jaxauv.config import FLAT_CRITICS, reward_label
 from jaxauv.study import summary, tune
 
 #: ablation name -> (algorithm whose tuned configuration it starts from, AlgoConfig fields
@@ -85,8 +85,7 @@ def main() -> None:
     if args.cpu_devices > 1:
         import jax
         jax.config.update("jax_num_cpu_devices", args.cpu_devices)
-    reward = reward_label(budget(args.budget).precision_weight
-                          if args.precision_weight is None else args.precision_weight)
+    reward = reward_label(args.precision_weight)
     for name in args.only:
         algo, changes = ABLATIONS[name]
         cell = summary.condition_name(trained_algo(name), args.scenario, False, reward,

@@ -218,8 +218,7 @@ class TuneArgs:
     def run_dir(self) -> Path:
         from jaxauv.study.summary import condition_name
 
-        reward = reward_label(budget(self.budget).precision_weight
-                              if self.precision_weight is None else self.precision_weight)
+        reward = reward_label(self.precision_weight)
         return self.out or Path("runs") / "tune" / condition_name(
             self.algo, self.scenario, self.current == "on", reward, self.budget)
 

@@ -42,7 +42,8 @@ def test_the_plan_tunes_first_and_retrains_each_algorithms_own_selection(tmp_pat
         source = _flag(command, "--selected-from")
         if source is None or "cross_ablations" in command[1]:
             continue
-        reward = reward_label(float(_flag(command, "--precision-weight") or 1))
+        weight = _flag(command, "--precision-weight")
+        reward = reward_label(None if weight is None else float(weight))
         algo = _flag(command, "--algo")
         assert Path(source).name == f"tuning_{algo}_4v2_current-off_{reward}_small.json"
         assert done.name.startswith(f"learning_{algo}_") and done.name.endswith("_tuned.json")

@@ -11,7 +11,7 @@ import textwrap
 from pathlib import Path
 
 from jaxauv import cli
-from jaxauv.config import AlgoConfig, HierarchyConfig, TrainConfig
+from jaxauv.config import PRECISION_WEIGHT, AlgoConfig, HierarchyConfig, TrainConfig
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -63,10 +63,16 @@ def test_config_options_reach_the_config_with_their_own_help(capsys):
 
 
 def test_the_precision_weight_has_one_name_and_its_short_alias():
-    parsed = [cli.TrainArgs(budget="smoke", precision_weight=w).config().precision_weight
-              for w in (0.0, 2.0)]
-    assert parsed == [0.0, 2.0]
+    import tyro
+
+    for argv, weight in ((["--precision-weight", "0"], 0.0), (["--precision", "2"], 2.0),
+                         ([], PRECISION_WEIGHT)):
+        args = tyro.cli(cli.TrainArgs, args=["--budget", "smoke", *argv])
+        assert args.config().precision_weight == weight
     assert "precision" not in {f.name for f in dataclasses.fields(cli.TrainArgs)}
+    tune = tyro.cli(cli.TuneArgs, args=["--precision", "0", "--budget", "smoke"])
+    assert tune.precision_weight == 0.0 and "_paper_" in tune.run_dir().name
+    assert "_shaped_" in cli.TuneArgs(budget="smoke").run_dir().name
 
 
 def test_the_trainer_runs_without_the_reporting_modules():

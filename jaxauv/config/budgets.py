@@ -106,7 +106,9 @@ def budget_of(cfg: TrainConfig) -> str:
 REWARDS = ("shaped", "paper")
 
 
-def reward_label(precision_weight: float) -> str:
+def reward_label(precision_weight: float | None) -> str:
     """``"paper"`` (Eq. 24-30 as written: no precision term) or ``"shaped"`` (a precision
-    term of weight ``precision_weight`` > 0)."""
-    return "shaped" if precision_weight > 0 else "paper"
+    term of weight ``precision_weight`` > 0; ``None``: the budgets' own,
+    :data:`PRECISION_WEIGHT`)."""
+    weight = PRECISION_WEIGHT if precision_weight is None else precision_weight
+    return "shaped" if weight > 0 else "paper"
