@@ -40,7 +40,7 @@ from jaxauv.config import (
     reward_label,
 )
 from jaxauv.config.fields import CHOICES, CONFIG_OPTIONS, attribute_docs, budget_values, flag, plain
-from jaxauv.evaluation.metrics import format_interval
+from jaxauv.evaluation.metrics import format_interval, format_mean_interval
 from jaxauv.training import distributed
 
 
@@ -240,7 +240,7 @@ def tune_command(args: TuneArgs) -> None:
           f"seeds (mean steady-state accuracy ± 95% t-interval)")
     for score in record["scores"]:
         mark = "*" if score["config"] == record["selected"] else " "
-        print(f" {mark} {100 * score['mean']:5.1f} ± {100 * score['interval']:5.1f} %  "
+        print(f" {mark} {format_mean_interval(score['mean'], score['interval'], '5.1f', scale=100)} %  "
               f"{score['config']}")
     report = np.asarray(record["report_accuracy"], np.float64)
     print(f"selected {record['selected']}: {format_interval(100 * report, '.1f')} % on the "
@@ -352,12 +352,9 @@ def resilience_command(args: EvaluateArgs) -> None:
                                          *(label for label, _, _ in columns))))
     for setting in out["settings"]:
         for policy in ("learned", "scripted"):
-            cells = []
-            for _, key, fmt in columns:
-                value = setting[policy][key]
-                cells.append("n/a" if value["mean"] is None else
-                             f"{value['mean']:{fmt}} (1 value)" if value["ci95"] is None else
-                             f"{value['mean']:{fmt}}±{value['ci95']:{fmt}}")
+            cells = [format_mean_interval(setting[policy][key]["mean"],
+                                          setting[policy][key]["ci95"], fmt, "±")
+                     for _, key, fmt in columns]
             print(" ".join(f"{c:>16}" for c in (f"{setting['link_loss']:g}",
                                                  str(setting["failures"]), policy, *cells)))
     print(f"wrote {Path(args.run) / 'resilience.json'} and figures/resilience.png")

@@ -288,10 +288,20 @@ def t_interval(values: np.ndarray, confidence: float = 0.95) -> tuple[float, flo
     return mean, float(half)
 
 
+def format_mean_interval(mean: float | None, half: float | None, fmt: str, sep: str = " ± ",
+                         scale: float = 1.0) -> str:
+    """``mean ± half`` times ``scale``: ``mean (1 value)`` where no interval exists (``half``
+    ``None`` or NaN), ``n/a`` without a mean. The one way every table writes an interval."""
+    if mean is None or math.isnan(mean):
+        return "n/a"
+    if half is None or math.isnan(half):
+        return f"{scale * mean:{fmt}} (1 value)"
+    return f"{scale * mean:{fmt}}{sep}{scale * half:{fmt}}"
+
+
 def format_interval(values: np.ndarray, fmt: str, sep: str = " ± ") -> str:
-    """``mean ± half`` of :func:`t_interval`, or ``mean (1 value)`` where no interval exists."""
-    mean, half = t_interval(values)
-    return f"{mean:{fmt}} (1 value)" if math.isnan(half) else f"{mean:{fmt}}{sep}{half:{fmt}}"
+    """``mean ± half`` of :func:`t_interval` (:func:`format_mean_interval`)."""
+    return format_mean_interval(*t_interval(values), fmt, sep)
 
 
 # ------------------------------------------------------------------------------ evaluation keys

@@ -17,7 +17,7 @@ import numpy as np
 from jaxauv.config import SMOKE_NOTE
 from jaxauv.env.observation import POSITION_SCALE
 from jaxauv.evaluation import plots
-from jaxauv.evaluation.metrics import format_interval
+from jaxauv.evaluation.metrics import format_interval, format_mean_interval
 from jaxauv.evaluation.plots import ALGO_LABELS
 from jaxauv.study import resilience
 from jaxauv.study.paper_numbers import paper_value
@@ -317,11 +317,7 @@ RESILIENCE_NOTE = (
 
 
 def _mean_ci(entry: dict) -> str:
-    if entry["mean"] is None:
-        return "n/a"
-    if entry["ci95"] is None:  # one seed: no interval
-        return f"{100 * entry['mean']:.1f} (1 value)"
-    return f"{100 * entry['mean']:.1f} ± {100 * entry['ci95']:.1f}"
+    return format_mean_interval(entry["mean"], entry["ci95"], ".1f", scale=100)
 
 
 def resilience_table(series: dict[str, dict], score: str = "accuracy") -> str:
