@@ -28,7 +28,7 @@ from jax.sharding import NamedSharding, PartitionSpec
 
 import jaxauv
 from jaxauv import training
-from jaxauv.study import summary
+from jaxauv.study import summary, timing
 from jaxauv.training import provenance
 
 
@@ -84,11 +84,8 @@ def bench_one(name: str, current: str, num_envs: int, num_steps: int, repeats: i
     compiled = jax.jit(run).lower(state, key).compile()
     compile_s = time.perf_counter() - start
     jax.block_until_ready(compiled(state, key))
-    times = []
-    for i in range(repeats):
-        start = time.perf_counter()
-        jax.block_until_ready(compiled(state, jax.random.PRNGKey(i + 1)))
-        times.append(time.perf_counter() - start)
+    times = [timing.seconds(compiled, state, jax.random.PRNGKey(i + 1))[1]
+             for i in range(repeats)]
     run_s = statistics.median(times)
     env_steps = num_envs * num_steps / run_s
     return {"scenario": name, "current": current, "num_envs": num_envs, "devices": used,

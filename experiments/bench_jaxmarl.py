@@ -39,6 +39,7 @@ from jaxmarl.wrappers.baselines import LogWrapper  # noqa: E402
 
 import jaxauv  # noqa: E402
 from jaxauv.env import jaxmarl as auv_marl  # noqa: E402
+from jaxauv.study import timing  # noqa: E402
 
 
 def compiled(env, config):
@@ -101,9 +102,7 @@ def main() -> None:
         times = {name: [] for name in fns}
         for r in range(args.repeats):
             for name in fns:
-                start = time.perf_counter()
-                jax.block_until_ready(fns[name](jax.random.PRNGKey(2 + r)))
-                times[name].append(time.perf_counter() - start)
+                times[name].append(timing.seconds(fns[name], jax.random.PRNGKey(2 + r))[1])
         median = {name: statistics.median(t) for name, t in times.items()}
         row = {"scenario": scenario, "env_steps": steps, "updates": args.updates,
                "compile_s": compile_s, "run_s": median,

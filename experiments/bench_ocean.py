@@ -28,13 +28,13 @@ import argparse
 import json
 import os
 import platform
-import statistics
 import sys
 import time
 
 import jax
 
 from jaxauv.env import ocean
+from jaxauv.study import timing
 
 GRIDS = ((16, 16, 4), (32, 32, 8), (64, 64, 16))
 BATCHES = (1, 64, 1024)
@@ -54,16 +54,6 @@ def limit_threads(threads: int) -> list[int]:
     return allowed
 
 
-def _timed(fn, *args) -> float:
-    start = time.perf_counter()
-    jax.block_until_ready(fn(*args))
-    return time.perf_counter() - start
-
-
-def _median_time(fn, args, repeats: int) -> float:
-    return statistics.median(_timed(fn, *args) for _ in range(repeats))
-
-
 def _state_mib(shape: tuple[int, int, int], batch: int) -> float:
     # velocity, dudt, tendency, force: 4 fields of 3 float32 components per cell
     return 4 * 3 * 4 * batch * shape[0] * shape[1] * shape[2] / 2**20
@@ -72,12 +62,7 @@ def _state_mib(shape: tuple[int, int, int], batch: int) -> float:
 def _call_latency(compiled, states, repeats: int):
     """Median time of one call that consumes (donates) its state and returns the next, as a
     Python loop of steps would; returns it with the last state."""
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        states = jax.block_until_ready(compiled(states))
-        times.append(time.perf_counter() - start)
-    return statistics.median(times), states
+    return timing.chained_median_seconds(compiled, states, repeats=repeats)
 
 
 def bench_solver(shape: tuple[int, int, int], batch: int, repeats: int, call_repeats: int,
@@ -106,8 +91,8 @@ def bench_solver(shape: tuple[int, int, int], batch: int, repeats: int, call_rep
     start = time.perf_counter()
     loop_compiled = loop.lower(states).compile()
     loop_compile_s = time.perf_counter() - start
-    _timed(loop_compiled, states)
-    loop_s = _median_time(loop_compiled, (states,), repeats)
+    timing.seconds(loop_compiled, states)
+    loop_s = timing.median_seconds(loop_compiled, states, repeats=repeats)
     return {
         "grid": "x".join(map(str, shape)), "batch": batch, "scheme": scheme,
         "compile_s": compile_s,

@@ -17,7 +17,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
-import statistics
 import time
 from pathlib import Path
 
@@ -25,6 +24,7 @@ import jax
 
 from jaxauv import training
 from jaxauv.config import ALGORITHMS, HierarchyConfig, SweepConfig, budget
+from jaxauv.study import timing
 
 
 def bench(algo: str, scenario: str, seeds: int, budget_name: str, repeats: int = 3,
@@ -40,12 +40,8 @@ def bench(algo: str, scenario: str, seeds: int, budget_name: str, repeats: int =
     carry = jax.block_until_ready(fns.init(keys, hp))
     carry, _ = jax.block_until_ready(fns.chunk(carry, hp))
     compile_s = time.perf_counter() - tick
-    times = []
-    for _ in range(repeats):
-        tick = time.perf_counter()
-        carry, _ = jax.block_until_ready(fns.chunk(carry, hp))
-        times.append(time.perf_counter() - tick)
-    chunk_s = statistics.median(times)
+    chunk_s, _ = timing.chained_median_seconds(lambda c: fns.chunk(c, hp)[0], carry,
+                                               repeats=repeats)
     transitions = cfg.iterations_per_chunk * cfg.update_every * cfg.num_envs * seeds
     return {"algo": algo, "scenario": scenario, "seeds": seeds, "hsarl": hsarl,
             "num_envs": cfg.num_envs,

@@ -29,9 +29,7 @@ import dataclasses
 import gzip
 import json
 import re
-import statistics
 import tempfile
-import time
 from collections.abc import Callable
 from functools import partial
 from pathlib import Path
@@ -51,28 +49,20 @@ from jaxauv.algos.common import (
     hparams_of,
 )
 from jaxauv.config import ALGORITHMS, SweepConfig, TrainConfig, budget
+from jaxauv.study import timing
 
 
 def median_ms(fn: Callable, *args, repeats: int) -> float:
     """Median wall time of ``fn(*args)`` in ms, the first (compiling) call excluded."""
-    jax.block_until_ready(fn(*args))
-    times = []
-    for _ in range(repeats):
-        tick = time.perf_counter()
-        jax.block_until_ready(fn(*args))
-        times.append(time.perf_counter() - tick)
-    return 1e3 * statistics.median(times)
+    timing.seconds(fn, *args)
+    return 1e3 * timing.median_seconds(fn, *args, repeats=repeats)
 
 
 def chained_ms(fn: Callable, state, *args, repeats: int):
     """Like :func:`median_ms` for ``state = fn(state, *args)`` with ``state`` donated."""
-    state = jax.block_until_ready(fn(state, *args))
-    times = []
-    for _ in range(repeats):
-        tick = time.perf_counter()
-        state = jax.block_until_ready(fn(state, *args))
-        times.append(time.perf_counter() - tick)
-    return 1e3 * statistics.median(times), state
+    state, _ = timing.seconds(fn, state, *args)
+    median, state = timing.chained_median_seconds(fn, state, *args, repeats=repeats)
+    return 1e3 * median, state
 
 
 def gflop(fn: Callable, *args) -> float:
