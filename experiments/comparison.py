@@ -39,10 +39,10 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-# scripts beside this one (their directory is on sys.path)
-from cross_ablations import ABLATIONS, ENCODER_ABLATIONS, trained_algo
-
 from jaxauv.study import summary
+
+# scripts beside this one (their directory is on sys.path)
+from jaxauv.study.ablations import CROSS_ABLATIONS, ENCODER_ABLATIONS
 from jaxauv.training import checkpoint
 from jaxauv.training.run_dir import EXPERIENCE
 
@@ -100,7 +100,7 @@ def ablation_run(args: argparse.Namespace, scenario: str, ablation: str) -> Run:
                "--tuned", str(args.summary_dir), "--only", ablation,
                "--out", str(args.runs / "ablations"), "--summary-dir", str(args.summary_dir),
                "--cpu-devices", str(args.cpu_devices)]
-    algo = trained_algo(ablation)
+    algo = CROSS_ABLATIONS[ablation].trained_algo
     name = summary.condition_name(algo, scenario, False, "shaped", args.budget)
     return Run(command, args.summary_dir / f"learning_{name}_ablation-{ablation}.json",
                [args.runs / "ablations" / f"{name}_{ablation}"], algo, scenario, False, False)
@@ -115,10 +115,11 @@ def runs_of(args: argparse.Namespace) -> list[Run]:
             runs += [tune_run(args, algo, scenario, False, reward)
                      for reward in summary.REWARDS for algo in args.algos]
         elif stage in ("ablations", "encoders"):
-            names = [a for a in ABLATIONS if (a in ENCODER_ABLATIONS) == (stage == "encoders")]
+            names = [a for a in CROSS_ABLATIONS
+                     if (a in ENCODER_ABLATIONS) == (stage == "encoders")]
             runs += [ablation_run(args, scenario, ablation)
                      for scenario in (TUNED_ON, "12v4") for ablation in names
-                     if ABLATIONS[ablation][0] in args.algos]
+                     if CROSS_ABLATIONS[ablation].base in args.algos]
         elif stage in ("current", "current_paper"):
             reward = "shaped" if stage == "current" else "paper"
             runs += [tune_run(args, algo, scenario, True, reward)

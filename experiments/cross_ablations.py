@@ -35,34 +35,12 @@ takes the 4v2 selection for another scenario (the selection its tuned row retrai
 from __future__ import annotations
 
 import argparse
-import dataclasses
 from pathlib import Path
 
 from jaxauv import training
-from jaxauv.config import FLAT_CRITICS, reward_label
+from jaxauv.config import reward_label
 from jaxauv.study import summary, tune
-
-#: ablation name -> (algorithm whose tuned configuration it starts from, AlgoConfig fields
-#: changed from it; a changed ``name`` trains that algorithm's learner with the configuration)
-ABLATIONS = {
-    "maddpg-mean-field-critic": ("maddpg", {"name": "dsbm", "attention": False,
-                                            "resample": False}),
-    "dsbm-no-dsa-dsr": ("dsbm", {"attention": False, "resample": False}),
-    "dsbm-measured": ("dsbm", {"best_auv": "measured"}),
-    "maddpg-dsr": ("maddpg", {"resample": True}),
-    "maddpg-critic-per-auv": ("maddpg", {"share_critic": False}),
-    "maddpg-world-critic": ("maddpg", {"critic_state": "world"}),
-    **{f"{algo}-mean-field-encoder": (algo, {"critic_encoder": "mean_field"})
-       for algo in FLAT_CRITICS},
-}
-#: the ablations of the comparison's ``encoders`` stage (``experiments/comparison.py``)
-ENCODER_ABLATIONS = tuple(name for name in ABLATIONS if name.endswith("-mean-field-encoder"))
-
-
-def trained_algo(ablation: str) -> str:
-    """The algorithm whose learner ``ablation`` trains (its summary's ``algo``)."""
-    algo, changes = ABLATIONS[ablation]
-    return changes.get("name", algo)
+from jaxauv.study.ablations import CROSS_ABLATIONS
 
 
 def main() -> None:
@@ -78,7 +56,8 @@ def main() -> None:
                         help="the scenario whose tuning.json holds the selection "
                              "(default: --scenario)")
     parser.add_argument("--out", type=Path, default=Path("runs/ablations"))
-    parser.add_argument("--only", nargs="*", default=list(ABLATIONS), choices=list(ABLATIONS))
+    parser.add_argument("--only", nargs="*", default=list(CROSS_ABLATIONS),
+                        choices=list(CROSS_ABLATIONS))
     parser.add_argument("--summary-dir", type=Path, default=summary.SUMMARY_DIR)
     parser.add_argument("--cpu-devices", type=int, default=1)
     args = parser.parse_args()
@@ -87,8 +66,9 @@ def main() -> None:
         jax.config.update("jax_num_cpu_devices", args.cpu_devices)
     reward = reward_label(args.precision_weight)
     for name in args.only:
-        algo, changes = ABLATIONS[name]
-        cell = summary.condition_name(trained_algo(name), args.scenario, False, reward,
+        ablation = CROSS_ABLATIONS[name]
+        algo = ablation.base
+        cell = summary.condition_name(ablation.trained_algo, args.scenario, False, reward,
                                       args.budget)
         source = summary.condition_name(algo, args.tuned_on or args.scenario, False, reward,
                                         args.budget)
@@ -100,7 +80,7 @@ def main() -> None:
                              f"--algo {algo} --scenario {args.tuned_on or args.scenario}` first")
         selected = tune.load_selection(found[0], tuning)["selected"]
         cfg = tune.report_config(tuning, selected)
-        cfg = dataclasses.replace(cfg, algo=dataclasses.replace(cfg.algo, **changes)).validate()
+        cfg = ablation.apply(cfg)
         out = args.out / f"{cell}_{name}"
         if not (out / "evaluation.json").exists():  # a finished ablation is only summarised
             training.run(cfg, out=out, resume=(out / "config.json").exists())

@@ -5,7 +5,7 @@
         [--currents off on] [--workers 2] [--report-only] [--dry-run]
 
 The protocol: every algorithm (DSBM and the six baselines) on every scenario, with and without
-current, ``--seeds`` seeds per sweep; plus the DSBM ablations (:data:`ABLATIONS`: without
+current, ``--seeds`` seeds per sweep; plus the DSBM ablations (:data:`jaxauv.study.ablations.PAPER_ABLATIONS`: without
 Dynamic-Switching Attention, without Dynamic-Switching Resampling, without reward reshaping, with
 the best AUV ranked by the sample's own outcome on 4v2; literal Eq. 50 weights on 6v3), with
 and without current; plus DSBM trained under HSARL (:data:`HSARL_VARIANTS`, global and local
@@ -32,19 +32,9 @@ from concurrent.futures import ThreadPoolExecutor, as_completed
 from pathlib import Path
 
 from jaxauv.config import ALGORITHMS
+from jaxauv.study.ablations import PAPER_ABLATIONS
 
 SCENARIOS = ("4v2", "6v3", "12v4")
-#: DSBM ablations: run-name suffix -> (scenario, extra `jaxauv train` options). The Eq. 50
-#: weights only act on AUV_ord, the AUVs outside the three selected slots: in 4v2 that is one
-#: AUV, whose weight is 1 whatever the formula, so the weights ablation runs on 6v3 (three).
-ABLATIONS = {
-    "no-attention": ("4v2", ["--attention", "False"]),
-    "no-resampling": ("4v2", ["--resample", "False"]),
-    "no-reshaping": ("4v2", ["--reshape-weight", "0"]),
-    "outcome-selection": ("4v2", ["--best-auv", "outcome"]),  # Eq. 15 literally (leaky)
-    "literal-weights": ("6v3", ["--weights", "literal"]),
-}
-
 #: DSBM under the HSARL hierarchy (paper Sec. IV), on the resilience scenario without current:
 #: the critics' scope global (all alive AUVs) or local (the AUVs of one local controller)
 HSARL_VARIANTS = {
@@ -108,8 +98,9 @@ class Job:
             cmd.append("--references")  # scripted and random controllers, same metrics
         if (run_dir / "config.json").exists():
             cmd.append("--resume")
-        extra = {**{k: v for k, (_, v) in ABLATIONS.items()}, **HSARL_VARIANTS}
-        return cmd + (extra[self.ablation] if self.ablation else [])
+        if self.ablation in HSARL_VARIANTS:
+            return cmd + HSARL_VARIANTS[self.ablation]
+        return cmd + (PAPER_ABLATIONS[self.ablation].options() if self.ablation else [])
 
 
 def plan(scenarios: list[str], algos: list[str], currents: list[str],
@@ -118,7 +109,8 @@ def plan(scenarios: list[str], algos: list[str], currents: list[str],
     jobs = [Job(a, s, c) for s in scenarios for c in currents for a in algos]
     if ablations and "dsbm" in algos:
         jobs += [Job("dsbm", scenario, c, ab) for c in currents
-                 for ab, (scenario, _) in ABLATIONS.items() if scenario in scenarios]
+                 for ab, ablation in PAPER_ABLATIONS.items() for scenario in [ablation.scenario]
+                 if scenario in scenarios]
     if "dsbm" in algos and RESILIENCE_SCENARIO in scenarios and "off" in currents:
         jobs += [Job("dsbm", RESILIENCE_SCENARIO, "off", variant) for variant in HSARL_VARIANTS]
     return jobs

@@ -13,6 +13,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "experiments"))
 import comparison  # noqa: E402
 
 from jaxauv.config import reward_label  # noqa: E402
+from jaxauv.study.ablations import CROSS_ABLATIONS, ENCODER_ABLATIONS  # noqa: E402
 
 
 def _args(tmp_path: Path, **changes) -> argparse.Namespace:
@@ -31,7 +32,7 @@ def test_the_plan_tunes_first_and_retrains_each_algorithms_own_selection(tmp_pat
     algos = len(comparison.ALGORITHMS)
     # 2 rewards x 7 tunings, 2 x 7 on 12v4, every ablation on 2 scenarios, 2 rewards x 2 x 7
     # with current
-    assert len(runs) == 2 * algos + 2 * algos + 2 * len(comparison.ABLATIONS) + 4 * algos
+    assert len(runs) == 2 * algos + 2 * algos + 2 * len(CROSS_ABLATIONS) + 4 * algos
     tunes = [r.command for r in runs if "tune" in r.command and
              _flag(r.command, "--selected-from") is None]
     assert len(tunes) == 2 * algos and all(_flag(c, "--scenario") == "4v2" for c in tunes)
@@ -92,8 +93,8 @@ def test_an_ablation_is_named_after_the_learner_it_trains_and_listed_with_its_so
         "learning_dsbm_4v2_current-off_shaped_small_ablation-maddpg-mean-field-critic.json")
     assert named["maddpg-dsr"].startswith("learning_maddpg_4v2_")
     assert "dsbm-no-dsa-dsr" not in named
-    assert len(runs) == 2 * sum(source == "maddpg" and name not in comparison.ENCODER_ABLATIONS
-                                for name, (source, _) in comparison.ABLATIONS.items())
+    assert len(runs) == 2 * sum(ablation.base == "maddpg" and name not in ENCODER_ABLATIONS
+                                for name, ablation in CROSS_ABLATIONS.items())
 
 
 def test_a_runs_estimate_is_the_median_wall_time_of_finished_cells_like_it(tmp_path):

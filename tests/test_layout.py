@@ -97,3 +97,17 @@ def test_the_trainer_runs_without_the_reporting_modules():
     done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
                           timeout=300)
     assert done.returncode == 0, done.stderr[-2000:]
+
+
+def test_a_paper_ablation_makes_the_same_change_as_options_and_as_config():
+    import tyro
+
+    from jaxauv.config import budget
+    from jaxauv.study.ablations import PAPER_ABLATIONS
+
+    for name, ablation in PAPER_ABLATIONS.items():
+        parsed = tyro.cli(cli.TrainArgs, args=["--algo", ablation.base, "--budget", "smoke",
+                                               *ablation.options()]).config()
+        applied = ablation.apply(budget("smoke", ablation.base))
+        assert parsed.to_dict() == applied.to_dict(), name
+        assert applied != budget("smoke", ablation.base), f"{name} changes nothing"

@@ -10,9 +10,9 @@ from typing import Any
 import numpy as np
 
 from jaxauv.config import (
-    FLAT_CRITICS,
     algo_config,
 )
+from jaxauv.study import ablations
 from jaxauv.study.markdown import (
     LABELS,
     SCENARIO_ORDER,
@@ -21,16 +21,6 @@ from jaxauv.study.markdown import (
 )
 from jaxauv.study.markdown import finite as _finite
 
-ABLATION_LABELS = {
-    "dsbm-no-dsa-dsr": "DSBM without DSA and DSR",
-    "dsbm-measured": "DSBM, best AUV by measured error",
-    "maddpg-dsr": "MADDPG with DSR",
-    "maddpg-critic-per-auv": "MADDPG, one critic per AUV",
-    "maddpg-world-critic": "MADDPG, critic on the world state",
-    "maddpg-mean-field-critic": "MADDPG with DSBM's mean-field critic",
-    **{f"{algo}-mean-field-encoder": f"{LABELS[algo]} with the mean-field encoder"
-       for algo in FLAT_CRITICS},
-}
 BUDGET_ORDER = ("smoke", "fast", "small", "paper", "custom")
 
 
@@ -60,7 +50,7 @@ def algo_label(cell: Mapping[str, Any]) -> str:
     name = LABELS.get(cell["algo"], cell["algo"])
     ablation = ablation_of(cell)
     if ablation is not None:
-        return ABLATION_LABELS.get(ablation, f"{name}, {ablation}")
+        return ablations.label(ablation) or f"{name}, {ablation}"
     recipe = recipe_name(cell)
     if recipe is not None:
         return f"{name} (recipe {recipe})"
