@@ -24,12 +24,8 @@ environment-steps rate printed is ``update_every * num_envs`` over that.
 from __future__ import annotations
 
 import argparse
-import collections
 import dataclasses
-import gzip
 import json
-import re
-import tempfile
 from collections.abc import Callable
 from functools import partial
 from pathlib import Path
@@ -43,13 +39,12 @@ from jaxauv.algos.common import (
     EnvSpec,
     HParams,
     Transition,
-    apply_actors,
     buffer_sample,
-    gumbel_softmax,
     hparams_of,
 )
 from jaxauv.config import ALGORITHMS, SweepConfig, TrainConfig, budget
 from jaxauv.study import timing
+from jaxauv.study.profiling import gflop, matmul_gflops, matmul_share, traced_op_ms
 
 
 def median_ms(fn: Callable, *args, repeats: int) -> float:
@@ -63,65 +58,6 @@ def chained_ms(fn: Callable, state, *args, repeats: int):
     state, _ = timing.seconds(fn, state, *args)
     median, state = timing.chained_median_seconds(fn, state, *args, repeats=repeats)
     return 1e3 * median, state
-
-
-def gflop(fn: Callable, *args) -> float:
-    """XLA's cost analysis of ``fn(*args)`` compiled: floating-point operations, in G."""
-    cost = jax.jit(fn).lower(*args).compile().cost_analysis()
-    cost = cost[0] if isinstance(cost, list) else cost  # older jax: one dict per device
-    return float(cost.get("flops", float("nan"))) / 1e9
-
-
-#: an XLA:CPU operation's kind from its HLO name (e.g. ``dot.96``); ``ynn_fusion`` is a
-#: matmul XLA hands to XNNPACK with the element-wise work fused into it
-OP_KINDS = (("matmul", re.compile(r"^(dot|ynn_fusion|convolution)")),
-            ("gather/scatter", re.compile(r"gather|scatter")),
-            ("while-loop", re.compile(r"^while")),
-            ("copy", re.compile(r"^(copy|transpose)")))
-
-
-def op_kind(name: str) -> str | None:
-    """The kind of a trace event that is one compiled operation, ``None`` for the runtime's and
-    Python's own events (executor, thread pool, API calls)."""
-    if name.startswith(("$", "ThunkExecutor", "SlinkyThreadPool", "PjitFunction")):
-        return None
-    return next((kind for kind, pattern in OP_KINDS if pattern.search(name)), "other")
-
-
-def op_kind_ms(events: list[dict], calls: int) -> dict[str, float]:
-    """Per-call time in ms of each operation kind in perfetto trace ``events`` of ``calls``
-    calls. Operations on different threads overlap, so the kinds can sum to more than the
-    call's wall time."""
-    total: collections.Counter = collections.Counter()
-    for event in events:
-        kind = op_kind(event.get("name", "")) if event.get("ph") == "X" else None
-        if kind is not None:
-            total[kind] += event.get("dur", 0) / 1e3  # perfetto durations are in us
-    return {kind: total[kind] / calls for kind in [k for k, _ in OP_KINDS] + ["other"]}
-
-
-def traced_op_ms(fn: Callable, state, *args, calls: int = 3) -> tuple[dict[str, float], object]:
-    """:func:`op_kind_ms` of ``calls`` chained calls ``state = fn(state, *args)`` (compiled
-    beforehand), from a ``jax.profiler`` trace."""
-    state = jax.block_until_ready(fn(state, *args))
-    with tempfile.TemporaryDirectory() as trace_dir:
-        with jax.profiler.trace(trace_dir, create_perfetto_trace=True):
-            for _ in range(calls):
-                state = fn(state, *args)
-            jax.block_until_ready(state)
-        trace_file = next(Path(trace_dir).rglob("*.trace.json.gz"))
-        with gzip.open(trace_file) as f:
-            trace = json.load(f)
-    events = trace["traceEvents"] if isinstance(trace, dict) else trace
-    return op_kind_ms(events, calls), state
-
-
-def matmul_gflops(size: int = 1024, repeats: int = 7) -> float:
-    """This machine's float32 matmul rate on one device (a ``size``-square product, median of
-    ``repeats``): the yardstick for how far a training step is from the hardware's limit."""
-    x = jax.random.normal(jax.random.PRNGKey(0), (size, size), jnp.float32)
-    ms = median_ms(jax.jit(lambda a: a @ a), x, repeats=repeats)
-    return 2 * size**3 / (ms * 1e-3) / 1e9
 
 
 def ppo_update_gflop(cfg: TrainConfig, env, state, key: jax.Array, hp: HParams) -> float:
@@ -145,39 +81,24 @@ def ppo_update_gflop(cfg: TrainConfig, env, state, key: jax.Array, hp: HParams) 
 def dsbm_parts(cfg: TrainConfig, spec: EnvSpec, state, key: jax.Array, repeats: int) -> dict:
     """The pieces of one DSBM update on one batch of the filled buffer."""
     algo_cfg, n, a = cfg.algo, spec.num_agents, spec.num_actions
-    b = algo_cfg.batch_size
-    batch = jax.jit(partial(buffer_sample, batch_size=b))(state.buffer, key)
-    scope = jnp.ones((n,), bool)
-
-    def selection(k, rewards):
-        per_critic = jax.vmap(partial(dsbm.select_auvs, mode=algo_cfg.weights),
-                              in_axes=(0, None, 0, None))
-        return jax.vmap(per_critic, in_axes=(0, 0, None, None))(
-            jax.random.uniform(k, (b, n, n)), rewards, jnp.arange(n), scope)
-
-    sel = jax.jit(selection)(key, batch.rewards)
+    batch = jax.jit(partial(buffer_sample, batch_size=algo_cfg.batch_size))(state.buffer, key)
+    selection = jax.jit(partial(dsbm.critic_selections, algo_cfg, n))
+    sel = selection(key, batch.rewards, batch.formation)
     one_hot = jax.nn.one_hot(batch.actions, a)
-    q = partial(dsbm.critic_values, algo_cfg)
-    actor = dsbm.MLP((algo_cfg.hidden, algo_cfg.hidden), a)
-
-    def logits(params):
-        return apply_actors(actor, params, batch.obs, algo_cfg.share_actor)
-
-    def actor_loss(params):
-        relaxed = gumbel_softmax(key, logits(params), algo_cfg.gumbel_temperature)
-        return -q(state.critic, batch.obs, one_hot, sel, own_actions=relaxed).sum()
-
-    def critic_loss(params):
-        return jnp.square(q(params, batch.obs, one_hot, sel)).sum()
-
+    targets = jnp.zeros(batch.rewards.shape)
+    actor_net = dsbm.MLP((algo_cfg.hidden, algo_cfg.hidden), a)
+    logit_reg = algo_cfg.logit_reg
+    critic_grad = jax.jit(jax.value_and_grad(dsbm.critic_loss, argnums=1, has_aux=True),
+                          static_argnums=(0, 5))
+    actor_grad = jax.jit(jax.value_and_grad(dsbm.actor_loss, argnums=2), static_argnums=(0, 1))
     return {
-        "selection": median_ms(jax.jit(selection), key, batch.rewards, repeats=repeats),
-        "q_forward": median_ms(jax.jit(q), state.critic, batch.obs, one_hot, sel,
-                               repeats=repeats),
-        "critic_grad": median_ms(jax.jit(jax.value_and_grad(critic_loss)), state.critic,
+        "selection": median_ms(selection, key, batch.rewards, batch.formation, repeats=repeats),
+        "q_forward": median_ms(jax.jit(partial(dsbm.critic_values, algo_cfg)), state.critic,
+                               batch.obs, one_hot, sel, repeats=repeats),
+        "critic_grad": median_ms(critic_grad, algo_cfg, state.critic, batch, sel, targets, a,
                                  repeats=repeats),
-        "actor_grad": median_ms(jax.jit(jax.value_and_grad(actor_loss)), state.actor,
-                                repeats=repeats),
+        "actor_grad": median_ms(actor_grad, algo_cfg, actor_net, state.actor, state.critic,
+                                batch, sel, key, logit_reg, repeats=repeats),
     }
 
 
@@ -240,11 +161,6 @@ def profile(algo: str, scenario: str, budget_name: str, repeats: int,
 #: the options profiled beside each algorithm's default: (AlgoConfig field, value)
 VARIANTS = {"dsbm": [("feature_map", "per_critic")],
             "mappo": [("critic_state", "observations")]}
-
-
-def matmul_share(ops_ms: dict[str, float]) -> float:
-    """The matmuls' share of the operation time in :func:`op_kind_ms`'s ``ops_ms``."""
-    return ops_ms["matmul"] / sum(ops_ms.values())
 
 
 def table(rows: list[dict]) -> str:

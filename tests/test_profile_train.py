@@ -1,16 +1,11 @@
-"""The operation kinds of ``experiments/profile_train.py``'s update trace, on hand-made trace
-events (nothing is compiled)."""
+"""The operation kinds of a profiler trace (:mod:`jaxauv.study.profiling`, behind
+``experiments/profile_train.py``), on hand-made trace events (nothing is compiled)."""
 
 from __future__ import annotations
 
-import sys
-from pathlib import Path
-
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "experiments"))
-
-import profile_train  # noqa: E402
+from jaxauv.study import profiling
 
 
 @pytest.mark.parametrize("name, kind", [
@@ -20,7 +15,7 @@ import profile_train  # noqa: E402
     ("ThunkExecutor::Execute", None), ("$api.py:2479 block_until_ready", None),
     ("SlinkyThreadPool::Await", None), ("PjitFunction(<lambda>)", None)])
 def test_op_kind_names_each_compiled_operation(name, kind):
-    assert profile_train.op_kind(name) == kind
+    assert profiling.op_kind(name) == kind
 
 
 def test_op_kind_ms_sums_complete_events_per_call():
@@ -28,7 +23,7 @@ def test_op_kind_ms_sums_complete_events_per_call():
               {"ph": "X", "name": "while.3", "dur": 500}, {"ph": "X", "name": "add_fusion", "dur": 1500},
               {"ph": "X", "name": "ThunkExecutor::Execute", "dur": 99_000},
               {"ph": "i", "name": "dot.1", "dur": 7000}]  # an instant event is not an operation
-    ms = profile_train.op_kind_ms(events, calls=2)
+    ms = profiling.op_kind_ms(events, calls=2)
     assert ms == {"matmul": 2.0, "gather/scatter": 0.0, "while-loop": 0.25, "copy": 0.0,
                   "other": 0.75}
-    assert profile_train.matmul_share(ms) == pytest.approx(2.0 / 3.0)
+    assert profiling.matmul_share(ms) == pytest.approx(2.0 / 3.0)

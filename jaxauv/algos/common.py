@@ -41,6 +41,7 @@ from jaxauv.algos.replay import (
     buffer_sample,
     finals_capacity,
     resample_top_half,
+    store,
 )
 from jaxauv.algos.updates import (
     Stacking,
@@ -65,5 +66,5 @@ __all__ = [
     "critic_state_dim", "example_transition", "explore_actions", "factored_mean_field",
     "finals_capacity", "flat_critic", "gate_on_buffer", "gumbel_softmax", "hparams_of",
     "init_actors", "init_stacked", "linear_schedule", "make_optimizer", "needs_world_state",
-    "own_first", "own_first_order", "own_first_rows", "resample_top_half", "soft_update",
+    "own_first", "own_first_order", "own_first_rows", "resample_top_half", "soft_update", "store",
 ]

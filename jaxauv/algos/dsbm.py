@@ -73,7 +73,6 @@ from jaxauv.algos.common import (
     Transition,
     apply_actors,
     apply_updates,
-    buffer_add,
     buffer_init,
     buffer_sample,
     example_transition,
@@ -85,6 +84,7 @@ from jaxauv.algos.common import (
     resample_top_half,
     soft_update,
 )
+from jaxauv.algos.replay import store
 from jaxauv.config import AlgoConfig
 from jaxauv.env.observation import POSITION_SCALE, TARGET_FIELDS
 from jaxauv.hierarchy import critic_mask
@@ -381,6 +381,45 @@ def _m2(cfg: AlgoConfig, params: dict, obs: jax.Array, actions: jax.Array,
 
 
 # ------------------------------------------------------------------------------ state
+def critic_selections(cfg: AlgoConfig, num_agents: int, key: jax.Array, rewards: jax.Array,
+                      formation: jax.Array) -> Selection:
+    """Selections for every sample and critic (Eq. 15-17, 50): leaves ``[B, N, ...]``; each
+    critic's scope is the sample's formation (``formation [B, N]``, see
+    :func:`jaxauv.hierarchy.critic_mask`). Without attention, the static selection."""
+    n = num_agents
+    scopes = critic_mask(formation, cfg.critic_scope)
+    if not cfg.attention:
+        per_critic = jax.vmap(static_selection)
+        return jax.vmap(per_critic, in_axes=(None, 0))(jnp.arange(n), scopes)
+    noise = jax.random.uniform(key, (rewards.shape[0], n, n))
+    per_critic = jax.vmap(partial(select_auvs, mode=cfg.weights,
+                                  temperature=cfg.weight_temperature),
+                          in_axes=(0, None, 0, 0))
+    return jax.vmap(per_critic, in_axes=(0, 0, None, 0))(noise, rewards, jnp.arange(n), scopes)
+
+
+def critic_loss(cfg: AlgoConfig, critic: dict, batch: Transition, sel: Selection,
+                targets: jax.Array, num_actions: int) -> tuple[jax.Array, jax.Array]:
+    """Eq. 22 on ``batch``: every critic's mean squared error to ``targets [B, N]``, summed over
+    critics, and the values ``Q [B, N]``."""
+    actions = jax.nn.one_hot(batch.actions, num_actions)
+    q = critic_values(cfg, critic, batch.obs, actions, sel)
+    return jnp.sum(jnp.mean(jnp.square(q - targets), axis=0)), q
+
+
+def actor_loss(cfg: AlgoConfig, actor_net: nn.Module, actor: dict, critic: dict,
+               batch: Transition, sel: Selection, key: jax.Array,
+               logit_reg: jax.Array | float) -> jax.Array:
+    """Eq. 23 on ``batch``: minus each critic's value of its own AUV's relaxed (Gumbel-softmax)
+    action from the policy, the others' actions from the buffer, summed over critics; plus the
+    logit regulariser."""
+    logits = apply_actors(actor_net, actor, batch.obs, cfg.share_actor)  # [B, N, A]
+    relaxed = gumbel_softmax(key, logits, cfg.gumbel_temperature)
+    one_hot = jax.nn.one_hot(batch.actions, logits.shape[-1])
+    q = critic_values(cfg, critic, batch.obs, one_hot, sel, own_actions=relaxed)
+    return -jnp.sum(jnp.mean(q, 0)) + logit_reg * jnp.mean(jnp.square(logits))
+
+
 @struct.dataclass
 class DSBMState:
     """Everything DSBM carries between steps (a pytree; vmappable; orbax-saveable)."""
@@ -418,21 +457,8 @@ def make_dsbm(cfg: AlgoConfig, spec: EnvSpec, total_steps: int) -> Algorithm:
         shared MLP on every o_i)."""
         return apply_actors(actor_net, params, obs, cfg.share_actor)
 
-    def selections(key, rewards, formation):
-        """Selections for every sample and critic: leaves ``[B, N, ...]``; each critic's scope
-        is the sample's formation (``formation [B, N]``, see :func:`jaxauv.hierarchy.critic_mask`)."""
-        b = rewards.shape[0]
-        noise = jax.random.uniform(key, (b, n, n))
-        scopes = critic_mask(formation, cfg.critic_scope)
-        if not cfg.attention:
-            per_critic = jax.vmap(static_selection)
-            return jax.vmap(per_critic, in_axes=(None, 0))(jnp.arange(n), scopes)
-        per_critic = jax.vmap(partial(select_auvs, mode=cfg.weights,
-                                      temperature=cfg.weight_temperature),
-                              in_axes=(0, None, 0, 0))
-        return jax.vmap(per_critic, in_axes=(0, 0, None, 0))(noise, rewards, jnp.arange(n), scopes)
-
     q_values = partial(critic_values, cfg)
+    selections = partial(critic_selections, cfg, n)
 
     # ---------------------------------------------------------------------------- interface
     def init(key: jax.Array, hp: HParams) -> DSBMState:
@@ -461,30 +487,17 @@ def make_dsbm(cfg: AlgoConfig, spec: EnvSpec, total_steps: int) -> Algorithm:
             return jnp.argmax(logits, -1).astype(jnp.int32)
         return explore_actions(key, logits, env_step, cfg, total_steps)
 
-    def observe(state: DSBMState, items: Transition) -> DSBMState:
-        return state.replace(buffer=buffer_add(state.buffer, items))
 
     def critic_step(state, hp, batch, sel, y):
-        def loss_fn(params):
-            q = q_values(params, batch.obs, jax.nn.one_hot(batch.actions, a), sel)
-            return jnp.sum(jnp.mean(jnp.square(q - y), axis=0)), q  # Eq. 22
-
-        (loss, q), grads = jax.value_and_grad(loss_fn, has_aux=True)(state.critic)
+        (loss, q), grads = jax.value_and_grad(critic_loss, argnums=1, has_aux=True)(
+            cfg, state.critic, batch, sel, y, a)
         critic, opt = apply_updates(critic_optimizer, state.critic, state.critic_opt, grads,
                                     hp.lr)
         return state.replace(critic=critic, critic_opt=opt), loss, jnp.mean(q)
 
     def actor_step(state, hp, batch, sel, key):
-        one_hot = jax.nn.one_hot(batch.actions, a)  # [B, N, A]
-
-        def loss_fn(params):
-            logits = actor_logits(params, batch.obs)  # [B, N, A]
-            relaxed = gumbel_softmax(key, logits, cfg.gumbel_temperature)
-            # Q_i with a_i from pi_i, the others' actions from the buffer (Eq. 23)
-            q = q_values(state.critic, batch.obs, one_hot, sel, own_actions=relaxed)
-            return -jnp.sum(jnp.mean(q, 0)) + hp.knobs["logit_reg"] * jnp.mean(jnp.square(logits))
-
-        loss, grads = jax.value_and_grad(loss_fn)(state.actor)
+        loss, grads = jax.value_and_grad(actor_loss, argnums=2)(
+            cfg, actor_net, state.actor, state.critic, batch, sel, key, hp.knobs["logit_reg"])
         actor, opt = apply_updates(actor_optimizer, state.actor, state.actor_opt, grads, hp.lr)
         return state.replace(actor=actor, actor_opt=opt), loss
 
@@ -516,5 +529,5 @@ def make_dsbm(cfg: AlgoConfig, spec: EnvSpec, total_steps: int) -> Algorithm:
         return state, {"critic_loss": loss1, "critic_loss_d2": loss2, "actor_loss": actor_loss,
                        "q_mean": q_mean}
 
-    return Algorithm(init=init, act=act, observe=observe,
+    return Algorithm(init=init, act=act, observe=store,
                      update=gate_on_buffer(gradient_update, cfg.min_buffer))

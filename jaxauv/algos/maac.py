@@ -58,7 +58,6 @@ from jaxauv.algos.common import (
     ReplayBuffer,
     Transition,
     apply_updates,
-    buffer_add,
     buffer_init,
     buffer_sample,
     example_transition,
@@ -68,6 +67,7 @@ from jaxauv.algos.common import (
     soft_update,
 )
 from jaxauv.algos.masac import CategoricalPolicy
+from jaxauv.algos.replay import store
 from jaxauv.config import AlgoConfig
 
 #: weight of the squared attention logits in the critic loss (the authors' code: 1e-3)
@@ -215,8 +215,6 @@ def make_maac(cfg: AlgoConfig, spec: EnvSpec, total_steps: int) -> Algorithm:
         del env_step
         return policy.act(state.actor, obs, key, explore)
 
-    def observe(state: MAACState, items: Transition) -> MAACState:
-        return state.replace(buffer=buffer_add(state.buffer, items))
 
     def scale_shared(grads: PyTree) -> PyTree:
         """Divide the shared attention gradients by N (they sum every agent's loss)."""
@@ -281,7 +279,7 @@ def make_maac(cfg: AlgoConfig, spec: EnvSpec, total_steps: int) -> Algorithm:
         return state, {"critic_loss": critic_loss, "actor_loss": actor_loss, "entropy": entropy,
                        "attention_entropy": attention_entropy, "q_mean": q_mean}
 
-    return Algorithm(init=init, act=act, observe=observe,
+    return Algorithm(init=init, act=act, observe=store,
                      update=gate_on_buffer(gradient_update, cfg.min_buffer),
                      world_state=world_state)
 

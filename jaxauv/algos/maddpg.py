@@ -66,7 +66,6 @@ from jaxauv.algos.common import (
     Transition,
     apply_actors,
     apply_updates,
-    buffer_add,
     buffer_init,
     buffer_sample,
     categorical_entropy,
@@ -87,6 +86,7 @@ from jaxauv.algos.common import (
     resample_top_half,
     soft_update,
 )
+from jaxauv.algos.replay import store
 from jaxauv.config import AlgoConfig
 
 #: ``(critic params, obs [B, N, D], actions [B, N, A] or OwnActions, world state [B, W] or
@@ -224,9 +224,6 @@ class ActorCritic:
             return jnp.argmax(logits, -1).astype(jnp.int32)
         return explore_actions(key, logits, env_step, self.cfg, self.total_steps)
 
-    def observe(self, state: MADDPGState, items: Transition) -> MADDPGState:
-        return state.replace(buffer=buffer_add(state.buffer, items))
-
     # ---------------------------------------------------------------------------- learning
     def sample(self, state: MADDPGState, key: jax.Array) -> Transition:
         return buffer_sample(state.buffer, key, self.cfg.batch_size)
@@ -316,6 +313,6 @@ def make_maddpg(cfg: AlgoConfig, spec: EnvSpec, total_steps: int) -> Algorithm:
             "critic_loss": critic_loss, "actor_loss": actor_loss, "q_mean": jnp.mean(q),
             **extra}
 
-    return Algorithm(init=init, act=ac.act, observe=ac.observe,
+    return Algorithm(init=init, act=ac.act, observe=store,
                      update=gate_on_buffer(gradient_update, cfg.min_buffer),
                      world_state=ac.world_state)

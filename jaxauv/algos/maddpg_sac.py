@@ -52,6 +52,7 @@ from jaxauv.algos.common import (
     make_optimizer,
 )
 from jaxauv.algos.maddpg import ActorCritic, MADDPGState, td_target
+from jaxauv.algos.replay import store
 from jaxauv.config import AlgoConfig
 
 
@@ -114,6 +115,6 @@ def make_maddpg_sac(cfg: AlgoConfig, spec: EnvSpec, total_steps: int) -> Algorit
             "critic_loss": critic_loss, "actor_loss": actor_loss, "q_mean": jnp.mean(q),
             "alpha": jnp.mean(alpha), "entropy": jnp.mean(entropy)}
 
-    return Algorithm(init=init, act=ac.act, observe=ac.observe,
+    return Algorithm(init=init, act=ac.act, observe=store,
                      update=gate_on_buffer(gradient_update, cfg.min_buffer),
                      world_state=ac.world_state)

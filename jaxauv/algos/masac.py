@@ -59,7 +59,6 @@ from jaxauv.algos.common import (
     Transition,
     apply_actors,
     apply_updates,
-    buffer_add,
     buffer_init,
     buffer_sample,
     critic_observations,
@@ -76,6 +75,7 @@ from jaxauv.algos.common import (
     own_first_rows,
     soft_update,
 )
+from jaxauv.algos.replay import store
 from jaxauv.config import AlgoConfig
 
 
@@ -250,8 +250,6 @@ def make_masac(cfg: AlgoConfig, spec: EnvSpec, total_steps: int) -> Algorithm:
         del env_step
         return policy.act(state.actor, obs, key, explore)
 
-    def observe(state: MASACState, items: Transition) -> MASACState:
-        return state.replace(buffer=buffer_add(state.buffer, items))
 
     def critic_step(state: MASACState, hp: HParams, batch: Transition, key: jax.Array):
         alpha = jnp.exp(state.log_alpha)
@@ -307,6 +305,6 @@ def make_masac(cfg: AlgoConfig, spec: EnvSpec, total_steps: int) -> Algorithm:
                        "alpha_loss": alpha_loss, "alpha": jnp.mean(jnp.exp(state.log_alpha)),
                        "entropy": jnp.mean(entropy), "q_mean": q_mean}
 
-    return Algorithm(init=init, act=act, observe=observe,
+    return Algorithm(init=init, act=act, observe=store,
                      update=gate_on_buffer(gradient_update, cfg.min_buffer),
                      world_state=world_state)

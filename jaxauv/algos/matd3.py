@@ -45,6 +45,7 @@ from jaxauv.algos.common import (
     gate_on_buffer,
 )
 from jaxauv.algos.maddpg import ActorCritic, MADDPGState, policy_action_inputs, td_target
+from jaxauv.algos.replay import store
 from jaxauv.config import AlgoConfig
 
 
@@ -132,6 +133,6 @@ def make_matd3(cfg: AlgoConfig, spec: EnvSpec, total_steps: int) -> Algorithm:
                        "q_mean": jnp.mean(q), "twin_gap": jnp.mean(jnp.abs(q[0] - q[1])),
                        "target_mean": jnp.mean(y)}
 
-    return Algorithm(init=init, act=ac.act, observe=ac.observe,
+    return Algorithm(init=init, act=ac.act, observe=store,
                      update=gate_on_buffer(gradient_update, cfg.min_buffer),
                      world_state=ac.world_state)

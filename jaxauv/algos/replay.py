@@ -151,3 +151,9 @@ def resample_top_half(batch: Transition, team: str = "mean") -> tuple[Transition
     score = batch.rewards.mean(-1) if team == "mean" else batch.rewards.sum(-1)
     _, idx = jax.lax.top_k(score, batch.rewards.shape[0] // 2)
     return jax.tree.map(lambda x: x[idx], batch), idx
+
+
+def store(state: Any, items: Transition) -> Any:
+    """An off-policy learner's ``observe``: ``state`` (a struct with a ``buffer``) with
+    ``items`` added to its replay buffer."""
+    return state.replace(buffer=buffer_add(state.buffer, items))
