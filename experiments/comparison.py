@@ -6,7 +6,7 @@ machine time spent (``make comparison``):
 2. ``12v4``: 12v4 without current under both rewards, each algorithm retraining its 4v2 selection
    (``jaxauv tune --selected-from``: the same tuning budget for every algorithm);
 3. ``ablations``: the cross-ablations on 4v2 and on 12v4 (with the 4v2 selections), shaped reward
-   (``experiments/cross_ablations.py``);
+   (:mod:`jaxauv.study.cross_ablations`);
 4. ``current``: 4v2 and 12v4 with current, shaped reward, from the 4v2 selections;
 5. ``encoders``: the mean-field critic offered to every flat-critic baseline
    (``<algo>-mean-field-encoder``), on 4v2 and 12v4;
@@ -30,137 +30,27 @@ evaluated and plotted, not continued (``--keep-buffers`` keeps them). Then ``mak
 from __future__ import annotations
 
 import argparse
-import dataclasses
-import statistics
-import subprocess
-import sys
 import time
-from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any
 
 from jaxauv.study import summary
-
-# scripts beside this one (their directory is on sys.path)
-from jaxauv.study.ablations import CROSS_ABLATIONS, ENCODER_ABLATIONS
-from jaxauv.training import checkpoint
-from jaxauv.training.run_dir import EXPERIENCE
-
-ALGORITHMS = ("dsbm", "maac", "matd3", "maddpg", "mappo", "maddpg_sac", "masac")
-STAGES = ("tune", "12v4", "ablations", "current", "encoders", "current_paper")
-#: the condition every algorithm is tuned in
-TUNED_ON = "4v2"
-
-
-@dataclasses.dataclass(frozen=True)
-class Run:
-    """One process of the comparison."""
-
-    command: list[str]
-    #: the summary whose presence means the run is done
-    done: Path
-    #: its run directories (their replay buffers are released when it finishes)
-    directories: list[Path]
-    #: the learner it trains, where and whether it tunes a grid first (for its time estimate)
-    algo: str
-    scenario: str
-    current: bool
-    tunes: bool
-
-
-def tune_run(args: argparse.Namespace, algo: str, scenario: str, current: bool,
-             reward: str) -> Run:
-    """One ``jaxauv tune``: tuning in the 4v2 current-off condition, else retraining that
-    condition's selection."""
-    name = summary.condition_name(algo, scenario, current, reward, args.budget)
-    out = args.runs / "tune" / name
-    command = [str(Path(sys.executable).parent / "jaxauv"), "tune", "--algo", algo,
-               "--scenario", scenario, "--current", "on" if current else "off",
-               "--budget", args.budget, "--out", str(out), "--summary-dir", str(args.summary_dir),
-               "--cpu-devices", str(args.cpu_devices), "--no-progress"]
-    command += ["--precision-weight", "0"] if reward == "paper" else []
-    tunes = (scenario, current) == (TUNED_ON, False)
-    if not tunes:
-        source = args.summary_dir / f"tuning_{source_name(args, algo, reward)}.json"
-        command += ["--selected-from", str(source)]
-    command += ["--resume"] if out.exists() else []
-    return Run(command, args.summary_dir / f"learning_{name}_tuned.json",
-               [out / "tuning", out / "report"], algo, scenario, current, tunes)
-
-
-def source_name(args: argparse.Namespace, algo: str, reward: str) -> str:
-    """The condition whose selection every other condition retrains."""
-    return summary.condition_name(algo, TUNED_ON, False, reward, args.budget)
-
-
-def ablation_run(args: argparse.Namespace, scenario: str, ablation: str) -> Run:
-    """One cross-ablation from the 4v2 selection, shaped reward."""
-    command = [sys.executable, str(Path(__file__).with_name("cross_ablations.py")),
-               "--scenario", scenario, "--tuned-on", TUNED_ON, "--budget", args.budget,
-               "--tuned", str(args.summary_dir), "--only", ablation,
-               "--out", str(args.runs / "ablations"), "--summary-dir", str(args.summary_dir),
-               "--cpu-devices", str(args.cpu_devices)]
-    algo = CROSS_ABLATIONS[ablation].trained_algo
-    name = summary.condition_name(algo, scenario, False, "shaped", args.budget)
-    return Run(command, args.summary_dir / f"learning_{name}_ablation-{ablation}.json",
-               [args.runs / "ablations" / f"{name}_{ablation}"], algo, scenario, False, False)
-
-
-def runs_of(args: argparse.Namespace) -> list[Run]:
-    """Every run of the chosen stages, in stage order (a selection before its retraining)."""
-    runs: list[Run] = []
-    for stage in (s for s in STAGES if s in args.stages):
-        if stage in ("tune", "12v4"):
-            scenario = TUNED_ON if stage == "tune" else "12v4"
-            runs += [tune_run(args, algo, scenario, False, reward)
-                     for reward in summary.REWARDS for algo in args.algos]
-        elif stage in ("ablations", "encoders"):
-            names = [a for a in CROSS_ABLATIONS
-                     if (a in ENCODER_ABLATIONS) == (stage == "encoders")]
-            runs += [ablation_run(args, scenario, ablation)
-                     for scenario in (TUNED_ON, "12v4") for ablation in names
-                     if CROSS_ABLATIONS[ablation].base in args.algos]
-        elif stage in ("current", "current_paper"):
-            reward = "shaped" if stage == "current" else "paper"
-            runs += [tune_run(args, algo, scenario, True, reward)
-                     for scenario in (TUNED_ON, "12v4") for algo in args.algos]
-    return runs
-
-
-def wall_times(cells: Sequence[Mapping[str, Any]]) -> dict[tuple, list[float]]:
-    """The wall seconds of finished cells: ``("learning", algo, scenario, current)`` and
-    ``("tuning", algo, scenario)`` -> every such cell's. Resumed cells are left out (their wall
-    time covers the resumed chunks only)."""
-    found: dict[tuple, list[float]] = {}
-    for cell in cells:
-        if cell.get("wall_seconds") is None or cell.get("resumed_at_chunk"):
-            continue
-        if cell["kind"] == "learning":
-            key = ("learning", cell["algo"], cell["scenario"], bool(cell["current"]))
-        elif cell["kind"] == "tuning":
-            key = ("tuning", cell["algo"], cell["scenario"])
-        else:
-            continue
-        found.setdefault(key, []).append(float(cell["wall_seconds"]))
-    return found
-
-
-def estimate_seconds(run: Run, walls: Mapping[tuple, list[float]]) -> float | None:
-    """How long ``run`` should take: the median wall time of the finished learning cells of its
-    algorithm and scenario (with its current, else with the other), plus that of its
-    algorithm's tuning cells there when it tunes; ``None`` where none has finished."""
-    learning = (walls.get(("learning", run.algo, run.scenario, run.current))
-                or walls.get(("learning", run.algo, run.scenario, not run.current)))
-    tuning = walls.get(("tuning", run.algo, run.scenario)) if run.tunes else []
-    if not learning or tuning is None:
-        return None
-    return statistics.median(learning) + (statistics.median(tuning) if tuning else 0.0)
+from jaxauv.study.plans import run_plan
+from jaxauv.study.protocols import (
+    COMPARISON_ALGORITHMS,
+    COMPARISON_STAGES,
+    comparison_plan,
+    estimate_seconds,
+    release_buffers,
+    wall_times,
+)
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--stages", nargs="+", default=list(STAGES), choices=STAGES)
-    parser.add_argument("--algos", nargs="+", default=list(ALGORITHMS), choices=ALGORITHMS)
+    parser.add_argument("--stages", nargs="+", default=list(COMPARISON_STAGES),
+                        choices=COMPARISON_STAGES)
+    parser.add_argument("--algos", nargs="+", default=list(COMPARISON_ALGORITHMS),
+                        choices=COMPARISON_ALGORITHMS)
     parser.add_argument("--budget", default="small", choices=("smoke", "fast", "small", "paper"))
     parser.add_argument("--cpu-devices", type=int, default=1)
     parser.add_argument("--runs", type=Path, default=Path("runs"),
@@ -170,35 +60,34 @@ def main() -> None:
                         help="keep the replay buffers in finished cells' checkpoints")
     parser.add_argument("--dry-run", action="store_true", help="print the commands only")
     args = parser.parse_args()
-    runs = runs_of(args)
-    todo = [run for run in runs if not run.done.exists()]
+    steps = comparison_plan(args.stages, args.algos, args.budget, args.cpu_devices, args.runs,
+                            args.summary_dir)
+    todo = [step for step in steps if not step.finished]
     walls = wall_times(summary.load_all(args.summary_dir) if args.summary_dir.exists() else [])
-    estimates = [estimate_seconds(run, walls) for run in todo]
-    known = [e for e in estimates if e is not None]
+    estimates = {id(step): estimate_seconds(step, walls) for step in todo}
+    known = [e for e in estimates.values() if e is not None]
     unknown = len(estimates) - len(known)
-    print(f"{len(runs) - len(todo)} of {len(runs)} runs already done; {len(todo)} to run, "
+    print(f"{len(steps) - len(todo)} of {len(steps)} runs already done; {len(todo)} to run, "
           f"about {sum(known) / 3600:.1f} h by the wall times of finished cells like them"
           + (f" ({unknown} without an estimate)" if unknown else ""))
     start = time.perf_counter()
-    for k, (run, estimate) in enumerate(zip(todo, estimates, strict=True), 1):
-        shown = " ".join(run.command).replace(str(Path(sys.executable).parent) + "/", "")
+
+    def before(index: int, count: int, task) -> None:
+        estimate = estimates[id(task[0])]
         expected = "?" if estimate is None else f"{estimate / 60:.0f}"
-        print(f"[{k}/{len(todo)}, {(time.perf_counter() - start) / 60:.0f} min, this one about "
-              f"{expected} min] {shown}", flush=True)
-        if args.dry_run:
-            continue
-        subprocess.run(run.command, check=True)
-        if not args.keep_buffers:
-            freed = sum(release_buffers(d) for d in run.directories)
+        print(f"[{index + 1}/{count}, {(time.perf_counter() - start) / 60:.0f} min, this one "
+              f"about {expected} min] {task[0].shown()}", flush=True)
+
+    def after(task, seconds: float, code: int) -> None:
+        if code == 0 and not args.keep_buffers:
+            freed = sum(release_buffers(d) for d in task[0].directories)
             print(f"released {freed / 2**30:.1f} GiB of replay buffers", flush=True)
 
-
-def release_buffers(run_dir: Path) -> int:
-    """Free a finished run's checkpointed experience (bytes freed; 0 if it has none)."""
-    if not (run_dir / "checkpoints").exists():
-        return 0
-    return checkpoint.release(run_dir / "checkpoints",
-                              [("carry", "algo", name) for name in EXPERIENCE])
+    if args.dry_run:
+        for index, step in enumerate(todo):
+            before(index, len(todo), (step,))
+        return
+    run_plan([(step,) for step in todo], before=before, after=after, stop_on_failure=True)
 
 
 if __name__ == "__main__":

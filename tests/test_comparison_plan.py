@@ -1,26 +1,23 @@
-"""The comparison's run plan (``experiments/comparison.py``): stage order, each retrained cell
+"""The comparison's run plan (:func:`jaxauv.study.protocols.comparison_plan`, run by
+``experiments/comparison.py``): stage order, each retrained cell
 pointing at its own algorithm's 4v2 selection under the same reward, and finished runs skipped.
 Plans only: nothing is trained."""
 
 from __future__ import annotations
 
-import argparse
-import sys
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "experiments"))
-
-import comparison  # noqa: E402
-
-from jaxauv.config import reward_label  # noqa: E402
-from jaxauv.study.ablations import CROSS_ABLATIONS, ENCODER_ABLATIONS  # noqa: E402
+from jaxauv.config import reward_label
+from jaxauv.study import protocols
+from jaxauv.study.ablations import CROSS_ABLATIONS, ENCODER_ABLATIONS
+from jaxauv.study.plans import Step
 
 
-def _args(tmp_path: Path, **changes) -> argparse.Namespace:
-    values = {"stages": list(comparison.STAGES), "algos": list(comparison.ALGORITHMS),
-              "budget": "small", "cpu_devices": 2, "runs": tmp_path / "runs",
-              "summary_dir": tmp_path / "summary"}
-    return argparse.Namespace(**{**values, **changes})
+def _plan(tmp_path: Path, **changes) -> list[Step]:
+    values = {"stages": list(protocols.COMPARISON_STAGES),
+              "algos": list(protocols.COMPARISON_ALGORITHMS), "budget": "small",
+              "cpu_devices": 2, "runs": tmp_path / "runs", "summary_dir": tmp_path / "summary"}
+    return protocols.comparison_plan(**{**values, **changes})
 
 
 def _flag(command: list[str], name: str) -> str | None:
@@ -28,27 +25,27 @@ def _flag(command: list[str], name: str) -> str | None:
 
 
 def test_the_plan_tunes_first_and_retrains_each_algorithms_own_selection(tmp_path):
-    runs = comparison.runs_of(_args(tmp_path))
-    algos = len(comparison.ALGORITHMS)
+    runs = _plan(tmp_path)
+    algos = len(protocols.COMPARISON_ALGORITHMS)
     # 2 rewards x 7 tunings, 2 x 7 on 12v4, every ablation on 2 scenarios, 2 rewards x 2 x 7
     # with current
     assert len(runs) == 2 * algos + 2 * algos + 2 * len(CROSS_ABLATIONS) + 4 * algos
-    tunes = [r.command for r in runs if "tune" in r.command and
-             _flag(r.command, "--selected-from") is None]
+    tunes = [r.argv() for r in runs if "tune" in r.argv() and
+             _flag(r.argv(), "--selected-from") is None]
     assert len(tunes) == 2 * algos and all(_flag(c, "--scenario") == "4v2" for c in tunes)
-    assert [r.command for r in runs].index(tunes[-1]) == len(tunes) - 1
+    assert [r.argv() for r in runs].index(tunes[-1]) == len(tunes) - 1
     assert [r.tunes for r in runs] == [True] * len(tunes) + [False] * (len(runs) - len(tunes))
     for run in runs:
-        command, done = run.command, run.done
+        command, done = run.argv(), run.done[0]
         source = _flag(command, "--selected-from")
-        if source is None or "cross_ablations" in command[1]:
+        if source is None or "jaxauv.study.cross_ablations" in command:
             continue
         weight = _flag(command, "--precision-weight")
         reward = reward_label(None if weight is None else float(weight))
         algo = _flag(command, "--algo")
         assert Path(source).name == f"tuning_{algo}_4v2_current-off_{reward}_small.json"
         assert done.name.startswith(f"learning_{algo}_") and done.name.endswith("_tuned.json")
-    commands = [r.command for r in runs]
+    commands = [r.argv() for r in runs]
     current = [c for c in commands if _flag(c, "--current") == "on"]
     shaped = [c for c in current if _flag(c, "--precision-weight") is None]
     paper = [c for c in current if _flag(c, "--precision-weight") == "0"]
@@ -67,27 +64,27 @@ def out_of(command: list[str]) -> Path:
 
 
 def test_finished_runs_are_skipped_and_an_interrupted_one_resumes(tmp_path):
-    args = _args(tmp_path, stages=["12v4"], algos=["maddpg"])
-    run = comparison.runs_of(args)[0]
-    command, done = run.command, run.done
-    assert run.directories == [out_of(command) / "tuning", out_of(command) / "report"]
+    plan = dict(stages=["12v4"], algos=["maddpg"])
+    run = _plan(tmp_path, **plan)[0]
+    command, done = run.argv(), run.done[0]
+    assert run.directories == (out_of(command) / "tuning", out_of(command) / "report")
     assert "--resume" not in command
     out = Path(_flag(command, "--out"))
     out.mkdir(parents=True)
-    assert "--resume" in comparison.runs_of(args)[0].command
+    assert "--resume" in _plan(tmp_path, **plan)[0].argv()
     done.parent.mkdir(parents=True)
     done.write_text("{}")
-    todo = [r.command for r in comparison.runs_of(args) if not r.done.exists()]
+    todo = [r.argv() for r in _plan(tmp_path, **plan) if not r.finished]
     assert len(todo) == 1 and _flag(todo[0], "--precision-weight") == "0"
 
 
 def test_an_ablation_is_named_after_the_learner_it_trains_and_listed_with_its_source(tmp_path):
     # maddpg-mean-field-critic starts from MADDPG's selection and trains DSBM's learner: its
     # summary is a dsbm cell, and it belongs to MADDPG's runs
-    runs = comparison.runs_of(_args(tmp_path, stages=["ablations"], algos=["maddpg"]))
-    named = {_flag(r.command, "--only"): r.done.name for r in runs
-             if _flag(r.command, "--scenario") == "4v2"}
-    learners = {_flag(r.command, "--only"): r.algo for r in runs}
+    runs = _plan(tmp_path, stages=["ablations"], algos=["maddpg"])
+    named = {_flag(r.argv(), "--only"): r.done[0].name for r in runs
+             if _flag(r.argv(), "--scenario") == "4v2"}
+    learners = {_flag(r.argv(), "--only"): r.algo for r in runs}
     assert learners["maddpg-mean-field-critic"] == "dsbm" and learners["maddpg-dsr"] == "maddpg"
     assert named["maddpg-mean-field-critic"] == (
         "learning_dsbm_4v2_current-off_shaped_small_ablation-maddpg-mean-field-critic.json")
@@ -102,7 +99,7 @@ def test_a_runs_estimate_is_the_median_wall_time_of_finished_cells_like_it(tmp_p
         return {"kind": kind, "algo": algo, "scenario": scenario, "current": current,
                 "wall_seconds": wall, **extra}
 
-    walls = comparison.wall_times([
+    walls = protocols.wall_times([
         cell("learning", "maddpg", "12v4", False, 600.0),
         cell("learning", "maddpg", "12v4", False, 1000.0),
         cell("learning", "maddpg", "12v4", False, 1200.0),
@@ -111,11 +108,46 @@ def test_a_runs_estimate_is_the_median_wall_time_of_finished_cells_like_it(tmp_p
         cell("tuning", "maddpg", "4v2", False, 500.0),
         cell("reward", "scripted", "4v2", False, 9.0),
     ])
-    plan = {(r.scenario, r.current, r.tunes): r for r in comparison.runs_of(
-        _args(tmp_path, algos=["maddpg"], stages=["tune", "12v4", "current"]))}
+    plan = {(r.scenario, r.current, r.tunes): r for r in _plan(
+        tmp_path, algos=["maddpg"], stages=["tune", "12v4", "current"])}
     # 12v4 with current: no finished cell with current, so those without: median 1000 s
-    assert comparison.estimate_seconds(plan["12v4", True, False], walls) == 1000.0
-    assert comparison.estimate_seconds(plan["12v4", False, False], walls) == 1000.0
+    assert protocols.estimate_seconds(plan["12v4", True, False], walls) == 1000.0
+    assert protocols.estimate_seconds(plan["12v4", False, False], walls) == 1000.0
     # a tuning run adds its tuning cell's wall time to its report's
-    assert comparison.estimate_seconds(plan["4v2", False, True], walls) == 800.0
-    assert comparison.estimate_seconds(plan["4v2", False, True], {}) is None
+    assert protocols.estimate_seconds(plan["4v2", False, True], walls) == 800.0
+    assert protocols.estimate_seconds(plan["4v2", False, True], {}) is None
+
+
+def test_option_words_write_each_kind_of_value():
+    from jaxauv.study.plans import option_words
+
+    assert option_words("precision_weight", 0.0) == ["--precision-weight", "0"]
+    assert option_words("progress", False) == ["--no-progress"]
+    assert option_words("resume", True) == ["--resume"]
+    assert option_words("label", None) == []
+    assert option_words("lr", (3e-3, 1e-3)) == ["--lr", "0.003", "0.001"]
+
+
+def test_the_runner_skips_done_steps_and_stops_a_task_at_its_first_failure(tmp_path):
+    import pytest
+
+    from jaxauv.study.plans import run_plan
+
+    def writes(name: str, code: int = 0) -> Step:
+        path = tmp_path / name
+        script = f"open({str(path)!r}, 'w').write('x'); raise SystemExit({code})"
+        return Step(("-c", script), {}, (path,))
+
+    (tmp_path / "done").write_text("x")
+    done = Step(("-c", "raise SystemExit(3)"), {}, (tmp_path / "done",))  # would fail if run
+    seen = []
+    failed = run_plan([(done,), (writes("a"), writes("b", 1), writes("c")), (writes("d"),)],
+                      after=lambda task, seconds, code: seen.append(code))
+    assert seen == [1, 0]  # the finished task is not run; the failing one reports its status
+    assert [p.name for p in sorted(tmp_path.iterdir())] == ["a", "b", "d", "done"]
+    assert len(failed) == 1 and failed[0][0].done[0].name == "a"
+    with pytest.raises(SystemExit, match="failed"):
+        run_plan([(writes("e", 2),), (writes("f"),)], stop_on_failure=True)
+    assert not (tmp_path / "f").exists()
+    assert len(run_plan([(writes("g", 1),), (writes("h"),)], workers=2)) == 1
+    assert (tmp_path / "h").exists()

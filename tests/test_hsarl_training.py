@@ -135,21 +135,19 @@ def test_resilience_sweep_on_the_trained_run(hsarl_run, capsys):
 def test_paper_plans_the_resilience_comparison():
     """`make paper` trains DSBM under HSARL with both critic scopes on 12v4 and ends every
     12v4 no-current run with the resilience sweep."""
-    import importlib.util
-    import sys
     from pathlib import Path
 
-    spec = importlib.util.spec_from_file_location(
-        "paper", Path(__file__).resolve().parent.parent / "experiments" / "paper.py")
-    paper = importlib.util.module_from_spec(spec)
-    sys.modules["paper"] = paper  # dataclasses look their module up
-    spec.loader.exec_module(paper)
-    jobs = paper.plan(["4v2", "12v4"], ["dsbm", "mappo"], ["off", "on"], ablations=False)
-    swept = {job.name for job in jobs if job.resilience}
+    from jaxauv.study.protocols import paper_plan
+
+    jobs = paper_plan(Path("x"), "smoke", 2, Path("s"), ["4v2", "12v4"], ["dsbm", "mappo"],
+                      ["off", "on"], ablations=False)
+    swept = {job[0].directories[0].name for job in jobs if len(job) == 2}
     assert swept == {"dsbm_12v4_current-off", "mappo_12v4_current-off",
                      "dsbm_12v4_current-off_hsarl-global", "dsbm_12v4_current-off_hsarl-local"}
-    local = next(j for j in jobs if j.ablation == "hsarl-local").command(Path("x"), "smoke", 2,
-                                                                         Path("s"))
+    assert all(job[1].argv()[3:5] == ["evaluate", "--run"] and "--hsarl" in job[1].argv()
+               for job in jobs if len(job) == 2)
+    local = next(job[0] for job in jobs
+                 if job[0].directories[0].name.endswith("hsarl-local")).argv()
     assert "--hsarl" in local and local[local.index("--critic-scope") + 1] == "local"
     assert local[local.index("--summary-dir") + 1] == "s"
     assert local[local.index("--label") + 1] == "hsarl-local"

@@ -1,0 +1,198 @@
+"""The two protocols as plans (:mod:`jaxauv.study.plans`): the paper's Sec. VI experiments
+(``experiments/paper.py``) and the fair comparison (``experiments/comparison.py``), with what the
+comparison knows of how long its runs take and what it frees after each."""
+
+from __future__ import annotations
+
+import os
+import statistics
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from jaxauv.config import reward_label
+from jaxauv.study import summary
+from jaxauv.study.ablations import CROSS_ABLATIONS, ENCODER_ABLATIONS, PAPER_ABLATIONS
+from jaxauv.study.plans import JAXAUV, Step, Task
+
+# ------------------------------------------------------------------------------ the paper
+PAPER_SCENARIOS = ("4v2", "6v3", "12v4")
+#: DSBM under the HSARL hierarchy (paper Sec. IV), on the resilience scenario without current:
+#: the critics' scope global (all alive AUVs) or local (the AUVs of one local controller)
+HSARL_VARIANTS: dict[str, dict[str, Any]] = {
+    "hsarl-global": {"hsarl": True, "critic_scope": "all"},
+    "hsarl-local": {"hsarl": True, "critic_scope": "local"},
+}
+#: where the resilience sweep (`jaxauv evaluate --hsarl`: link loss x failed AUVs) runs: every
+#: algorithm's main run and the HSARL variants, current off
+RESILIENCE_SCENARIO = "12v4"
+#: XLA flags added for smoke-budget jobs. They are compile-bound (most of their time is
+#: compiling), and backend optimisation level 0 cuts the compile time at the cost of a slower
+#: run, which a smoke job barely has.
+SMOKE_XLA_FLAGS = "--xla_backend_optimization_level=0"
+
+
+def paper_environment(budget: str) -> dict[str, str]:
+    """The environment of a job's process: ours, plus :data:`SMOKE_XLA_FLAGS` on the smoke
+    budget (after any XLA_FLAGS the user set, unless they already choose an optimisation level,
+    as the test suite does)."""
+    env = dict(os.environ)
+    flags = env.get("XLA_FLAGS", "")
+    if budget == "smoke" and "xla_backend_optimization_level" not in flags:
+        env["XLA_FLAGS"] = f"{flags} {SMOKE_XLA_FLAGS}".strip()
+    return env
+
+
+def paper_job_name(algo: str, scenario: str, current: str, ablation: str = "") -> str:
+    """A sweep's run-directory name: ``<algo>_<scenario>_current-<on|off>[_<ablation>]``."""
+    return f"{algo}_{scenario}_current-{current}" + (f"_{ablation}" if ablation else "")
+
+
+def paper_job(out: Path, budget: str, seeds: int, summary_dir: Path, algo: str, scenario: str,
+              current: str, ablation: str = "") -> Task:
+    """One sweep of the protocol (``jaxauv train --evaluate``) and, on the resilience scenario
+    without current, its resilience sweep (``jaxauv evaluate --hsarl``)."""
+    run_dir = out / "runs" / paper_job_name(algo, scenario, current, ablation)
+    options: dict[str, Any] = {
+        "algo": algo, "scenario": scenario, "current": current, "budget": budget,
+        "seeds": seeds, "out": run_dir, "progress": False, "evaluate": True,
+        "summary_dir": summary_dir, "label": ablation or None,
+        "references": algo == "dsbm" and not ablation or None,  # scripted and random, once
+        "resume": (run_dir / "config.json").exists() or None,
+        **HSARL_VARIANTS.get(ablation, {})}
+    changes = tuple(PAPER_ABLATIONS[ablation].options()) if ablation in PAPER_ABLATIONS else ()
+    train = Step(JAXAUV + ("train",), options, (run_dir / "evaluation.json",
+                                                run_dir / "episodes.json"), changes,
+                 (run_dir,), algo, scenario, current == "on")
+    if not (scenario == RESILIENCE_SCENARIO and current == "off"
+            and ablation in ("", *HSARL_VARIANTS)):
+        return (train,)
+    resilience = Step(JAXAUV + ("evaluate",), {"run": run_dir, "hsarl": True,
+                                               "summary_dir": summary_dir},
+                      (run_dir / "resilience.json",))
+    return (train, resilience)
+
+
+def paper_plan(out: Path, budget: str, seeds: int, summary_dir: Path, scenarios: Sequence[str],
+               algos: Sequence[str], currents: Sequence[str], ablations: bool = True
+               ) -> list[Task]:
+    """The protocol's jobs, scenario by scenario (4v2 first: the cheapest), then the DSBM
+    ablations (:data:`jaxauv.study.ablations.PAPER_ABLATIONS`), then DSBM under HSARL."""
+    def job(algo, scenario, current, ablation=""):
+        return paper_job(out, budget, seeds, summary_dir, algo, scenario, current, ablation)
+
+    jobs = [job(a, s, c) for s in scenarios for c in currents for a in algos]
+    if ablations and "dsbm" in algos:
+        jobs += [job("dsbm", ablation.scenario, c, name) for c in currents
+                 for name, ablation in PAPER_ABLATIONS.items() if ablation.scenario in scenarios]
+    if "dsbm" in algos and RESILIENCE_SCENARIO in scenarios and "off" in currents:
+        jobs += [job("dsbm", RESILIENCE_SCENARIO, "off", variant) for variant in HSARL_VARIANTS]
+    return jobs
+
+
+# ------------------------------------------------------------------------------ the comparison
+#: the comparison's algorithms, in the order its runs take them
+COMPARISON_ALGORITHMS = ("dsbm", "maac", "matd3", "maddpg", "mappo", "maddpg_sac", "masac")
+COMPARISON_STAGES = ("tune", "12v4", "ablations", "current", "encoders", "current_paper")
+#: the condition every algorithm is tuned in
+TUNED_ON = "4v2"
+
+
+def tuning_step(runs: Path, summary_dir: Path, budget: str, cpu_devices: int, algo: str,
+                scenario: str, current: bool, reward: str) -> Step:
+    """One ``jaxauv tune``: tuning in the 4v2 current-off condition, else retraining that
+    condition's selection."""
+    name = summary.condition_name(algo, scenario, current, reward, budget)
+    out = runs / "tune" / name
+    tunes = (scenario, current) == (TUNED_ON, False)
+    source = summary.condition_name(algo, TUNED_ON, False, reward, budget)
+    options = {"algo": algo, "scenario": scenario, "current": "on" if current else "off",
+               "budget": budget, "out": out, "summary_dir": summary_dir,
+               "cpu_devices": cpu_devices, "progress": False,
+               "precision_weight": 0.0 if reward == "paper" else None,
+               "selected_from": None if tunes else summary_dir / f"tuning_{source}.json",
+               "resume": out.exists() or None}
+    return Step(JAXAUV + ("tune",), options, (summary_dir / f"learning_{name}_tuned.json",),
+                directories=(out / "tuning", out / "report"), algo=algo, scenario=scenario,
+                current=current, tunes=tunes)
+
+
+def cross_ablation_step(runs: Path, summary_dir: Path, budget: str, cpu_devices: int,
+                        scenario: str, ablation: str) -> Step:
+    """One cross-ablation from the 4v2 selection, shaped reward."""
+    algo = CROSS_ABLATIONS[ablation].trained_algo
+    name = summary.condition_name(algo, scenario, False, reward_label(None), budget)
+    options = {"scenario": scenario, "tuned_on": TUNED_ON, "budget": budget,
+               "tuned": summary_dir, "only": ablation, "out": runs / "ablations",
+               "summary_dir": summary_dir, "cpu_devices": cpu_devices}
+    return Step(("-m", "jaxauv.study.cross_ablations"), options,
+                (summary_dir / f"learning_{name}_ablation-{ablation}.json",),
+                directories=(runs / "ablations" / f"{name}_{ablation}",), algo=algo,
+                scenario=scenario)
+
+
+def comparison_plan(stages: Sequence[str], algos: Sequence[str], budget: str, cpu_devices: int,
+                    runs: Path, summary_dir: Path) -> list[Step]:
+    """Every run of the chosen stages, in stage order (a selection before its retraining)."""
+    def tuning(algo, scenario, current, reward):
+        return tuning_step(runs, summary_dir, budget, cpu_devices, algo, scenario, current,
+                           reward)
+
+    steps: list[Step] = []
+    for stage in (s for s in COMPARISON_STAGES if s in stages):
+        if stage in ("tune", "12v4"):
+            scenario = TUNED_ON if stage == "tune" else "12v4"
+            steps += [tuning(algo, scenario, False, reward)
+                      for reward in summary.REWARDS for algo in algos]
+        elif stage in ("ablations", "encoders"):
+            names = [a for a in CROSS_ABLATIONS
+                     if (a in ENCODER_ABLATIONS) == (stage == "encoders")]
+            steps += [cross_ablation_step(runs, summary_dir, budget, cpu_devices, scenario, name)
+                      for scenario in (TUNED_ON, "12v4") for name in names
+                      if CROSS_ABLATIONS[name].base in algos]
+        elif stage in ("current", "current_paper"):
+            reward = "shaped" if stage == "current" else "paper"
+            steps += [tuning(algo, scenario, True, reward)
+                      for scenario in (TUNED_ON, "12v4") for algo in algos]
+    return steps
+
+
+def wall_times(cells: Sequence[Mapping[str, Any]]) -> dict[tuple, list[float]]:
+    """The wall seconds of finished cells: ``("learning", algo, scenario, current)`` and
+    ``("tuning", algo, scenario)`` -> every such cell's. Resumed cells are left out (their wall
+    time covers the resumed chunks only)."""
+    found: dict[tuple, list[float]] = {}
+    for cell in cells:
+        if cell.get("wall_seconds") is None or cell.get("resumed_at_chunk"):
+            continue
+        if cell["kind"] == "learning":
+            key = ("learning", cell["algo"], cell["scenario"], bool(cell["current"]))
+        elif cell["kind"] == "tuning":
+            key = ("tuning", cell["algo"], cell["scenario"])
+        else:
+            continue
+        found.setdefault(key, []).append(float(cell["wall_seconds"]))
+    return found
+
+
+def estimate_seconds(step: Step, walls: Mapping[tuple, list[float]]) -> float | None:
+    """How long ``step`` should take: the median wall time of the finished learning cells of
+    its algorithm and scenario (with its current, else with the other), plus that of its
+    algorithm's tuning cells there when it tunes; ``None`` where none has finished."""
+    learning = (walls.get(("learning", step.algo, step.scenario, step.current))
+                or walls.get(("learning", step.algo, step.scenario, not step.current)))
+    tuning = walls.get(("tuning", step.algo, step.scenario)) if step.tunes else []
+    if not learning or tuning is None:
+        return None
+    return statistics.median(learning) + (statistics.median(tuning) if tuning else 0.0)
+
+
+def release_buffers(run_dir: Path) -> int:
+    """Free a finished run's checkpointed experience (bytes freed; 0 if it has none)."""
+    from jaxauv.training import checkpoint
+    from jaxauv.training.run_dir import EXPERIENCE
+
+    if not (run_dir / "checkpoints").exists():
+        return 0
+    return checkpoint.release(run_dir / "checkpoints",
+                              [("carry", "algo", name) for name in EXPERIENCE])
