@@ -13,16 +13,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 import time
 from pathlib import Path
 
 import jax
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-
-import bench_env  # noqa: E402
-import bench_train  # noqa: E402
+from jaxauv.study import benchmarks
 
 SCENARIO = "12v4"
 #: the ocean solver (8 shared realisations) is timed at the largest batch only, to keep the
@@ -64,13 +60,13 @@ def main() -> None:
           flush=True)
     env_rows = []
     for current, batch in [("none", b) for b in args.batches] + [(RANS, max(args.batches))]:
-        env_rows.append(bench_env.bench_one(SCENARIO, current, batch, args.steps,
+        env_rows.append(benchmarks.bench_one(SCENARIO, current, batch, args.steps,
                                             args.repeats, jax.devices()[:1]))
         print(f"  env {current} {batch}: {env_rows[-1]['env_steps_per_s']:,.0f} env-steps/s",
               flush=True)
     train_rows = []
     for algo in ALGOS:
-        train_rows.append(bench_train.bench(algo, SCENARIO, args.seeds, "small",
+        train_rows.append(benchmarks.bench(algo, SCENARIO, args.seeds, "small",
                                             repeats=args.repeats, iterations=args.iterations))
         print(f"  train {algo}: {train_rows[-1]['transitions_per_s']:,.0f} env-steps/s",
               flush=True)

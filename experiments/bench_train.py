@@ -15,41 +15,13 @@ the jitted chunk (environment steps, buffer writes and gradient updates together
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
-import time
 from pathlib import Path
 
 import jax
 
-from jaxauv import training
-from jaxauv.config import ALGORITHMS, HierarchyConfig, SweepConfig, budget
-from jaxauv.study import timing
-
-
-def bench(algo: str, scenario: str, seeds: int, budget_name: str, repeats: int = 3,
-          iterations: int = 20, hsarl: bool = False) -> dict:
-    cfg = budget(budget_name, algo=algo, scenario=scenario, sweep=SweepConfig(seeds=seeds),
-                 hsarl=HierarchyConfig(enabled=hsarl))
-    # a short chunk of the budget's shape, with the buffer already past min_buffer
-    cfg = dataclasses.replace(cfg, total_steps=cfg.update_every * iterations * 4, chunks=4)
-    cfg = dataclasses.replace(cfg, algo=dataclasses.replace(cfg.algo, min_buffer=cfg.num_envs))
-    fns = training.compiled_sweep(cfg)
-    _, keys, hp = training.sweep_members(cfg)
-    tick = time.perf_counter()
-    carry = jax.block_until_ready(fns.init(keys, hp))
-    carry, _ = jax.block_until_ready(fns.chunk(carry, hp))
-    compile_s = time.perf_counter() - tick
-    chunk_s, _ = timing.chained_median_seconds(lambda c: fns.chunk(c, hp)[0], carry,
-                                               repeats=repeats)
-    transitions = cfg.iterations_per_chunk * cfg.update_every * cfg.num_envs * seeds
-    return {"algo": algo, "scenario": scenario, "seeds": seeds, "hsarl": hsarl,
-            "num_envs": cfg.num_envs,
-            "batch_size": cfg.algo.batch_size, "update_every": cfg.update_every,
-            "compile_plus_first_chunk_s": compile_s, "chunk_s": chunk_s,
-            "transitions_per_s": transitions / chunk_s,
-            "updates_per_s_per_member": cfg.iterations_per_chunk * cfg.updates_per_iter / chunk_s,
-            "devices": len(jax.devices()), "device": str(jax.devices()[0])}
+from jaxauv.config import ALGORITHMS
+from jaxauv.study.benchmarks import bench
 
 
 def main() -> None:
