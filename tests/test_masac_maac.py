@@ -199,6 +199,26 @@ def test_maac_temperature_is_maacs_on_the_trainers_reward_scale():
         assert cfg.algo.maac_temperature / cfg.reward_scale == pytest.approx(1 / 100)
 
 
+def test_maac_soft_target_against_a_hand_computation():
+    from jaxauv.algos import maac
+
+    q_next = jnp.asarray([[[1.0, 2.0, 3.0], [0.0, 5.0, 1.0]]])  # one sample, 2 agents, 3 actions
+    args = dict(next_actions=jnp.asarray([[2, 1]]), next_log_prob=jnp.asarray([[-0.5, -1.0]]),
+                gamma=0.9, alpha=0.01)
+    rewards = jnp.asarray([[0.1, 0.2]])
+    y = maac.soft_target(rewards, jnp.zeros(1), q_next, **args)
+    # 0.1 + 0.9 (3 + 0.01 * 0.5) and 0.2 + 0.9 (5 + 0.01 * 1)
+    np.testing.assert_allclose(np.asarray(y), [[2.8045, 4.709]], rtol=1e-6)
+    np.testing.assert_allclose(np.asarray(maac.soft_target(rewards, jnp.ones(1), q_next, **args)),
+                               [[0.1, 0.2]])  # a terminal step: the reward alone
+    # the temperature lives on the reward's scale: rewards, values and alpha scaled by c scale
+    # the target by c, so alpha = 0.01 x reward_scale keeps MAAC's weight of entropy
+    c = 0.1
+    scaled = maac.soft_target(c * rewards, jnp.zeros(1), c * q_next,
+                              **{**args, "alpha": c * args["alpha"]})
+    np.testing.assert_allclose(np.asarray(scaled), c * np.asarray(y), rtol=1e-6)
+
+
 def test_shared_critic_inputs_put_the_own_agent_first_and_hide_its_action():
     obs = jax.random.normal(jax.random.PRNGKey(0), (2, 3, 5))
     one_hot = jax.nn.one_hot(jnp.asarray([[1, 4, 6], [0, 0, 2]]), 7)

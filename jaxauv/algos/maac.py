@@ -177,6 +177,17 @@ def _taken(values: jax.Array, actions: jax.Array) -> jax.Array:
     return jnp.take_along_axis(values, actions[..., None], -1)[..., 0]
 
 
+def soft_target(rewards: jax.Array, terminated: jax.Array, q_next: jax.Array,
+                next_actions: jax.Array, next_log_prob: jax.Array, gamma: float,
+                alpha: jax.Array | float) -> jax.Array:
+    """MAAC's critic target ``y_i = r_i + gamma (1 - terminated) (Qbar_i(o', a')[a'_i] -
+    alpha log pibar_i(a'_i | o'_i))``: ``rewards [B, N]``, ``terminated [B]``, the target
+    critic's values ``q_next [B, N, A]`` of the sampled ``next_actions [B, N]`` and their
+    log-probabilities ``next_log_prob [B, N]``."""
+    soft_next = _taken(q_next, next_actions) - alpha * next_log_prob
+    return rewards + gamma * (1.0 - terminated)[:, None] * soft_next
+
+
 def make_maac(cfg: AlgoConfig, spec: EnvSpec, total_steps: int) -> Algorithm:
     """Build MAAC's pure functions (see :class:`jaxauv.algos.common.Algorithm`).
 
@@ -228,9 +239,9 @@ def make_maac(cfg: AlgoConfig, spec: EnvSpec, total_steps: int) -> Algorithm:
         next_actions = next_pi.sample(seed=key)  # a' ~ pibar(o')
         q_next, _, _ = critic_net.apply(state.target_critic, batch.next_obs,
                                         jax.nn.one_hot(next_actions, a), batch.next_state)
-        soft_next = _taken(q_next, next_actions) - alpha * next_pi.log_prob(next_actions)
-        y = batch.rewards + cfg.gamma * (1.0 - batch.terminated)[:, None] * soft_next
-        y = jax.lax.stop_gradient(y)
+        y = jax.lax.stop_gradient(soft_target(batch.rewards, batch.terminated, q_next,
+                                              next_actions, next_pi.log_prob(next_actions),
+                                              cfg.gamma, alpha))
 
         def loss_fn(params):
             q_all, weights, logits = critic_net.apply(params, batch.obs,
