@@ -24,19 +24,19 @@ from pathlib import Path  # noqa: E402
 
 
 def main() -> None:
-    from jaxauv.study import peers, summary
+    from jaxauv.study import peer_scripts, peers, summary
     from jaxauv.training import provenance
 
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--peers", nargs="+", default=list(peers.PEERS),
-                        choices=list(peers.PEERS))
-    parser.add_argument("--timesteps", nargs="+", type=int, default=list(peers.TIMESTEPS),
+    parser.add_argument("--peers", nargs="+", default=list(peer_scripts.PEERS),
+                        choices=list(peer_scripts.PEERS))
+    parser.add_argument("--timesteps", nargs="+", type=int, default=list(peer_scripts.TIMESTEPS),
                         help="TOTAL_TIMESTEPS budgets (env steps per seed), one run each")
     parser.add_argument("--seeds", type=int, default=8)
     parser.add_argument("--scenario", default="4v2", choices=["4v2", "6v3", "12v4"])
     parser.add_argument("--current", default="off", choices=["off", "on"])
     parser.add_argument("--reward", default="shaped", choices=["shaped", "paper"])
-    parser.add_argument("--checkout", type=Path, default=peers.CHECKOUT,
+    parser.add_argument("--checkout", type=Path, default=peer_scripts.CHECKOUT,
                         help="JaxMARL's baselines (experiments/fetch_jaxmarl.sh)")
     parser.add_argument("--summary-dir", type=Path, default=summary.SUMMARY_DIR)
     args = parser.parse_args()
@@ -44,14 +44,14 @@ def main() -> None:
         parser.error("--timesteps needs at least two budgets: a curve point counts only when "
                      "the next one holds it")
     try:
-        peers.checkout_commit(args.checkout)
+        peer_scripts.checkout_commit(args.checkout)
     except FileNotFoundError as err:
         parser.exit(2, f"{err}\n")
     cfg = peers.evaluation_config(args.scenario, args.current == "on", args.reward)
     command = provenance.command_line()
     for name in args.peers:
         tick = time.perf_counter()
-        measurement = peers.measure(peers.PEERS[name], cfg, args.timesteps, args.seeds,
+        measurement = peers.measure(peer_scripts.PEERS[name], cfg, args.timesteps, args.seeds,
                                     args.checkout)
         cell = peers.summary_of(measurement, command, time.perf_counter() - tick)
         path = summary.write(cell, args.summary_dir)

@@ -16,7 +16,7 @@ from jaxmarl.wrappers.baselines import CTRolloutManager, LogWrapper
 from jaxauv.config import PRECISION_WEIGHT
 from jaxauv.env import jaxmarl as auv_marl
 from jaxauv.evaluation import curves
-from jaxauv.study import peers, summary, time_page
+from jaxauv.study import peer_scripts, peers, summary, time_page
 from jaxauv.training.trainer import algorithm_for, env_for
 
 KEY = jax.random.PRNGKey(0)
@@ -81,10 +81,10 @@ def test_q_learner_features_are_jaxmarls_rollout_manager_observations():
     is rollout_features of the core observation rows."""
     env = LogWrapper(auv_marl.make("4v2", episode_length=8))
     module = SimpleNamespace(CTRolloutManager=CTRolloutManager)  # the script's import of it
-    rows, stacked = peers.PEERS["jaxmarl_pqn_vdn"].observed(module, {}, env, KEY)
+    rows, stacked = peer_scripts.PEERS["jaxmarl_pqn_vdn"].observed(module, {}, env, KEY)
     core_obs, _ = jax.jit(env.env.reset)(KEY, env.params)
     np.testing.assert_allclose(stacked, core_obs, atol=1e-6)
-    features = peers.rollout_features(CTRolloutManager(env, batch_size=1))(stacked)
+    features = peer_scripts.rollout_features(CTRolloutManager(env, batch_size=1))(stacked)
     assert features.shape == (4, env.env.obs_dim + 4)
     np.testing.assert_array_equal(rows, features)
     np.testing.assert_array_equal(features[:, -4:], np.eye(4))
@@ -101,7 +101,7 @@ def _point(total, transitions, updates, seconds, accuracy):
 
 
 def test_a_measurement_becomes_a_time_to_accuracy_cell_the_page_labels(tmp_path):
-    peer = peers.PEERS["jaxmarl_ippo"]
+    peer = peer_scripts.PEERS["jaxmarl_ippo"]
     cfg = peers.evaluation_config()
     config = {"NUM_ENVS": 16, "NUM_STEPS": 128, "UPDATE_EPOCHS": 4, "NUM_MINIBATCHES": 4}
     # seed 0 reaches 95% of 0.9 (0.855) at the second budget and holds it; seed 1 never does
@@ -112,7 +112,7 @@ def test_a_measurement_becomes_a_time_to_accuracy_cell_the_page_labels(tmp_path)
                           "arrival": np.ones(2), "error": np.ones(2)},
                 "final": {"accuracy": np.array([0.88, 0.87]), "hold_accuracy": np.ones(2),
                           "error": np.ones(2), "arrival": np.ones(2)}}
-    measurement = peers.Measurement(peer, cfg, [0, 1], peers.JAXMARL_COMMIT,
+    measurement = peers.Measurement(peer, cfg, [0, 1], peer_scripts.JAXMARL_COMMIT,
                                     peers.overrides(peer, cfg, 1_000_000, 2), points, scripted,
                                     peer.recipe(config))
     cell = peers.summary_of(measurement, "python experiments/peers.py", 12.0)
