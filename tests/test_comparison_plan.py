@@ -7,7 +7,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from jaxauv.config import reward_label
+from jaxauv.config import ALGORITHMS, reward_label
 from jaxauv.study import protocols
 from jaxauv.study.ablations import CROSS_ABLATIONS, ENCODER_ABLATIONS
 from jaxauv.study.plans import Step
@@ -26,6 +26,7 @@ def _flag(command: list[str], name: str) -> str | None:
 
 def test_the_plan_tunes_first_and_retrains_each_algorithms_own_selection(tmp_path):
     runs = _plan(tmp_path)
+    assert sorted(protocols.COMPARISON_ALGORITHMS) == sorted(ALGORITHMS)  # an order, no new names
     algos = len(protocols.COMPARISON_ALGORITHMS)
     # 2 rewards x 7 tunings, 2 x 7 on 12v4, every ablation on 2 scenarios, 2 rewards x 2 x 7
     # with current
