@@ -57,7 +57,7 @@ def paper_job(out: Path, budget: str, seeds: int, summary_dir: Path, algo: str, 
         "algo": algo, "scenario": scenario, "current": current, "budget": budget,
         "seeds": seeds, "out": run_dir, "progress": False, "evaluate": True,
         "summary_dir": summary_dir, "label": ablation or None,
-        "references": algo == "dsbm" and not ablation or None,  # scripted and random, once
+        "references": True if algo == "dsbm" and not ablation else None,  # the references, once
         "resume": (run_dir / "config.json").exists() or None,
         **HSARL_VARIANTS.get(ablation, {})}
     changes = tuple(PAPER_ABLATIONS[ablation].options()) if ablation in PAPER_ABLATIONS else ()
