@@ -1,6 +1,6 @@
 """Learning curves against data and wall time, and the time a run takes to a tracking policy.
 
-During :func:`jaxauv.training.trainer.run` the trainer evaluates the greedy policy after every chunk on the
+During :func:`jaxauv.training.runner.run` the trainer evaluates the greedy policy after every chunk on the
 same ``curve_envs`` episodes (the first episodes of the final evaluation's keys, so the scripted
 controller's level on those keys is known from that evaluation). This module scores those
 episodes, counts the data and gradient updates behind each point, keeps the record as

@@ -88,7 +88,7 @@ class Trainer(NamedTuple):
             uniform random policy (1) or the scripted controller (2;
             :func:`jaxauv.evaluation.rollout.scripted_policy`): each AUV's distance to its target (m) and
             liveness at every step, and its episode return (environment reward units,
-            unscaled). :func:`run` scores them with :func:`jaxauv.evaluation.metrics.steady_state` on the
+            unscaled). :func:`jaxauv.training.runner.run` scores them with :func:`jaxauv.evaluation.metrics.steady_state` on the
             keys of :func:`jaxauv.evaluation.metrics.evaluation_key`.
         curve: ``(Carry, key) -> {"distance", "alive": [curve_envs, T, N]}``: the greedy
             policy's episodes of the learning curve, the first ``curve_envs`` of
