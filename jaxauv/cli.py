@@ -298,6 +298,7 @@ class EvaluateArgs:
 
 def evaluate_command(args: EvaluateArgs) -> None:
     """Run ``jaxauv evaluate``."""
+    from jaxauv.evaluation.evaluate import episodes_table
     from jaxauv.training import run_dir
 
     if args.hsarl:
@@ -305,24 +306,7 @@ def evaluate_command(args: EvaluateArgs) -> None:
         return
 
     out = run_dir.evaluate_run(args.run, args.num_envs, args.references, args.settle_steps)
-    print(f"\n{out['algo']} {out['scenario']} current={'on' if out['current'] else 'off'}: "
-          f"{out['num_envs']} episodes per seed, window from step "
-          f"{out['learned']['members'][0]['settle_steps']}")
-    columns = (("accuracy", "tracking_accuracy", ".3f"),
-               ("from arrival", "tracking_accuracy_after_arrival", ".3f"),
-               ("arrival step", "arrival_step_mean", ".0f"),
-               ("|d-80| m", "distance_error_mean_m", ".1f"), ("dist m", "distance_mean_m", ".1f"),
-               ("dv m/s", "velocity_difference_mean_ms", ".2f"),
-               ("alike", "consistency_all_alike", ".2f"),
-               ("energy left", "energy_final_fraction", ".3f"))
-    rows = [("policy", *(label for label, _, _ in columns))]
-    for name in ("learned", "scripted", "random"):
-        if name in out:
-            m = out[name]["mean"]
-            rows.append((name, *("n/a" if m[key] is None else f"{m[key]:{fmt}}"
-                                 for _, key, fmt in columns)))
-    for row in rows:
-        print(" ".join(f"{cell:>12}" for cell in row))
+    print("\n" + episodes_table(out))
     print(f"wrote {Path(args.run) / 'episodes.json'} and record.npz")
 
 
@@ -341,22 +325,7 @@ def resilience_command(args: EvaluateArgs) -> None:
         cell = summary.resilience_summary(out, run.config, run.members.seed,
                                           provenance.command_line(), time.perf_counter() - started)
         print(f"wrote {summary.write(cell, args.summary_dir)}")
-    print(f"\n{resilience.label_of(out)}, {out['scenario']} current="
-          f"{'on' if out['current'] else 'off'}: {out['members']} seed(s) x {out['num_envs']} "
-          f"episodes per setting; mean ± 95% t over seeds")
-    columns = (("accuracy", "accuracy", ".3f"), ("tracked", "tracked", ".3f"),
-               ("re-plan s", "replan_delay_s", ".1f"), ("msgs", "messages", ".0f"),
-               ("lost", "messages_lost_fraction", ".2f"), ("LC age s", "lc_staleness_s", ".1f"),
-               ("energy left", "energy_final_fraction", ".3f"))
-    print(" ".join(f"{c:>16}" for c in ("loss", "failed", "policy",
-                                         *(label for label, _, _ in columns))))
-    for setting in out["settings"]:
-        for policy in ("learned", "scripted"):
-            cells = [format_mean_interval(setting[policy][key]["mean"],
-                                          setting[policy][key]["ci95"], fmt, "±")
-                     for _, key, fmt in columns]
-            print(" ".join(f"{c:>16}" for c in (f"{setting['link_loss']:g}",
-                                                 str(setting["failures"]), policy, *cells)))
+    print("\n" + resilience.settings_table(out))
     print(f"wrote {Path(args.run) / 'resilience.json'} and figures/resilience.png")
 
 

@@ -350,3 +350,25 @@ def policy_summary(records: list[dict[str, np.ndarray]], params: EnvParams,
                                                    window["alive"],
                                                    pooled["target_pos"].shape[2], size=3),
     }
+
+
+def episodes_table(out: Mapping[str, Any]) -> str:
+    """:func:`jaxauv.training.run_dir.evaluate_run`'s ``episodes.json`` as a fixed-width table:
+    one row per policy, the mean over members of each metric."""
+    columns = (("accuracy", "tracking_accuracy", ".3f"),
+               ("from arrival", "tracking_accuracy_after_arrival", ".3f"),
+               ("arrival step", "arrival_step_mean", ".0f"),
+               ("|d-80| m", "distance_error_mean_m", ".1f"), ("dist m", "distance_mean_m", ".1f"),
+               ("dv m/s", "velocity_difference_mean_ms", ".2f"),
+               ("alike", "consistency_all_alike", ".2f"),
+               ("energy left", "energy_final_fraction", ".3f"))
+    rows = [("policy", *(label for label, _, _ in columns))]
+    for name in ("learned", "scripted", "random"):
+        if name in out:
+            m = out[name]["mean"]
+            rows.append((name, *("n/a" if m[key] is None else f"{m[key]:{fmt}}"
+                                 for _, key, fmt in columns)))
+    head = (f"{out['algo']} {out['scenario']} current={'on' if out['current'] else 'off'}: "
+            f"{out['num_envs']} episodes per seed, window from step "
+            f"{out['learned']['members'][0]['settle_steps']}")
+    return "\n".join([head, *(" ".join(f"{cell:>12}" for cell in row) for row in rows)])

@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import jax
@@ -41,7 +41,7 @@ import numpy as np
 from flax import struct
 
 from jaxauv.evaluation.evaluate import LearnedPolicy, learned_policy, record_episodes
-from jaxauv.evaluation.metrics import ARRIVAL_RADIUS, steady_state, t_interval
+from jaxauv.evaluation.metrics import ARRIVAL_RADIUS, format_mean_interval, steady_state, t_interval
 from jaxauv.evaluation.rollout import scripted_policy
 from jaxauv.hierarchy import HSARLConfig, HSARLParams, HSARLWrapper
 
@@ -206,3 +206,25 @@ def label_of(result: dict[str, Any]) -> str:
         return f"{name} (trained without HSARL)"
     scope = {"all": "global", "local": "local"}[result["critic_scope"]]
     return f"{name} (HSARL, {scope} scope)" if result["algo"] == "dsbm" else f"{name} (HSARL)"
+
+
+def settings_table(out: Mapping[str, Any]) -> str:
+    """:func:`resilience_run`'s result as a fixed-width table: one row per (link loss, failures)
+    setting and policy, mean ± 95% t over seeds."""
+    columns = (("accuracy", "accuracy", ".3f"), ("tracked", "tracked", ".3f"),
+               ("re-plan s", "replan_delay_s", ".1f"), ("msgs", "messages", ".0f"),
+               ("lost", "messages_lost_fraction", ".2f"), ("LC age s", "lc_staleness_s", ".1f"),
+               ("energy left", "energy_final_fraction", ".3f"))
+    lines = [f"{label_of(out)}, {out['scenario']} current={'on' if out['current'] else 'off'}: "
+             f"{out['members']} seed(s) x {out['num_envs']} episodes per setting; mean ± 95% t "
+             f"over seeds",
+             " ".join(f"{c:>16}" for c in ("loss", "failed", "policy",
+                                            *(label for label, _, _ in columns)))]
+    for setting in out["settings"]:
+        for policy in ("learned", "scripted"):
+            cells = [format_mean_interval(setting[policy][key]["mean"],
+                                          setting[policy][key]["ci95"], fmt, "±")
+                     for _, key, fmt in columns]
+            lines.append(" ".join(f"{c:>16}" for c in (f"{setting['link_loss']:g}",
+                                                        str(setting["failures"]), policy, *cells)))
+    return "\n".join(lines)
