@@ -64,8 +64,8 @@ def main() -> None:
                             args.summary_dir)
     todo = [step for step in steps if not step.finished]
     walls = wall_times(summary.load_all(args.summary_dir) if args.summary_dir.exists() else [])
-    estimates = {id(step): estimate_seconds(step, walls) for step in todo}
-    known = [e for e in estimates.values() if e is not None]
+    estimates = [estimate_seconds(step, walls) for step in todo]
+    known = [e for e in estimates if e is not None]
     unknown = len(estimates) - len(known)
     print(f"{len(steps) - len(todo)} of {len(steps)} runs already done; {len(todo)} to run, "
           f"about {sum(known) / 3600:.1f} h by the wall times of finished cells like them"
@@ -73,7 +73,7 @@ def main() -> None:
     start = time.perf_counter()
 
     def before(index: int, count: int, task) -> None:
-        estimate = estimates[id(task[0])]
+        estimate = estimate_seconds(task[0], walls)
         expected = "?" if estimate is None else f"{estimate / 60:.0f}"
         print(f"[{index + 1}/{count}, {(time.perf_counter() - start) / 60:.0f} min, this one "
               f"about {expected} min] {task[0].shown()}", flush=True)
