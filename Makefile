@@ -45,7 +45,7 @@ sweep: $(STAMP)  ## SEEDS seeds in one vmapped program, members sharded over the
 tune: $(STAMP)  ## tune ALGO on SCENARIO: its grid (jaxauv/data/tuning_grids.json) on held-out seeds, the selected config on 8 report seeds; PRECISION=0 for the paper's reward; FROM=<tuning summary> retrains its selection instead
 	$(VENV)/bin/jaxauv tune --algo $(ALGO) --scenario $(SCENARIO) --current $(CURRENT) --budget $(STUDY_BUDGET) --summary-dir results/summary $(if $(PRECISION),--precision-weight $(PRECISION)) $(if $(FROM),--selected-from $(FROM)) --cpu-devices $(CORES)
 
-comparison: $(STAMP)  ## every cell of the fair comparison, one run at a time (tune on 4v2; 12v4, cross-ablations, current, mean-field encoders, current under the paper's reward from the 4v2 selections; resumable); then make docs
+comparison: $(STAMP)  ## every cell of the fair comparison, one run at a time (tune 4v2 and 12v4; cross-ablations; current, retraining each scenario's selection; mean-field encoders; resumable); then make docs
 	$(PY) experiments/comparison.py --budget $(STUDY_BUDGET) --cpu-devices $(CORES)
 
 paper: $(STAMP)  ## the paper's Sec. VI: all algorithms x scenarios x current + ablations, report in results/paper/BUDGET (resumable)

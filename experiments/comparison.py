@@ -1,13 +1,14 @@
 """Every cell of the fair comparison, one run at a time, in the order that gives the most for the
-machine time spent (``make comparison``):
+machine time spent (``make comparison``), under the current tuning protocol
+(``docs/comparison.md``):
 
 1. ``tune``: every algorithm tuned on 4v2 without current, under the shaped reward and under the
    paper's (``jaxauv tune``);
-2. ``12v4``: 12v4 without current under both rewards, each algorithm retraining its 4v2 selection
-   (``jaxauv tune --selected-from``: the same tuning budget for every algorithm);
+2. ``12v4``: every algorithm tuned on 12v4 without current, under both rewards;
 3. ``ablations``: the cross-ablations on 4v2 and on 12v4 (with the 4v2 selections), shaped reward
    (:mod:`jaxauv.study.cross_ablations`);
-4. ``current``: 4v2 and 12v4 with current, shaped reward, from the 4v2 selections;
+4. ``current``: 4v2 and 12v4 with current, shaped reward, each retraining the selection of its
+   scenario without current (``jaxauv tune --selected-from``);
 5. ``encoders``: the mean-field critic offered to every flat-critic baseline
    (``<algo>-mean-field-encoder``), on 4v2 and 12v4;
 6. ``current_paper``: 4v2 and 12v4 with current under the paper's reward, the last cells of

@@ -200,7 +200,8 @@ class TuneArgs:
     """weight of the precision term, TrainConfig.precision_weight (0 = the paper's reward;
     default: the budget's)"""
     out: Path | None = None
-    """tuning directory (default runs/tune/<algo>_<scenario>_current-<on|off>_<reward>_<budget>)"""
+    """tuning directory (default runs/tune/<algo>_<scenario>_current-<on|off>_<reward>_<budget>,
+    then _protocol-<n> after the first tuning protocol)"""
     resume: bool = False
     """continue an interrupted tuning in --out (finished stages are read back)"""
     summary_dir: Path | None = None
@@ -216,11 +217,13 @@ class TuneArgs:
     """show progress bars"""
 
     def run_dir(self) -> Path:
-        from jaxauv.study.summary import condition_name
+        from jaxauv.study.summary import condition_name, protocol_suffix
+        from jaxauv.study.tune import current_protocol
 
         reward = reward_label(self.precision_weight)
-        return self.out or Path("runs") / "tune" / condition_name(
-            self.algo, self.scenario, self.current == "on", reward, self.budget)
+        name = condition_name(self.algo, self.scenario, self.current == "on", reward, self.budget)
+        protocol = protocol_suffix(current_protocol())
+        return self.out or Path("runs") / "tune" / "_".join(p for p in (name, protocol) if p)
 
 
 def tune_command(args: TuneArgs) -> None:
@@ -242,6 +245,12 @@ def tune_command(args: TuneArgs) -> None:
         mark = "*" if score["config"] == record["selected"] else " "
         print(f" {mark} {format_mean_interval(score['mean'], score['interval'], '5.1f', scale=100)} %  "
               f"{score['config']}")
+    for extension in record.get("extensions", []):
+        print(f"edge extension {extension['round']}: {extension['grown']} grown from "
+              f"{extension['from']}")
+    if "axis_status" in record:
+        print("selected values on their axes: "
+              + ", ".join(f"{name} {status}" for name, status in record["axis_status"].items()))
     report = np.asarray(record["report_accuracy"], np.float64)
     print(f"selected {record['selected']}: {format_interval(100 * report, '.1f')} % on the "
           f"{len(report)} report seeds {record['report_seeds']}")

@@ -24,16 +24,17 @@ def _flag(command: list[str], name: str) -> str | None:
     return command[command.index(name) + 1] if name in command else None
 
 
-def test_the_plan_tunes_first_and_retrains_each_algorithms_own_selection(tmp_path):
+def test_the_plan_tunes_each_scenario_first_and_retrains_its_own_selection(tmp_path):
     runs = _plan(tmp_path)
     assert sorted(protocols.COMPARISON_ALGORITHMS) == sorted(ALGORITHMS)  # an order, no new names
     algos = len(protocols.COMPARISON_ALGORITHMS)
-    # 2 rewards x 7 tunings, 2 x 7 on 12v4, every ablation on 2 scenarios, 2 rewards x 2 x 7
-    # with current
+    # 2 rewards x 7 tunings on 4v2, 2 x 7 on 12v4, every ablation on 2 scenarios, 2 rewards x
+    # 2 x 7 with current
     assert len(runs) == 2 * algos + 2 * algos + 2 * len(CROSS_ABLATIONS) + 4 * algos
     tunes = [r.argv() for r in runs if "tune" in r.argv() and
              _flag(r.argv(), "--selected-from") is None]
-    assert len(tunes) == 2 * algos and all(_flag(c, "--scenario") == "4v2" for c in tunes)
+    assert len(tunes) == 4 * algos and all(_flag(c, "--current") == "off" for c in tunes)
+    assert [_flag(c, "--scenario") for c in tunes] == ["4v2"] * 2 * algos + ["12v4"] * 2 * algos
     assert [r.argv() for r in runs].index(tunes[-1]) == len(tunes) - 1
     assert [r.tunes for r in runs] == [True] * len(tunes) + [False] * (len(runs) - len(tunes))
     for run in runs:
@@ -43,9 +44,12 @@ def test_the_plan_tunes_first_and_retrains_each_algorithms_own_selection(tmp_pat
             continue
         weight = _flag(command, "--precision-weight")
         reward = reward_label(None if weight is None else float(weight))
-        algo = _flag(command, "--algo")
-        assert Path(source).name == f"tuning_{algo}_4v2_current-off_{reward}_small.json"
-        assert done.name.startswith(f"learning_{algo}_") and done.name.endswith("_tuned.json")
+        algo, scenario = _flag(command, "--algo"), _flag(command, "--scenario")
+        # the selection of the same scenario without current, under the current protocol
+        assert Path(source).name == \
+            f"tuning_{algo}_{scenario}_current-off_{reward}_small_protocol-2.json"
+        assert done.name == \
+            f"learning_{algo}_{scenario}_current-on_{reward}_small_protocol-2_tuned.json"
     commands = [r.argv() for r in runs]
     current = [c for c in commands if _flag(c, "--current") == "on"]
     shaped = [c for c in current if _flag(c, "--precision-weight") is None]
@@ -88,7 +92,8 @@ def test_an_ablation_is_named_after_the_learner_it_trains_and_listed_with_its_so
     learners = {_flag(r.argv(), "--only"): r.algo for r in runs}
     assert learners["maddpg-mean-field-critic"] == "dsbm" and learners["maddpg-dsr"] == "maddpg"
     assert named["maddpg-mean-field-critic"] == (
-        "learning_dsbm_4v2_current-off_shaped_small_ablation-maddpg-mean-field-critic.json")
+        "learning_dsbm_4v2_current-off_shaped_small_protocol-2_ablation-maddpg-mean-field-critic"
+        ".json")
     assert named["maddpg-dsr"].startswith("learning_maddpg_4v2_")
     assert "dsbm-no-dsa-dsr" not in named
     assert len(runs) == 2 * sum(ablation.base == "maddpg" and name not in ENCODER_ABLATIONS
@@ -113,7 +118,8 @@ def test_a_runs_estimate_is_the_median_wall_time_of_finished_cells_like_it(tmp_p
         tmp_path, algos=["maddpg"], stages=["tune", "12v4", "current"])}
     # 12v4 with current: no finished cell with current, so those without: median 1000 s
     assert protocols.estimate_seconds(plan["12v4", True, False], walls) == 1000.0
-    assert protocols.estimate_seconds(plan["12v4", False, False], walls) == 1000.0
+    # 12v4 without current tunes there, and no 12v4 tuning has finished: no estimate
+    assert protocols.estimate_seconds(plan["12v4", False, True], walls) is None
     # a tuning run adds its tuning cell's wall time to its report's
     assert protocols.estimate_seconds(plan["4v2", False, True], walls) == 800.0
     assert protocols.estimate_seconds(plan["4v2", False, True], {}) is None

@@ -140,8 +140,9 @@ def test_gumbel_softmax_is_one_hot_with_gradient():
 @pytest.fixture(scope="module")
 def tiny_dsbm():
     """DSBM with one actor and one critic head per AUV (the paper's layout)."""
+    # a synthetic observation without a layout: ranked by the previous step's rewards
     cfg = AlgoConfig(batch_size=16, buffer_size=64, min_buffer=16, hidden=16, feature_dim=8,
-                     share_actor=False, share_critic=False)
+                     share_actor=False, share_critic=False, best_auv="previous")
     spec = EnvSpec(num_agents=4, obs_dim=5, num_actions=7)
     algo = dsbm.make_dsbm(cfg, spec, total_steps=100)
     hp = hparams_of(cfg).replace(lr=jnp.float32(1e-2), tau=jnp.float32(0.5))
@@ -181,7 +182,7 @@ def test_update_waits_for_min_buffer_then_learns(tiny_dsbm):
 def test_shared_actor_is_one_network_for_every_auv(tiny_dsbm):
     _, hp, stacked_state, items = tiny_dsbm
     cfg = AlgoConfig(batch_size=16, buffer_size=64, min_buffer=16, hidden=16, feature_dim=8,
-                     share_actor=True, share_critic=True)
+                     share_actor=True, share_critic=True, best_auv="previous")
     algo = dsbm.make_dsbm(cfg, EnvSpec(num_agents=4, obs_dim=5, num_actions=7), total_steps=100)
     state = jax.jit(algo.init)(jax.random.PRNGKey(0), hp)
     shapes = {leaf.shape for leaf in jax.tree.leaves(state.actor)}
@@ -208,7 +209,7 @@ def test_own_action_enters_only_its_own_critic(feature_map, share_critic):
     buffer actions with row i replaced by the policy's action; no other critic sees that row."""
     n, d, a, b = 5, 4, 7, 8
     cfg = AlgoConfig(hidden=16, feature_dim=8, feature_map=feature_map, batch_size=8,
-                     buffer_size=8, min_buffer=8, share_critic=share_critic)
+                     buffer_size=8, min_buffer=8, share_critic=share_critic, best_auv="previous")
     state = dsbm.make_dsbm(cfg, EnvSpec(n, d, a), 10).init(jax.random.PRNGKey(0), None)
     assert ("f" in state.critic) == (feature_map == "shared")
     stacked = {leaf.shape[0] == n for leaf in jax.tree.leaves(state.critic["heads"])}
@@ -247,7 +248,8 @@ def test_local_scope_selects_within_the_samples_formation():
         slots = np.asarray(sel.slots)[np.asarray(sel.valid)]
         assert slots[0] == 0 and scope[slots].all()
         assert not np.asarray(sel.remaining)[~scope].any()
-    cfg = AlgoConfig(critic_scope="local", batch_size=8, buffer_size=64, min_buffer=8)
+    cfg = AlgoConfig(critic_scope="local", batch_size=8, buffer_size=64, min_buffer=8,
+                     best_auv="previous")
     algo = dsbm.make_dsbm(cfg, EnvSpec(6, 5, 7), 10)  # no ObservationLayout needed
     hp = hparams_of(cfg).replace(lr=jnp.float32(1e-3), tau=jnp.float32(0.01))
     state = algo.init(jax.random.PRNGKey(0), hp)

@@ -14,12 +14,13 @@ A MADDPG-style actor-critic over the 7 discrete actions, read top to bottom:
    ``explore_fraction`` of the run. Evaluation is greedy (``argmax`` of the logits).
 2. **Dynamic-Switching Attention critics** ``Q_i(o, a)`` (Eq. 15-20), one per AUV, stacked too.
    For each sample and each critic ``i``:
-   * the best AUV of the round is the one with the highest reward (Eq. 15) *before* the action:
-     the reward of the sample's previous step (``AlgoConfig.best_auv="previous"``, default), so
-     the critic's inputs do not carry the outcome of ``a``; ``"measured"`` ranks by minus each
-     AUV's own measured distance error instead (from its observation's sonar echo, an input
-     every critic has; the rewards come from true positions); ``"outcome"`` uses the sample's
-     own post-step reward, Eq. 15 read literally, as an ablation (:func:`selection_rewards`);
+   * the best AUV of the round is the one with the highest reward (Eq. 15) *before* the action,
+     so the critic's inputs do not carry the outcome of ``a``: by default
+     (``AlgoConfig.best_auv="measured"``) minus each AUV's own measured distance error (from its
+     observation's sonar echo, an input every critic has); ``"previous"`` ranks by the reward of
+     the sample's previous step instead (from true positions, an input no other critic has: a
+     privileged ablation); ``"outcome"`` uses the sample's own post-step reward, Eq. 15 read
+     literally, as an ablation (:func:`selection_rewards`);
    * the selected set ``AUV_ad`` has the fixed size 3 so shapes are static: ``[i, best, one
      random]`` when ``i`` is not the best, ``[i, two random]`` when it is (Eq. 16: the random ones
      come from ``R*``, the AUVs other than the best, and never repeat ``i``); ``i``'s own

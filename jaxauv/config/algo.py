@@ -117,10 +117,10 @@ class AlgoConfig:
             D1 by team reward) or off. DSBM's (default on); MADDPG offers it as an ablation
             (default off).
         best_auv: DSBM: what ranks the AUVs of a sample to pick the best one (Eq. 15) and weight
-            the rest (Eq. 50): ``"previous"`` (default; the rewards of the step before, known
-            before the action; they come from true positions, an input no other critic has),
-            ``"measured"`` (minus each AUV's own measured distance error ``|d - d_be|``, from the
-            sonar echo in its observation: what every critic sees) or ``"outcome"`` (the
+            the rest (Eq. 50): ``"measured"`` (default; minus each AUV's own measured distance
+            error ``|d - d_be|``, from the sonar echo in its observation: what every critic
+            sees), ``"previous"`` (the rewards of the step before, known before the action;
+            they come from true positions, an input no other critic has) or ``"outcome"`` (the
             sample's own post-step rewards, Eq. 15 read literally: the outcome leaks into the
             critic's inputs; an ablation).
         share_actor: every off-policy algorithm (:data:`OFF_POLICY`; MAPPO always shares):
@@ -199,7 +199,7 @@ class AlgoConfig:
     weight_temperature: float = 1.0
     attention: bool = True
     resample: bool = True
-    best_auv: str = "previous"
+    best_auv: str = "measured"
     share_actor: bool = True
     share_critic: bool = True
     team_reward: str = "mean"

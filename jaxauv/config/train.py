@@ -17,7 +17,8 @@ CONFIG_FORMAT = 1
 
 @dataclasses.dataclass(frozen=True)
 class SweepConfig:
-    """Members of one vmapped program: ``seeds x len(lr) x len(tau) x`` every knob's values.
+    """Members of one vmapped program: ``seeds x len(lr) x len(tau) x`` every knob's values, or
+    ``seeds x`` a list of ``configurations``.
 
     Attributes:
         seeds: independent seeds per configuration.
@@ -28,6 +29,10 @@ class SweepConfig:
         tau: soft-update coefficients to sweep; empty = ``AlgoConfig.tau`` only.
         knobs: further values to sweep, ``((name, (value, ...)), ...)``: names from the
             algorithm's :data:`TUNABLE_KNOBS` (traced leaves, no recompile per value).
+        configurations: instead of the axes above, the configurations to train, each
+            ``((name, value), ...)`` over ``lr``, ``tau`` and knobs (a name left out takes the
+            ``AlgoConfig`` value): the points a tuning's edge extension adds, which need not
+            form a product.
     """
 
     seeds: int = 1
@@ -35,12 +40,23 @@ class SweepConfig:
     lr: tuple[float, ...] = ()
     tau: tuple[float, ...] = ()
     knobs: tuple[tuple[str, tuple[float, ...]], ...] = ()
+    configurations: tuple[tuple[tuple[str, float], ...], ...] = ()
 
     @property
     def num_configurations(self) -> int:
         """Hyperparameter configurations (members per seed)."""
+        if self.configurations:
+            return len(self.configurations)
         return math.prod([max(len(self.lr), 1), max(len(self.tau), 1),
                           *(len(values) for _, values in self.knobs)])
+
+    @property
+    def swept_knobs(self) -> tuple[str, ...]:
+        """The knobs (besides lr and tau) whose values the members set, in first-named order."""
+        names = [name for name, _ in self.knobs]
+        names += [name for point in self.configurations for name, _ in point
+                  if name not in ("lr", "tau")]
+        return tuple(dict.fromkeys(names))
 
     def validate(self) -> SweepConfig:
         check_positive("SweepConfig", self, ("seeds",), integer=True)
@@ -60,6 +76,19 @@ class SweepConfig:
             if not values or not all(isinstance(v, int | float) and math.isfinite(v)
                                      for v in values):
                 fail("SweepConfig", "knobs", (name, values), "needs one or more finite values")
+        if self.configurations and (self.lr or self.tau or self.knobs):
+            fail("SweepConfig", "configurations", self.configurations,
+                 "are given instead of the lr, tau and knobs axes, not beside them")
+        for point in self.configurations:
+            names = [name for name, _ in point]
+            if not names or len(set(names)) != len(names):
+                fail("SweepConfig", "configurations", point, "name each value once, at least one")
+            for name, value in point:
+                bound = "(0, 1]" if name == "tau" else "> 0" if name == "lr" else None
+                if not (isinstance(value, int | float) and math.isfinite(value)) or (
+                        bound and not (0 < value <= (1 if name == "tau" else math.inf))):
+                    fail("SweepConfig", "configurations", point,
+                         f"{name} must be finite" + (f" and in {bound}" if bound else ""))
         return self
 
 
@@ -191,7 +220,10 @@ class TrainConfig:
         """Raise ``ValueError`` naming a bad field; return ``self``."""
         self.algo.validate()
         self.sweep.validate()
-        for name, values in self.sweep.knobs:
+        swept = [*self.sweep.knobs,
+                 *((name, (value,)) for point in self.sweep.configurations
+                   for name, value in point if name not in ("lr", "tau"))]
+        for name, values in swept:
             if name not in TUNABLE_KNOBS[self.algo.name]:
                 fail("SweepConfig", "knobs", name,
                       f"{self.algo.name} sweeps {TUNABLE_KNOBS[self.algo.name]} besides lr, tau")
@@ -261,6 +293,8 @@ class TrainConfig:
                              f"jaxauv reads format {CONFIG_FORMAT}")
         sweep = dict(data.pop("sweep"))
         sweep["knobs"] = tuple((name, tuple(values)) for name, values in sweep.get("knobs", ()))
+        sweep["configurations"] = tuple(tuple((name, value) for name, value in point)
+                                        for point in sweep.get("configurations", ()))
         sweep = SweepConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in sweep.items()})
         if data.get("start_distance") is not None:
             data["start_distance"] = tuple(data["start_distance"])

@@ -71,7 +71,8 @@ CROSS_ABLATIONS: dict[str, Ablation] = {
         "MADDPG with DSBM's mean-field critic"),
     "dsbm-no-dsa-dsr": Ablation("dsbm", {"attention": False, "resample": False},
                                 "DSBM without DSA and DSR"),
-    "dsbm-measured": Ablation("dsbm", {"best_auv": "measured"}, "DSBM, best AUV by measured error"),
+    "dsbm-previous": Ablation("dsbm", {"best_auv": "previous"},
+                              "DSBM, best AUV by the previous step's reward (privileged)"),
     "maddpg-dsr": Ablation("maddpg", {"resample": True}, "MADDPG with DSR"),
     "maddpg-critic-per-auv": Ablation("maddpg", {"share_critic": False},
                                       "MADDPG, one critic per AUV"),
@@ -85,7 +86,12 @@ CROSS_ABLATIONS: dict[str, Ablation] = {
 ENCODER_ABLATIONS = tuple(name for name in CROSS_ABLATIONS if name.endswith("-mean-field-encoder"))
 
 
+#: the labels of ablations that committed cells ran and the registries no longer offer:
+#: ``dsbm-measured`` changed DSBM's best-AUV rule to what is now its default
+RETIRED_LABELS = {"dsbm-measured": "DSBM, best AUV by measured error"}
+
+
 def label(name: str) -> str | None:
-    """What the pages call ablation ``name`` (``None`` for a name neither registry holds)."""
+    """What the pages call ablation ``name`` (``None`` for a name no registry holds)."""
     found = PAPER_ABLATIONS.get(name) or CROSS_ABLATIONS.get(name)
-    return None if found is None else found.label
+    return RETIRED_LABELS.get(name) if found is None else found.label

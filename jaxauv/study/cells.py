@@ -12,7 +12,7 @@ import numpy as np
 from jaxauv.config import (
     algo_config,
 )
-from jaxauv.study import ablations
+from jaxauv.study import ablations, summary
 from jaxauv.study.markdown import (
     LABELS,
     SCENARIO_ORDER,
@@ -63,12 +63,25 @@ def mean_of(values: Iterable[float | None]) -> float:
     return float(np.mean(finite)) if finite.size else math.nan
 
 
-def layout_text(layout: Mapping[str, Any]) -> str:
+def best_auv_of(cell: Mapping[str, Any]) -> str | None:
+    """What ranked the best AUV of a DSBM cell (``AlgoConfig.best_auv``; ``None`` for the other
+    algorithms, and for DSBM without attention). Cells whose layout does not record it ran the rule their config names, else
+    ``"previous"``, the default when they were written."""
+    if cell["algo"] != "dsbm" or cell.get("config", {}).get("algo.attention") is False:
+        return None  # without attention no AUV is ranked
+    return (cell["layout"].get("best_auv") or cell.get("config", {}).get("algo.best_auv")
+            or "previous")
+
+
+def layout_text(layout: Mapping[str, Any], best_auv: str | None = None) -> str:
+    """A layout in words; ``best_auv`` (:func:`best_auv_of`) is named where it is the privileged
+    ``"previous"`` rule."""
     actor = "shared actor" if layout["share_actor"] else "actor per AUV"
     critic = "shared critic" if layout["share_critic"] else "critic per AUV"
     state = f", critic on {layout['critic_state']}" if layout.get("critic_state") else ""
     encoder = ", mean-field critic" if layout.get("critic_encoder") == "mean_field" else ""
-    return f"{actor}, {critic}{state}{encoder}"
+    privileged = ", best AUV by previous-step reward" if best_auv == "previous" else ""
+    return f"{actor}, {critic}{state}{encoder}{privileged}"
 
 
 def config_text(config: Mapping[str, Any], algo: str | None = None) -> str:
@@ -83,7 +96,8 @@ def group_key(cell: Mapping[str, Any]) -> tuple:
     scenario = cell["scenario"]
     order = SCENARIO_ORDER.index(scenario) if scenario in SCENARIO_ORDER else len(SCENARIO_ORDER)
     budget = BUDGET_ORDER.index(cell["budget"]) if cell["budget"] in BUDGET_ORDER else 9
-    return (budget, order, scenario, bool(cell["current"]), cell["reward"] != "shaped")
+    return (budget, order, scenario, bool(cell["current"]), cell["reward"] != "shaped",
+            summary.protocol_of(cell))
 
 
 def learning_groups(cells: Sequence[Mapping[str, Any]]) -> list[list[Mapping[str, Any]]]:

@@ -3,6 +3,7 @@ the reward and ablation sections, their figures and the conditions not run yet."
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -18,6 +19,7 @@ from jaxauv.study.cells import (
     ablation_base,
     ablation_of,
     algo_label,
+    best_auv_of,
     config_text,
     group_key,
     hold_text,
@@ -84,7 +86,7 @@ def comparison_section(pairs: Sequence[tuple[Mapping, Mapping]], base: str,
               "critic steps / samples per update", "layout", "selected configuration"]
     rows = [[LABELS.get(r["algo"], r["algo"]), interval(r["accuracy"], 100), hold_text(r),
              interval(r["distance_error_m"]), interval(r["arrival_step"], fmt=".0f"),
-             update_text(r), layout_text(r["layout"]), config_text(t["selected"], t["algo"])]
+             update_text(r), layout_text(r["layout"], best_auv_of(r)), config_text(t["selected"], t["algo"])]
             for t, r in pairs]
     seeds = [r["seeds"] for _, r in pairs]
     same = all(s == seeds[0] for s in seeds)
@@ -227,7 +229,7 @@ def ablation_section(pairs: Sequence[tuple[Mapping, Mapping]], cells: Sequence[M
     tuned = {r["algo"]: r for _, r in pairs}
     rows = [[label, interval(row["accuracy"], 100), paired_change(row, reference),
              paired_change(row, tuned.get(GAP_BASE)), interval(row["distance_error_m"]),
-             update_text(row), layout_text(row["layout"]), config_text(row["config"], row["algo"])]
+             update_text(row), layout_text(row["layout"], best_auv_of(row)), config_text(row["config"], row["algo"])]
             for label, row, reference in ablation_rows(pairs, cells)]
     figure = comparison_figure_name(pairs[0][1], "ablations")
     lines = ["### Cross-ablations", "",
@@ -300,6 +302,38 @@ def unrun_conditions(groups: Iterable[Sequence[tuple[Mapping, Mapping]]]) -> lis
     return lines
 
 
+def protocol_section() -> list[str]:
+    """The tuning protocols, from the grids file: what every tuned cell of each was selected by."""
+    from jaxauv.study.tune import load_grids, seeds_of
+
+    spec = load_grids()
+    tuning, report = seeds_of(spec["tuning_seeds"]), seeds_of(spec["report_seeds"])
+    limit = spec["edge_rule"]["max_extensions"]
+    sizes = sorted({len(list(itertools.product(*grid.values())))
+                    for grid in spec["grids"].values()})
+    return [
+        "## Tuning protocols", "",
+        f"The sections name the protocol their cells were selected under (none: protocol 1). "
+        f"Both are the same for every algorithm, with {' or '.join(map(str, sizes))} grid "
+        f"configurations each, and report on seeds {report[0]}-{report[-1]}.", "",
+        f"- **Protocol {spec['protocol']}** (`jaxauv tune` runs it): every grid configuration "
+        f"on {len(tuning)} tuning seeds ({tuning[0]}-{tuning[-1]}, disjoint from the report "
+        f"seeds), selected by mean steady-state accuracy (ties: the lower mean "
+        f"\\|d - 80 m\\|). Then the edge rule, fixed before any cell ran: while the "
+        f"selected value of a numeric axis lies on its edge, the selection with that axis one "
+        f"step past the edge runs on the tuning seeds (the step is the grid's spacing at that "
+        f"edge: the ratio of its two outermost values where all are positive, else their "
+        f"difference), and selection repeats over every configuration scored. An axis grows "
+        f"at most {limit} times and never to a value its field refuses. Each selected value "
+        f"ends interior to its axis, at the rule's limit, or at the field's bound; "
+        f"`tuning.json` and the tuning summary record every round (`extensions`), every "
+        f"configuration's score and each axis's status (`axis_status`). Each scenario is "
+        f"tuned without current; its cells with current retrain that selection "
+        f"(`--selected-from`).",
+        "- **Protocol 1**: every grid configuration on 2 tuning seeds, no edge rule; 12v4 and "
+        "the cells with current retrained the 4v2 selection.", ""]
+
+
 def comparison_page(cells: Sequence[Mapping[str, Any]]) -> str:
     groups = tuned_pairs(cells)
     lines = ["# The fair comparison", "", GENERATED, "",
@@ -316,6 +350,7 @@ def comparison_page(cells: Sequence[Mapping[str, Any]]) -> str:
              "[training](training.md#tuning) for how to run it, and "
              "`notebooks/03_comparison.ipynb` for every seed and the paired difference of any "
              "two algorithms.", ""]
+    lines += protocol_section()
     if not groups:
         lines += ["No tuned comparison has been committed yet.", ""]
     lines += unrun_conditions(groups.values())

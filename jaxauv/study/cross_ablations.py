@@ -3,8 +3,9 @@ configuration (``jaxauv tune``'s ``tuning.json``) on the report seeds:
 
 * ``dsbm-no-dsa-dsr``: DSBM without Dynamic-Switching Attention and Resampling (a mean-field
   critic, one critic step per update);
-* ``dsbm-measured``: DSBM ranking the best AUV by measured distance errors instead of the
-  rewards (no input from true positions);
+* ``dsbm-previous``: DSBM ranking the best AUV by the previous step's rewards, which come from
+  true positions (an input no other critic has), instead of its default, the measured distance
+  errors;
 * ``maddpg-dsr``: MADDPG with DSBM's second critic step on the top half of each batch;
 * ``maddpg-critic-per-auv``: MADDPG with one critic per AUV (its paper's layout) instead of the
   shared own-first critic every algorithm defaults to;
@@ -72,8 +73,11 @@ def main() -> None:
                                       args.budget)
         source = summary.condition_name(algo, args.tuned_on or args.scenario, False, reward,
                                         args.budget)
+        protocol = tune.current_protocol()
+        tuning_cell = "_".join(p for p in (f"tuning_{source}",
+                                           summary.protocol_suffix(protocol)) if p)
         tuning = tune.tuning_config(algo, args.scenario, False, args.budget, args.precision_weight)
-        paths = [args.tuned / source / "tuning.json", args.tuned / f"tuning_{source}.json"]
+        paths = [args.tuned / source / "tuning.json", args.tuned / f"{tuning_cell}.json"]
         found = [p for p in paths if p.exists()]
         if not found:
             raise SystemExit(f"neither of {[str(p) for p in paths]} exists: run `jaxauv tune "
@@ -81,10 +85,11 @@ def main() -> None:
         selected = tune.load_selection(found[0], tuning)["selected"]
         cfg = tune.report_config(tuning, selected)
         cfg = ablation.apply(cfg)
-        out = args.out / f"{cell}_{name}"
+        out = args.out / "_".join(p for p in (cell, summary.protocol_suffix(protocol), name) if p)
         if not (out / "evaluation.json").exists():  # a finished ablation is only summarised
             training.run(cfg, out=out, resume=(out / "config.json").exists())
-        for learning in summary.learning_summaries(out, label=f"ablation-{name}"):
+        for learning in summary.learning_summaries(out, label=f"ablation-{name}",
+                                                   protocol=protocol):
             print(f"wrote {summary.write(learning, args.summary_dir)}")
 
 

@@ -30,6 +30,7 @@ from jaxauv.study import options_page, summary, time_page
 from jaxauv.study.cells import (
     ablation_of,
     algo_label,
+    best_auv_of,
     config_text,
     group_key,
     hold_text,
@@ -70,7 +71,7 @@ def learning_section(group: Sequence[Mapping[str, Any]], base: str) -> list[str]
     rows, seen_seeds = [], []
     for cell in group:
         value = paper_value("accuracy", cell["algo"], cell["current"]) if paper else None
-        rows.append([algo_label(cell), layout_text(cell["layout"]),
+        rows.append([algo_label(cell), layout_text(cell["layout"], best_auv_of(cell)),
                      config_text(cell["config"], cell["algo"]), str(len(cell["seeds"])),
                      interval(cell["accuracy"], 100), hold_text(cell),
                      interval(cell["distance_error_m"]), interval(cell["arrival_step"], fmt=".0f")]

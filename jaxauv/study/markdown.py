@@ -44,8 +44,11 @@ def recipe_name(cell: Mapping[str, Any]) -> str | None:
 
 
 def condition(cell: Mapping[str, Any]) -> str:
+    """A cell's condition in words; a cell selected under a later tuning protocol names it."""
+    protocol = cell.get("protocol") or 1
     return (f"{cell['scenario']}, current {'on' if cell['current'] else 'off'}, "
-            f"{cell['reward']} reward, budget {cell['budget']}")
+            f"{cell['reward']} reward, budget {cell['budget']}"
+            + (f", tuning protocol {protocol}" if protocol > 1 else ""))
 
 
 def table(header: Sequence[str], rows: Iterable[Sequence[str]]) -> list[str]:

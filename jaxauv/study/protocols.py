@@ -14,6 +14,7 @@ from jaxauv.config import reward_label
 from jaxauv.study import summary
 from jaxauv.study.ablations import CROSS_ABLATIONS, ENCODER_ABLATIONS, PAPER_ABLATIONS
 from jaxauv.study.plans import JAXAUV, Step, Task
+from jaxauv.study.tune import current_protocol
 
 # ------------------------------------------------------------------------------ the paper
 PAPER_SCENARIOS = ("4v2", "6v3", "12v4")
@@ -94,25 +95,28 @@ def paper_plan(out: Path, budget: str, seeds: int, summary_dir: Path, scenarios:
 #: the comparison's algorithms, in the order its runs take them
 COMPARISON_ALGORITHMS = ("dsbm", "maac", "matd3", "maddpg", "mappo", "maddpg_sac", "masac")
 COMPARISON_STAGES = ("tune", "12v4", "ablations", "current", "encoders", "current_paper")
-#: the condition every algorithm is tuned in
+#: where the cross-ablations take their selections from
 TUNED_ON = "4v2"
 
 
 def tuning_step(runs: Path, summary_dir: Path, budget: str, cpu_devices: int, algo: str,
                 scenario: str, current: bool, reward: str) -> Step:
-    """One ``jaxauv tune``: tuning in the 4v2 current-off condition, else retraining that
-    condition's selection."""
+    """One ``jaxauv tune``: tuning in a scenario without current, else retraining the selection
+    of that scenario without current (under the current tuning protocol)."""
     name = summary.condition_name(algo, scenario, current, reward, budget)
-    out = runs / "tune" / name
-    tunes = (scenario, current) == (TUNED_ON, False)
-    source = summary.condition_name(algo, TUNED_ON, False, reward, budget)
+    protocol = summary.protocol_suffix(current_protocol())
+    out = runs / "tune" / "_".join(p for p in (name, protocol) if p)
+    tunes = not current
+    source = summary.cell_name("tuning", algo, scenario, False, reward, budget, protocol)
+    report = summary.cell_name("learning", algo, scenario, current, reward, budget,
+                               "_".join(p for p in (protocol, "tuned") if p))
     options = {"algo": algo, "scenario": scenario, "current": "on" if current else "off",
                "budget": budget, "out": out, "summary_dir": summary_dir,
                "cpu_devices": cpu_devices, "progress": False,
                "precision_weight": 0.0 if reward == "paper" else None,
-               "selected_from": None if tunes else summary_dir / f"tuning_{source}.json",
+               "selected_from": None if tunes else summary_dir / f"{source}.json",
                "resume": out.exists() or None}
-    return Step(JAXAUV + ("tune",), options, (summary_dir / f"learning_{name}_tuned.json",),
+    return Step(JAXAUV + ("tune",), options, (summary_dir / f"{report}.json",),
                 directories=(out / "tuning", out / "report"), algo=algo, scenario=scenario,
                 current=current, tunes=tunes)
 
@@ -121,7 +125,9 @@ def cross_ablation_step(runs: Path, summary_dir: Path, budget: str, cpu_devices:
                         scenario: str, ablation: str) -> Step:
     """One cross-ablation from the 4v2 selection, shaped reward."""
     algo = CROSS_ABLATIONS[ablation].trained_algo
-    name = summary.condition_name(algo, scenario, False, reward_label(None), budget)
+    name = "_".join(p for p in (summary.condition_name(algo, scenario, False, reward_label(None),
+                                                       budget),
+                                summary.protocol_suffix(current_protocol())) if p)
     options = {"scenario": scenario, "tuned_on": TUNED_ON, "budget": budget,
                "tuned": summary_dir, "only": ablation, "out": runs / "ablations",
                "summary_dir": summary_dir, "cpu_devices": cpu_devices}

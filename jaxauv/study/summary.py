@@ -71,6 +71,8 @@ TIME_TO_ACCURACY_FIELDS = ("seeds", "fraction", "threshold", "transitions", "sec
                            "curve", "recipe")
 #: what a tuning summary holds besides its coordinates
 TUNING_FIELDS = ("grid", "scores", "selected", "tuning_seeds", "report_seeds")
+#: what a tuning under protocol 2 adds (:mod:`jaxauv.study.tune`); older cells lack them
+OPTIONAL_TUNING_FIELDS = ("protocol", "axes", "extensions", "axis_status")
 #: the reference policies every learning cell carries beside the learned one
 REFERENCES = ("scripted", "random")
 #: the rewards a cell is trained under: the shaped one and the paper's (``--precision 0``)
@@ -83,14 +85,16 @@ COMPARISON_CONDITIONS = tuple((scenario, current, reward) for scenario in ("4v2"
 # ------------------------------------------------------------------------------ provenance
 # ------------------------------------------------------------------------------ coordinates
 def layout_of(cfg: TrainConfig) -> dict[str, Any]:
-    """Parameter sharing, the centralised critic's input and, for a flat critic
-    (:data:`jaxauv.config.FLAT_CRITICS`), how it reads the other AUVs (``critic_encoder``;
-    ``None`` for the algorithms whose critic defines it)."""
+    """Parameter sharing, the centralised critic's input, for a flat critic
+    (:data:`jaxauv.config.FLAT_CRITICS`) how it reads the other AUVs (``critic_encoder``;
+    ``None`` for the algorithms whose critic defines it) and, for DSBM, what ranks the best AUV
+    (``best_auv``; cells without it ran ``"previous"``, see :func:`jaxauv.study.cells.best_auv_of`)."""
     algo = cfg.algo
     return {"share_actor": bool(algo.share_actor or algo.on_policy),
             "share_critic": bool(algo.share_critic or algo.on_policy),
             "critic_state": algo.critic_state,
-            "critic_encoder": algo.critic_encoder if algo.name in FLAT_CRITICS else None}
+            "critic_encoder": algo.critic_encoder if algo.name in FLAT_CRITICS else None,
+            **({"best_auv": algo.best_auv} if algo.name == "dsbm" else {})}
 
 
 def update_cost(cfg: TrainConfig) -> dict[str, int]:
@@ -141,6 +145,18 @@ def condition_name(algo: str, scenario: str, current: bool, reward: str, budget_
     return "_".join([algo, scenario, f"current-{'on' if current else 'off'}", reward, budget_name])
 
 
+def protocol_suffix(protocol: int | None) -> str:
+    """The name part that sets a cell of tuning protocol ``protocol`` apart: none for the first
+    protocol (and cells without one), ``protocol-<n>`` after it."""
+    return f"protocol-{protocol}" if protocol and protocol > 1 else ""
+
+
+def protocol_of(cell: Mapping[str, Any]) -> int:
+    """The tuning protocol a cell was selected under (1 for cells recorded before protocols had
+    numbers)."""
+    return int(cell.get("protocol") or 1)
+
+
 def cell_name(kind: str, algo: str, scenario: str, current: bool, reward: str, budget_name: str,
               suffix: str = "") -> str:
     """The file name (without ``.json``) of a cell, e.g.
@@ -168,8 +184,8 @@ def policy_values(seeds: Sequence[int], accuracy: Sequence[float],
     return out
 
 
-def learning_summaries(run_dir: str | Path, label: str = "", tuning: str | None = None
-                       ) -> list[dict[str, Any]]:
+def learning_summaries(run_dir: str | Path, label: str = "", tuning: str | None = None,
+                       protocol: int | None = None) -> list[dict[str, Any]]:
     """The learning summaries of a finished run directory, one per configuration of its sweep
     (lr, tau and swept knobs).
 
@@ -181,6 +197,8 @@ def learning_summaries(run_dir: str | Path, label: str = "", tuning: str | None 
     the chunks from there on).
     ``label`` is appended to the names (e.g. an ablation). ``tuning``: the name of the tuning
     cell whose selection the run retrained (:func:`jaxauv.study.tune.tune`), kept in the summary.
+    ``protocol``: the tuning protocol of that selection, recorded (and, after the first, named:
+    :func:`protocol_suffix`).
     """
     run_dir = Path(run_dir)
     if not (run_dir / "evaluation.json").exists():
@@ -194,7 +212,7 @@ def learning_summaries(run_dir: str | Path, label: str = "", tuning: str | None 
     prov_path = run_dir / "provenance.json"
     prov = json.loads(prov_path.read_text()) if prov_path.exists() else \
         {name: None for name in COMMON_FIELDS[2:]}
-    swept = ["lr", "tau", *(name for name, _ in cfg.sweep.knobs)]
+    swept = ["lr", "tau", *cfg.sweep.swept_knobs]
     groups: dict[tuple[float, ...], list[int]] = {}
     for member in range(len(seeds)):
         groups.setdefault(tuple(float(columns[k][member]) for k in columns), []).append(member)
@@ -204,7 +222,8 @@ def learning_summaries(run_dir: str | Path, label: str = "", tuning: str | None 
     for values, members in groups.items():
         configuration = dict(zip(columns, values, strict=True))
         tag = "_".join(f"{k}{configuration[k]:g}" for k in swept if k in configuration)
-        suffix = "_".join(p for p in (label, tag if len(groups) > 1 else "") if p)
+        suffix = "_".join(p for p in (protocol_suffix(protocol), label,
+                                      tag if len(groups) > 1 else "") if p)
         cell = {"kind": "learning",
                 "name": cell_name("learning", cfg.algo.name, cfg.scenario, cfg.current, reward,
                                   budget_name, suffix),
@@ -216,7 +235,8 @@ def learning_summaries(run_dir: str | Path, label: str = "", tuning: str | None 
                 "episode_length": cfg.episode_length,
                 **({"resumed_at_chunk": prov["resumed_at_chunk"], "chunks": prov["chunks"]}
                    if prov.get("resumed_at_chunk") else {}),
-                **({} if tuning is None else {"tuning": tuning})}
+                **({} if tuning is None else {"tuning": tuning}),
+                **({"protocol": protocol} if protocol_suffix(protocol) else {})}
         for prefix, name in (("", None), ("scripted_", "scripted"), ("random_", "random")):
             hold = evaluation.get(prefix + "hold_accuracy")
             values = policy_values(seeds[members],
@@ -305,25 +325,31 @@ def time_to_accuracy_summary(cell: Mapping[str, Any], recipe: Mapping[str, Any],
     return validate(out)
 
 
-def tuning_summary(record: Mapping[str, Any], run_dir: str | Path) -> dict[str, Any]:
+def tuning_summary(record: Mapping[str, Any], run_dirs: Sequence[str | Path]) -> dict[str, Any]:
     """The tuning summary of :func:`jaxauv.study.tune.tune`'s ``record`` (``tuning.json``), with the
-    provenance and coordinates of the tuning sweep in ``run_dir``: ``grid``, ``scores`` (per
-    configuration the tuning seeds' per-seed accuracies), ``selected``, ``tuning_seeds`` and
-    ``report_seeds``."""
-    run_dir = Path(run_dir)
-    cfg = TrainConfig.from_dict(json.loads((run_dir / "config.json").read_text()))
-    prov_path = run_dir / "provenance.json"
-    prov = json.loads(prov_path.read_text()) if prov_path.exists() else \
-        {name: None for name in COMMON_FIELDS[2:]}
+    coordinates of the tuning sweep (the first of ``run_dirs``) and the provenance of all its
+    stages (the tuning sweep and its edge extensions: wall seconds summed, the highest peak
+    memory): ``grid``, ``scores`` (per configuration the tuning seeds' per-seed accuracies),
+    ``selected``, ``tuning_seeds``, ``report_seeds`` and, under tuning protocol 2,
+    :data:`OPTIONAL_TUNING_FIELDS`."""
+    run_dirs = [Path(d) for d in run_dirs]
+    cfg = TrainConfig.from_dict(json.loads((run_dirs[0] / "config.json").read_text()))
+    provs = [json.loads((d / "provenance.json").read_text()) if (d / "provenance.json").exists()
+             else {name: None for name in COMMON_FIELDS[2:]} for d in run_dirs]
+    prov = dict(provs[0])
+    for name, combine in (("wall_seconds", sum), ("peak_rss_bytes", max)):
+        values = [p.get(name) for p in provs]
+        prov[name] = None if None in values else combine(values)
     reward, budget_name = reward_label(cfg.precision_weight), budget_of(cfg)
     cell = {"kind": "tuning",
             "name": cell_name("tuning", cfg.algo.name, cfg.scenario, cfg.current, reward,
-                              budget_name),
+                              budget_name, protocol_suffix(record.get("protocol"))),
             **{k: prov.get(k) for k in COMMON_FIELDS[2:]},
             "algo": cfg.algo.name, "scenario": cfg.scenario, "current": cfg.current,
             "reward": reward, "budget": budget_name, "layout": layout_of(cfg),
             "config": config_of(cfg, {}), "update": update_cost(cfg),
-            **{k: record[k] for k in TUNING_FIELDS}}
+            **{k: record[k] for k in TUNING_FIELDS},
+            **{k: record[k] for k in OPTIONAL_TUNING_FIELDS if k in record}}
     return validate(cell)
 
 

@@ -2,20 +2,28 @@
 
 Every algorithm's grid lives in one file, ``jaxauv/data/tuning_grids.json``, fixed before any
 result was seen: the same number of configurations for each (lr x tau x one knob of its own;
-MAPPO, which has no tau, lr x two of its own). A tuning run is two sweeps:
+MAPPO, which has no tau, lr x two of its own), the same tuning seeds, the same edge rule. A
+tuning run (tuning protocol 2, ``docs/comparison.md``) is:
 
 1. **Tuning**: every configuration of the grid on the tuning seeds, as one vmapped program
    (every knob is an :class:`jaxauv.algos.common.HParams` leaf). Each configuration is scored
    by its mean steady-state accuracy over the tuning seeds (ties: the lower mean
    ``|d - 80 m|``); the best one is selected.
-2. **Report**: the selected configuration retrained on the report seeds, evaluated on their
+2. **Edge extensions** (:mod:`jaxauv.study.edge_rule`): while the selection lies on the edge of
+   an axis that may still grow, the selection with that axis one step past its edge runs on the
+   tuning seeds (one program per round, ``DIR/extension-<round>``), and selection repeats over
+   every configuration scored.
+3. **Report**: the selected configuration retrained on the report seeds, evaluated on their
    keys, with the scripted and random controllers on the same keys. The tuning and report seeds
    are disjoint, and so are their evaluation keys (:func:`jaxauv.evaluation.metrics.evaluation_key` of the
    seed number).
 
-``DIR/tuning.json`` holds ``grid``, ``scores`` (each configuration's per-seed accuracies, mean
-and 95% interval), ``selected``, ``tuning_seeds`` and ``report_seeds``; the report's learning
-summary and a ``tuning`` summary go to the summary directory (``results/summary``).
+``DIR/tuning.json`` holds ``protocol``, ``grid``, ``axes`` (each axis's values, grown ones
+included), ``extensions`` (each round: the selection it grew from, the grown axes' new values,
+the configurations it ran), ``axis_status`` (:data:`jaxauv.study.edge_rule.STATUSES`),
+``scores`` (every configuration's per-seed accuracies, mean and 95% interval), ``selected``,
+``tuning_seeds`` and ``report_seeds``; the report's learning summary and a ``tuning`` summary
+go to the summary directory (``results/summary``).
 """
 
 from __future__ import annotations
@@ -33,10 +41,10 @@ import numpy as np
 from jaxauv import training
 from jaxauv.config import TUNABLE_KNOBS, SweepConfig, TrainConfig, budget, budget_of, reward_label
 from jaxauv.evaluation.metrics import t_interval
-from jaxauv.study import summary
+from jaxauv.study import edge_rule, summary
 from jaxauv.training import run_dir as results
 
-#: the stages of a tuning run
+#: the stages of a tuning run (edge extensions, ``extension-<round>``, run between them)
 STAGES = ("tuning", "report")
 
 
@@ -44,6 +52,11 @@ def load_grids() -> dict[str, Any]:
     """The grids file: ``{"grids": {algo: {name: [values]}}, "tuning_seeds", "report_seeds"}``."""
     text = resources.files("jaxauv").joinpath("data/tuning_grids.json").read_text()
     return json.loads(text)
+
+
+def current_protocol() -> int:
+    """The tuning protocol ``jaxauv tune`` runs (the grids file's ``protocol``)."""
+    return int(load_grids()["protocol"])
 
 
 def seeds_of(spec: Mapping[str, int]) -> list[int]:
@@ -78,6 +91,23 @@ def tuning_config(algo: str, scenario: str, current: bool, budget_name: str,
     top = {} if precision_weight is None else {"precision_weight": precision_weight}
     return budget(budget_name, algo=algo, scenario=scenario, current=current, sweep=sweep,
                   **top, **overrides).validate()
+
+
+def extension_config(tuning: TrainConfig, points: list[dict[str, float]]) -> TrainConfig:
+    """An edge extension's sweep: ``tuning``'s config with ``points`` as its configurations, on
+    the same tuning seeds."""
+    sweep = SweepConfig(seeds=tuning.sweep.seeds, seed=tuning.sweep.seed,
+                        configurations=tuple(tuple(p.items()) for p in points))
+    return dataclasses.replace(tuning, sweep=sweep).validate()
+
+
+def valid_value(cfg: TrainConfig, name: str, value: float) -> bool:
+    """Whether the field ``name`` of ``cfg``'s algorithm accepts ``value``."""
+    try:
+        dataclasses.replace(cfg.algo, **{name: value}).validate()
+    except ValueError:
+        return False
+    return True
 
 
 def report_config(tuning: TrainConfig, selected: Mapping[str, float]) -> TrainConfig:
@@ -137,11 +167,9 @@ def tune(algo: str, scenario: str, current: bool, budget_name: str, out: str | P
     out = Path(out)
     spec = load_grids()
     cfg = tuning_config(algo, scenario, current, budget_name, precision_weight, **overrides)
+    stage_dirs = [out / "tuning"]
     if selected_from is None:
-        members, evaluation = _run_stage(cfg, out / "tuning", resume, progress)
-        scores = score_configurations(members, evaluation)
-        source = {"grid": configurations(spec["grids"][algo]), "scores": scores,
-                  "selected": select(scores), "tuning_seeds": seeds_of(spec["tuning_seeds"])}
+        source, stage_dirs = tune_on_grid(cfg, spec, out, resume, progress)
     else:
         source = load_selection(selected_from, cfg)
     report_members, report_evaluation = _run_stage(report_config(cfg, source["selected"]),
@@ -154,14 +182,54 @@ def tune(algo: str, scenario: str, current: bool, budget_name: str, out: str | P
     (out / "tuning.json").write_text(json.dumps(record, indent=1) + "\n")
     if summary_dir is not None:
         tuned_on = record.get("tuned_on", {"scenario": scenario, "current": current})
+        protocol = record.get("protocol")
         tuning_cell = summary.cell_name("tuning", algo, tuned_on["scenario"],
-                                        tuned_on["current"], record["reward"], budget_name)
+                                        tuned_on["current"], record["reward"], budget_name,
+                                        summary.protocol_suffix(protocol))
         for cell in summary.learning_summaries(out / "report", label="tuned",
-                                               tuning=tuning_cell):
+                                               tuning=tuning_cell, protocol=protocol):
             summary.write(cell, summary_dir)
         if selected_from is None:
-            summary.write(summary.tuning_summary(record, out / "tuning"), summary_dir)
+            summary.write(summary.tuning_summary(record, stage_dirs), summary_dir)
     return record
+
+
+def tune_on_grid(cfg: TrainConfig, spec: Mapping[str, Any], out: Path, resume: bool,
+                 progress: bool) -> tuple[dict[str, Any], list[Path]]:
+    """The tuning stage and its edge extensions: ``(the record's tuning fields, the stages' run
+    directories)``."""
+    grid = spec["grids"][cfg.algo.name]
+    run_dirs = [out / "tuning"]
+    scores = score_configurations(*_run_stage(cfg, run_dirs[0], resume, progress))
+    axes = {name: [edge_rule.rounded(v) for v in values] for name, values in grid.items()}
+    grown = dict.fromkeys(axes, 0)
+    limit = spec["edge_rule"]["max_extensions"]
+
+    def valid(name, value):
+        return valid_value(cfg, name, value)
+
+    rounds: list[dict[str, Any]] = []
+    while True:
+        selected = select(scores)
+        new = edge_rule.extensions(axes, selected, grown, limit, valid)
+        if not new:
+            break
+        added = edge_rule.points({name: selected[name] for name in axes}, new)
+        run_dirs.append(out / f"extension-{len(rounds) + 1}")
+        scores += score_configurations(*_run_stage(extension_config(cfg, added), run_dirs[-1],
+                                                   resume, progress))
+        for name, value in new.items():
+            axes[name].append(value)
+            grown[name] += 1
+        rounds.append({"round": len(rounds) + 1, "from": selected, "grown": new,
+                       "configurations": added})
+    record = {"protocol": spec["protocol"], "grid": configurations(grid),
+              "axes": {name: sorted(values) for name, values in axes.items()},
+              "extensions": rounds,
+              "axis_status": edge_rule.statuses(axes, selected, grown, limit, valid),
+              "scores": scores, "selected": selected,
+              "tuning_seeds": seeds_of(spec["tuning_seeds"])}
+    return record, run_dirs
 
 
 def load_selection(path: str | Path, cfg: TrainConfig) -> dict[str, Any]:
@@ -186,7 +254,8 @@ def load_selection(path: str | Path, cfg: TrainConfig) -> dict[str, Any]:
         raise ValueError(f"{path} was itself retrained from {record['tuned_on']}: give the "
                          f"tuning.json of that condition")
     return {"tuned_on": {"scenario": record["scenario"], "current": record["current"]},
-            **{k: record[k] for k in ("grid", "scores", "selected", "tuning_seeds")}}
+            **{k: record[k] for k in ("grid", "scores", "selected", "tuning_seeds")},
+            **{k: record[k] for k in summary.OPTIONAL_TUNING_FIELDS if k in record}}
 
 
 def _run_stage(cfg: TrainConfig, run_dir: Path, resume: bool, progress: bool

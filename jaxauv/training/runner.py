@@ -256,7 +256,7 @@ def summary_table(results: Results) -> str:
     test on each AUV's steps after its own arrival), mean |d - 80 m| in the window, final
     distance, mean arrival step (first step within 100 m) and return per AUV."""
     ev, mem = results.evaluation, results.members
-    swept = [name for name, _ in results.config.sweep.knobs]
+    swept = list(results.config.sweep.swept_knobs)
     lines = [f"{'member':>6} {'seed':>4} {'lr':>9} {'tau':>7} "
              + "".join(f"{name[:12]:>13}" for name in swept)
              + f"{'accuracy %':>11} {'hold %':>7} {'|d-80| m':>9} {'dist m':>8} {'arrival':>8} "

@@ -292,17 +292,24 @@ class Members:
 def sweep_members(cfg: TrainConfig) -> tuple[Members, jax.Array, HParams]:
     """Members, their keys (uint32 ``[M, 2]``) and :class:`HParams` (leaves ``[M]``).
 
-    Members run every combination of ``sweep.lr x sweep.tau x`` the knobs' values, each on
-    seeds ``sweep.seed .. sweep.seed + seeds - 1``. The same seed gets the same key whatever
-    its hyperparameters (common random numbers).
+    Members run every combination of ``sweep.lr x sweep.tau x`` the knobs' values (or each of
+    ``sweep.configurations``), each on seeds ``sweep.seed .. sweep.seed + seeds - 1``. The same
+    seed gets the same key whatever its hyperparameters (common random numbers).
     """
     defaults = hparams_of(cfg.algo)
-    axes = [tuple(cfg.sweep.lr) or (cfg.algo.lr,), tuple(cfg.sweep.tau) or (cfg.algo.tau,)]
-    swept = dict(cfg.sweep.knobs)
     names = list(defaults.knobs)
-    axes += [tuple(swept.get(name, (float(defaults.knobs[name]),))) for name in names]
+    base_values = {"lr": cfg.algo.lr, "tau": cfg.algo.tau,
+                   **{name: float(defaults.knobs[name]) for name in names}}
+    if cfg.sweep.configurations:
+        points = [tuple({**base_values, **dict(point)}.values())
+                  for point in cfg.sweep.configurations]
+    else:
+        swept = dict(cfg.sweep.knobs)
+        axes = [tuple(cfg.sweep.lr) or (cfg.algo.lr,), tuple(cfg.sweep.tau) or (cfg.algo.tau,)]
+        axes += [tuple(swept.get(name, (base_values[name],))) for name in names]
+        points = list(itertools.product(*axes))
     seeds = range(cfg.sweep.seed, cfg.sweep.seed + cfg.sweep.seeds)
-    grid = np.asarray([(*values, s) for values in itertools.product(*axes) for s in seeds])
+    grid = np.asarray([(*values, s) for values in points for s in seeds])
     columns = grid[:, :-1].astype(np.float32).T  # lr, tau, then the knobs
     members = Members(grid[:, -1].astype(np.int64), columns[0], columns[1],
                       dict(zip(names, columns[2:], strict=True)))

@@ -1,0 +1,101 @@
+"""Tuning protocol 2: the edge rule by hand-computed steps, the configurations an extension
+trains, and the whole tuning loop on an accuracy surface whose optimum lies past the grid."""
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from jaxauv.config import SweepConfig, TrainConfig
+from jaxauv.study import edge_rule, tune
+from jaxauv.training.trainer import sweep_members
+
+
+def test_a_step_past_an_edge_keeps_the_grids_spacing_there():
+    # geometric: every value positive, the ratio of the two outermost values
+    assert edge_rule.step_past([0.001, 0.003], upward=True) == 0.009
+    assert math.isclose(edge_rule.step_past([0.001, 0.003], upward=False), 0.001 / 3, rel_tol=1e-5)
+    assert edge_rule.step_past([0.0003, 0.0007, 0.001], upward=True) == pytest.approx(0.001 / 0.7, rel=1e-5)
+    # arithmetic: an axis holding 0 steps by the difference
+    assert edge_rule.step_past([0.0, 0.2], upward=True) == 0.4
+    assert edge_rule.step_past([0.0, 0.2], upward=False) == -0.2
+    with pytest.raises(ValueError, match="two values"):
+        edge_rule.step_past([0.1], upward=True)
+
+
+def test_only_edges_grow_up_to_the_limit_and_within_the_fields_range():
+    axes = {"lr": [0.001, 0.003, 0.009], "tau": [0.001, 0.01], "target_noise": [0.0, 0.2]}
+    selected = {"lr": 0.003, "tau": 0.01, "target_noise": 0.0}
+
+    def nonnegative(name, value):
+        return value >= 0
+
+    # lr is interior; tau grows by its ratio; the noise's next value (-0.2) is refused
+    assert edge_rule.extensions(axes, selected, {}, 2, nonnegative) == {"tau": 0.1}
+    assert edge_rule.extensions(axes, selected, {"tau": 2}, 2, nonnegative) == {}
+    assert edge_rule.statuses(axes, selected, {"tau": 2}, 2, nonnegative) == {
+        "lr": "interior", "tau": "limit", "target_noise": "bound"}
+    with pytest.raises(ValueError, match="has not finished"):
+        edge_rule.statuses(axes, selected, {"tau": 1}, 2, nonnegative)
+    assert edge_rule.points(selected, {"tau": 0.1}) == [
+        {"lr": 0.003, "tau": 0.1, "target_noise": 0.0}]
+
+
+def test_a_sweep_of_configurations_trains_exactly_those_points_on_every_seed():
+    points = (((("lr", 0.009),)), (("tau", 0.1), ("logit_reg", 0.0001)))
+    cfg = TrainConfig(sweep=SweepConfig(seeds=2, seed=100, configurations=points)).validate()
+    assert cfg.num_members == 4 and cfg.sweep.swept_knobs == ("logit_reg",)
+    members, _, hparams = sweep_members(cfg)
+    assert members.seed.tolist() == [100, 101, 100, 101]
+    np.testing.assert_allclose(members.lr, [0.009, 0.009, cfg.algo.lr, cfg.algo.lr], rtol=1e-6)
+    np.testing.assert_allclose(members.tau, [cfg.algo.tau] * 2 + [0.1] * 2, rtol=1e-6)
+    np.testing.assert_allclose(members.knobs["logit_reg"],
+                               [cfg.algo.logit_reg] * 2 + [1e-4] * 2, rtol=1e-6)
+    assert TrainConfig.from_dict(cfg.to_dict()) == cfg  # config.json round trip
+    with pytest.raises(ValueError, match="instead of the lr, tau and knobs axes"):
+        SweepConfig(lr=(0.001,), configurations=points).validate()
+    with pytest.raises(ValueError, match="tau must be finite and in"):
+        SweepConfig(configurations=((("tau", 2.0),),)).validate()
+    with pytest.raises(ValueError, match="sweeps"):  # a knob DSBM does not tune
+        dataclasses.replace(cfg, sweep=SweepConfig(
+            configurations=((("clip_eps", 0.3),),))).validate()
+
+
+def test_the_tuning_loop_follows_the_optimum_past_the_grid_and_records_every_round(
+        tmp_path, monkeypatch):
+    """Accuracy falls with the log-distance from lr 0.05, tau 0.003 and logit_reg 0.003: by
+    hand, the grid selects lr 0.003 (upper edge), tau 0.001 and logit_reg 0.001 (lower edges,
+    0.477 decades from their optimum against 0.523); round 1 tries lr 0.009, tau 1e-4 and
+    logit_reg 1e-4 and keeps lr 0.009; round 2 tries lr 0.027 and keeps it; lr has then grown
+    twice (the limit), tau and logit_reg are interior."""
+    optimum = {"lr": 0.05, "tau": 0.003, "logit_reg": 0.003}
+    stages = []
+
+    def fake_stage(cfg, run_dir, resume, progress):
+        members, _, _ = sweep_members(cfg)
+        stages.append((run_dir.name, cfg.sweep))
+        accuracy = np.ones(len(members))
+        for name, best in optimum.items():
+            values = members.knobs[name] if name in members.knobs else getattr(members, name)
+            accuracy -= 0.1 * np.abs(np.log10(values) - np.log10(best))
+        return members, {"accuracy": accuracy, "error": 1.0 - accuracy}
+
+    monkeypatch.setattr(tune, "_run_stage", fake_stage)
+    cfg = tune.tuning_config("dsbm", "4v2", False, "smoke")
+    spec = tune.load_grids()
+    record, run_dirs = tune.tune_on_grid(cfg, spec, tmp_path, resume=False, progress=False)
+    assert [d.name for d in run_dirs] == ["tuning", "extension-1", "extension-2"]
+    assert [name for name, _ in stages] == ["tuning", "extension-1", "extension-2"]
+    assert record["protocol"] == 2 and len(record["tuning_seeds"]) == 4
+    assert all(sweep.seeds == 4 for _, sweep in stages)
+    first, second = record["extensions"]
+    assert first["from"] == {"lr": 0.003, "tau": 0.001, "logit_reg": 0.001}
+    assert first["grown"] == {"lr": 0.009, "tau": 0.0001, "logit_reg": 0.0001}
+    assert len(first["configurations"]) == 3
+    assert second["grown"] == {"lr": 0.027}
+    assert record["selected"] == {"lr": 0.027, "tau": 0.001, "logit_reg": 0.001}
+    assert record["axis_status"] == {"lr": "limit", "tau": "interior", "logit_reg": "interior"}
+    assert record["axes"]["lr"] == [0.001, 0.003, 0.009, 0.027]
+    assert len(record["scores"]) == 8 + 3 + 1
+    assert all(len(score["seeds"]) == 4 for score in record["scores"])
