@@ -3,8 +3,10 @@ PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
+# marl-eval's reader, without its pins (pyproject.toml, the stats extra, says why)
+MARL_EVAL := id-marl-eval==0.0.4
 
-.PHONY: install test test-all demo train sweep tune comparison paper recipes peers bench bench-train bench-gpu gpu-wheels check-learning docs lint clean
+.PHONY: install test test-all demo train sweep tune comparison export paper recipes peers bench bench-train bench-gpu gpu-wheels check-learning docs lint clean
 
 ALGO ?= dsbm
 SCENARIO ?= 4v2
@@ -25,6 +27,7 @@ $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet -e '.[test]'
+	$(PY) -m pip install --quiet --no-deps $(MARL_EVAL)
 	touch $(STAMP)
 
 test: $(STAMP)  ## the default test suite (excludes tests marked slow); two workers, one per core
@@ -47,6 +50,9 @@ tune: $(STAMP)  ## tune ALGO on SCENARIO: its grid (jaxauv/data/tuning_grids.jso
 
 comparison: $(STAMP)  ## every cell of the fair comparison, one run at a time (tune 4v2 and 12v4; cross-ablations; current, retraining each scenario's selection; mean-field encoders; resumable); then make docs
 	$(PY) experiments/comparison.py --budget $(STUDY_BUDGET) --cpu-devices $(CORES)
+
+export: $(STAMP)  ## the comparison's cells in marl-eval's JSON (results/marl_eval/comparison.json) and their IQM, probabilities of improvement, profiles and curves by rliable (results/summary/statistics_comparison.json); then make docs
+	$(PY) -m jaxauv.study.marl_stats
 
 paper: $(STAMP)  ## the paper's Sec. VI: all algorithms x scenarios x current + ablations, report in results/paper/BUDGET (resumable)
 	$(PY) experiments/paper.py --budget $(STUDY_BUDGET) --seeds $(SEEDS)

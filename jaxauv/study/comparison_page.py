@@ -14,7 +14,8 @@ from jaxauv.config import (
     PRECISION_WEIGHT,
     SMOKE_NOTE,
 )
-from jaxauv.study import summary
+from jaxauv.study import export, summary
+from jaxauv.study.ablations import ENCODER_ABLATIONS
 from jaxauv.study.cells import (
     ablation_base,
     ablation_of,
@@ -26,6 +27,7 @@ from jaxauv.study.cells import (
     layout_text,
     mean_of,
 )
+from jaxauv.study.community_page import community_section, current_statistics
 from jaxauv.study.markdown import (
     GENERATED,
     LABELS,
@@ -75,19 +77,23 @@ def update_text(cell: Mapping[str, Any]) -> str:
 
 
 def comparison_section(pairs: Sequence[tuple[Mapping, Mapping]], base: str,
-                       compared: Sequence[str] = ()) -> list[str]:
+                       compared: Sequence[str] = (),
+                       encoders: Sequence[Mapping[str, Any]] = ()) -> list[str]:
     """One condition of the fair comparison: the tuned algorithms on the report seeds beside the
-    references, the ranking, then every grid's scores on the tuning seeds. Algorithms of
-    ``compared`` without a report in this condition are named as not run."""
+    references (and the ``encoders``, the flat critics' mean-field-encoder rows of this
+    condition, labelled), the ranking, then every grid's scores on the tuning seeds. Algorithms
+    of ``compared`` without a report in this condition are named as not run."""
     first = pairs[0][1]
     present = {r["algo"] for _, r in pairs}
     missing = [LABELS.get(a, a) for a in compared if a not in present]
     header = ["policy", "accuracy %", "hold %", r"\|d - 80 m\| (m)", "arrival step",
               "critic steps / samples per update", "layout", "selected configuration"]
-    rows = [[LABELS.get(r["algo"], r["algo"]), interval(r["accuracy"], 100), hold_text(r),
+    rows = [[label, interval(r["accuracy"], 100), hold_text(r),
              interval(r["distance_error_m"]), interval(r["arrival_step"], fmt=".0f"),
-             update_text(r), layout_text(r["layout"], best_auv_of(r)), config_text(t["selected"], t["algo"])]
-            for t, r in pairs]
+             update_text(r), layout_text(r["layout"], best_auv_of(r)), config_text(config, r["algo"])]
+            for label, r, config in [
+                *((LABELS.get(r["algo"], r["algo"]), r, t["selected"]) for t, r in pairs),
+                *((algo_label(c), c, c["config"]) for c in encoders)]]
     seeds = [r["seeds"] for _, r in pairs]
     same = all(s == seeds[0] for s in seeds)
     for ref in summary.REFERENCES:
@@ -116,6 +122,10 @@ def comparison_section(pairs: Sequence[tuple[Mapping, Mapping]], base: str,
     lines += _table(header, rows)
     lines += ["", f"Ranking by mean steady-state accuracy (%) on the report seeds, as measured: "
                   f"{ranked}. {RANKING_NOTE} {leads_text}."]
+    if encoders:
+        lines += ["", "The mean-field-encoder rows train a flat-critic baseline's own selection "
+                      "with `--critic-encoder mean_field` (not tuned again), so they are not "
+                      "ranked here; the community's statistics below include them."]
     if missing:
         lines += ["", f"Not run in this condition yet, so not ranked: {', '.join(missing)} "
                       f"(`make comparison` runs the comparison's cells in order)."]
@@ -254,8 +264,7 @@ def ablation_section(pairs: Sequence[tuple[Mapping, Mapping]], cells: Sequence[M
 
 def comparison_figure_name(cell: Mapping[str, Any], kind: str = "comparison") -> str:
     """The file name of a condition's figure: ``kind`` is ``comparison`` or ``ablations``."""
-    return (f"{kind}_{cell['scenario']}_current-{'on' if cell['current'] else 'off'}_"
-            f"{cell['reward']}_{cell['budget']}.png")
+    return f"{kind}_{export.task_of(cell)}.png"
 
 
 def comparison_figures(cells: Sequence[Mapping[str, Any]], directory: Path) -> list[Path]:
@@ -356,8 +365,11 @@ def comparison_page(cells: Sequence[Mapping[str, Any]]) -> str:
     lines += unrun_conditions(groups.values())
     # every algorithm tuned anywhere belongs in every condition's table
     compared = [a for a in LABELS if any(c["kind"] == "tuning" and c["algo"] == a for c in cells)]
+    statistics = current_statistics(cells)
     for pairs in groups.values():
-        lines += comparison_section(pairs, "../results/summary/", compared)
+        encoders = [c for c in ablation_cells(pairs, cells) if ablation_of(c) in ENCODER_ABLATIONS]
+        lines += comparison_section(pairs, "../results/summary/", compared, encoders)
+        lines += community_section(pairs[0][1], statistics)
         lines += ablation_section(pairs, cells, "../results/summary/")
     for cell in sorted((c for c in cells if c["kind"] == "reward"), key=lambda c: c["name"]):
         lines += reward_section(cell, "../results/summary/")

@@ -26,7 +26,7 @@ from jaxauv.config import (
     SMOKE_NOTE,
     budget,
 )
-from jaxauv.study import options_page, summary, time_page
+from jaxauv.study import export, options_page, summary, time_page
 from jaxauv.study.cells import (
     ablation_of,
     algo_label,
@@ -37,6 +37,7 @@ from jaxauv.study.cells import (
     layout_text,
     learning_groups,
 )
+from jaxauv.study.community_page import community_figures
 from jaxauv.study.comparison_page import comparison_figures, comparison_page
 from jaxauv.study.markdown import (
     GENERATED,
@@ -268,13 +269,15 @@ def _with_block(path: Path, begin: str, end: str, content: str) -> str:
 
 # ------------------------------------------------------------------------------ pages
 def pages(cells: Sequence[Mapping[str, Any]], root: Path = ROOT) -> dict[Path, str]:
-    """Every generated file's path and content (the README with its at-a-glance block,
+    """Every generated file's path and content (the marl-eval export, the README with its at-a-glance block,
     ``docs/training.md`` with its budget table)."""
     readme, training = root / "README.md", root / "docs" / "training.md"
     generated = {readme: _with_block(readme, GLANCE_BEGIN, GLANCE_END, glance_table(cells))}
     if training.exists():
         generated[training] = _with_block(training, BUDGET_BEGIN, BUDGET_END, budget_table())
-    return {root / "docs" / "results.md": results_page(cells),
+    return {root / export.EXPORT_PATH: export.export_text(
+                [c for c in cells if c["kind"] != "statistics"]),
+            root / "docs" / "results.md": results_page(cells),
             root / "docs" / "comparison.md": comparison_page(cells),
             root / "docs" / "resilience.md": resilience_page(cells),
             root / "docs" / "benchmarks.md": benchmark_page(cells),
@@ -304,14 +307,17 @@ def main(argv: list[str] | None = None) -> int:
     cells = summary.load_all(args.root / summary.SUMMARY_DIR)
     for path, content in pages(cells, args.root).items():
         if not path.exists() or path.read_text() != content:
+            path.parent.mkdir(parents=True, exist_ok=True)
             path.write_text(content)
             print(f"wrote {path}")
     figures = args.root / "docs" / "figures"
-    drawn = [*comparison_figures(cells, figures), *time_page.figures(cells, figures)]
+    drawn = [*comparison_figures(cells, figures), *community_figures(cells, figures),
+             *time_page.figures(cells, figures)]
     for path in drawn:
         print(f"drew {path}")
     # a figure of a cell or call that no summary holds any more is not referenced by any page
-    for path in sorted({*figures.glob("comparison_*.png"),
+    for path in sorted({*figures.glob("comparison_*.png"), *figures.glob("ablations_*.png"),
+                        *figures.glob("profile_*.png"), *figures.glob("curves_*.png"),
                         *figures.glob("time_to_accuracy_*.png")} - set(drawn)):
         path.unlink()
         print(f"removed {path}")

@@ -24,6 +24,9 @@ and the ``peak_rss_bytes`` of the process, the cell's coordinates (``algo``, ``s
 * ``reward``: what each reward optimises: per (held distance, reward) row the per-seed return,
   accuracy and distance of a controller told to hold that distance
   (``experiments/reward_optimum.py``).
+* ``statistics``: the comparison's IQM, probabilities of improvement, performance profiles and
+  learning curves with their bootstrap intervals, per task, and the digest of the export they
+  were computed from (:mod:`jaxauv.study.marl_stats`).
 
 Summaries live in ``results/summary/<name>.json`` (committed); ``make docs``
 (:mod:`jaxauv.study.docs`) generates the results pages from them, with the 95% intervals computed from
@@ -53,7 +56,8 @@ from jaxauv.evaluation.curves import Curve
 from jaxauv.training.provenance import provenance
 
 #: the kinds of summary
-KINDS = ("learning", "resilience", "benchmark", "tuning", "reward", "time_to_accuracy")
+KINDS = ("learning", "resilience", "benchmark", "tuning", "reward", "time_to_accuracy",
+         "statistics")
 #: where summaries are committed, relative to the repository root
 SUMMARY_DIR = Path("results") / "summary"
 #: the fields every summary holds
@@ -426,6 +430,8 @@ def validate(cell: Mapping[str, Any]) -> dict[str, Any]:
         missing += [f for f in (*COORDINATES, *TIME_TO_ACCURACY_FIELDS) if f not in cell]
     if cell["kind"] == "reward":
         missing += [f for f in ("scenario", "rewards", "rows") if f not in cell]
+    if cell["kind"] == "statistics":
+        missing += [f for f in ("inputs", "reps", "seed", "tasks") if f not in cell]
     if missing:
         raise ValueError(f"summary {cell.get('name')!r} lacks {', '.join(missing)}")
     return cell
