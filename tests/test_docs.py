@@ -421,3 +421,21 @@ def test_the_learning_rate_help_names_every_algorithms_default():
     for algo in ALGORITHMS:
         lr = algo_config(algo).lr
         assert f"{lr:.0e}".replace("e-0", "e-") in helps["lr"], (algo, lr)
+
+
+def test_cells_of_a_later_tuning_protocol_get_their_own_section_and_ranking():
+    first = [_tuned_4v2("maddpg", [0.2, 0.3, 0.4]), _tuned_4v2("dsbm", [0.8, 0.9, 1.0])]
+    second = {**_tuned_4v2("maddpg", [0.6, 0.7, 0.8]), "protocol": 2,
+              "name": "learning_maddpg_4v2_protocol-2_tuned", "tuning": "tuning_maddpg_p2"}
+    tunings = [_tuning(c) for c in first] + [
+        {**_tuning(second), "name": "tuning_maddpg_p2", "protocol": 2,
+         "tuning_seeds": [100, 101, 102, 103]}]
+    page = docs.comparison_page([summary.validate(c) for c in (*first, second, *tunings)])
+    later = page[page.index("## 4v2, current off, shaped reward, budget small, tuning protocol 2"):]
+    earlier = page[page.index("## 4v2, current off, shaped reward, budget small\n"):
+                   page.index("## 4v2, current off, shaped reward, budget small, tuning protocol 2")]
+    # each protocol ranks its own cells: MADDPG's 70.0 is never set against DSBM's 90.0
+    assert "DSBM (90.0) > MADDPG (30.0)" in earlier and "70.0" not in earlier
+    assert "MADDPG (70.0)" in later and "DSBM (90.0)" not in later
+    assert "Not run in this condition yet, so not ranked: DSBM (" in later
+    assert "## Tuning protocols" in page and "4 tuning seeds" in page

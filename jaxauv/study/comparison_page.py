@@ -293,16 +293,17 @@ def comparison_figures(cells: Sequence[Mapping[str, Any]], directory: Path) -> l
 
 def unrun_conditions(groups: Iterable[Sequence[tuple[Mapping, Mapping]]]) -> list[str]:
     """A line naming the conditions of the comparison's table (``summary.COMPARISON_CONDITIONS``)
-    without a tuned report in any budget that has one, so that a missing section reads as not
-    run rather than left out."""
-    present: dict[str, set] = {}
+    without a tuned report in any budget and tuning protocol that has one, so that a missing
+    section reads as not run rather than left out."""
+    present: dict[tuple[str, int], set] = {}
     for pairs in groups:
         for _, report in pairs:
-            present.setdefault(report["budget"], set()).add(
+            present.setdefault((report["budget"], summary.protocol_of(report)), set()).add(
                 (report["scenario"], bool(report["current"]), report["reward"]))
     lines = []
-    for budget_name, seen in present.items():
-        missing = [condition({"scenario": s, "current": c, "reward": r, "budget": budget_name})
+    for (budget_name, protocol), seen in present.items():
+        missing = [condition({"scenario": s, "current": c, "reward": r, "budget": budget_name,
+                              "protocol": protocol})
                    for s, c, r in summary.COMPARISON_CONDITIONS if (s, c, r) not in seen]
         if missing:
             lines += [f"Conditions of the comparison with no cell committed yet, so without a "
