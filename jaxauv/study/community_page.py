@@ -70,10 +70,12 @@ def community_section(cell: Mapping[str, Any], statistics: Mapping[str, Any]) ->
               f"(replications: {reps}; seed {marl_stats.SEED}).", ""]
     lines += _table(["policy", "IQM accuracy % [95% CI]"],
                     [[label_of(a), _percent(found["iqm"][a])] for a in order])
-    lines += ["", "P(row > column):", ""]
-    lines += _table(["", *(label_of(a) for a in order)],
-                    [[label_of(x), *("-" if x == y else _probability(improvement_of(found, x, y))
-                                     for y in order)] for x in order])
+    if len(order) > 1:
+        lines += ["", "P(row > column):", ""]
+        lines += _table(["", *(label_of(a) for a in order)],
+                        [[label_of(x), *("-" if x == y else
+                                         _probability(improvement_of(found, x, y))
+                                         for y in order)] for x in order])
     lines += ["", f"![performance profiles: the fraction of seeds above each accuracy]"
                   f"(figures/{figure_name(task, 'profile')})", ""]
     if "curves" in found:

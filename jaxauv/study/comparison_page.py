@@ -71,6 +71,15 @@ def tuned_elsewhere(pairs: Sequence[tuple[Mapping, Mapping]]) -> bool:
     return any(group_key(t) != group_key(r) for t, r in pairs)
 
 
+def round_of(tuning: Mapping[str, Any], config: Mapping[str, float]) -> str:
+    """Which round of a protocol-2 tuning ran ``config``: ``grid`` or ``extension <n>``."""
+    for extension in tuning.get("extensions", []):
+        if any(all(config.get(k) == v for k, v in point.items())
+               for point in extension["configurations"]):
+            return f"extension {extension['round']}"
+    return "grid"
+
+
 def update_text(cell: Mapping[str, Any]) -> str:
     cost = cell.get("update")
     return "-" if not cost else f"{cost['critic_steps']} / {cost['samples']}"
@@ -130,13 +139,25 @@ def comparison_section(pairs: Sequence[tuple[Mapping, Mapping]], base: str,
         lines += ["", f"Not run in this condition yet, so not ranked: {', '.join(missing)} "
                       f"(`make comparison` runs the comparison's cells in order)."]
     if not tuned_elsewhere(pairs):
+        ruled = [t for t, _ in pairs if "axis_status" in t]
         lines += ["", "Tuning: every configuration's steady-state accuracy on the tuning seeds "
-                      "(mean ± 95% t-interval), the selected one marked:", ""]
+                      "(mean ± 95% t-interval), the selected one marked"
+                  + ("; the round that ran it (the grid, or an edge extension)" if ruled else "")
+                  + ":", ""]
         grid_rows = [[LABELS.get(t["algo"], t["algo"]), config_text(score["config"], t["algo"]),
+                      *([round_of(t, score["config"])] if ruled else []),
                       interval(score["accuracy"], 100),
                       "selected" if score["config"] == t["selected"] else ""]
                      for t, _ in pairs for score in t["scores"]]
-        lines += _table(["algorithm", "configuration", "tuning accuracy %", ""], grid_rows)
+        lines += _table(["algorithm", "configuration", *(["round"] if ruled else []),
+                         "tuning accuracy %", ""], grid_rows)
+        if ruled:
+            lines += ["", "Where each selected value lies on its axis once the edge rule "
+                          "has run (interior; at the rule's limit; at the field's bound): "
+                      + "; ".join(f"{LABELS.get(t['algo'], t['algo'])} "
+                                  + ", ".join(f"{name} {status}"
+                                              for name, status in t["axis_status"].items())
+                                  for t in ruled) + "."]
     lines += ["", "Data:", *(_provenance(c, base) for pair in pairs for c in pair), ""]
     return lines
 
