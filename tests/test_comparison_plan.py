@@ -111,7 +111,8 @@ def test_a_runs_estimate_is_the_median_wall_time_of_finished_cells_like_it(tmp_p
         cell("learning", "maddpg", "12v4", False, 1200.0),
         cell("learning", "maddpg", "12v4", False, 60.0, resumed_at_chunk=9),  # partial: out
         cell("learning", "maddpg", "4v2", False, 300.0),
-        cell("tuning", "maddpg", "4v2", False, 500.0),
+        cell("tuning", "maddpg", "4v2", False, 500.0, protocol=2),
+        cell("tuning", "maddpg", "4v2", False, 100.0),  # protocol 1: fewer seeds, no rounds
         cell("reward", "scripted", "4v2", False, 9.0),
     ])
     plan = {(r.scenario, r.current, r.tunes): r for r in _plan(

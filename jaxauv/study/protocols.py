@@ -165,8 +165,9 @@ def comparison_plan(stages: Sequence[str], algos: Sequence[str], budget: str, cp
 
 def wall_times(cells: Sequence[Mapping[str, Any]]) -> dict[tuple, list[float]]:
     """The wall seconds of finished cells: ``("learning", algo, scenario, current)`` and
-    ``("tuning", algo, scenario)`` -> every such cell's. Resumed cells are left out (their wall
-    time covers the resumed chunks only)."""
+    ``("tuning", algo, scenario, protocol)`` -> every such cell's (a tuning's cost depends on
+    its protocol's seeds and rounds). Resumed cells are left out (their wall time covers the
+    resumed chunks only)."""
     found: dict[tuple, list[float]] = {}
     for cell in cells:
         if cell.get("wall_seconds") is None or cell.get("resumed_at_chunk"):
@@ -174,7 +175,7 @@ def wall_times(cells: Sequence[Mapping[str, Any]]) -> dict[tuple, list[float]]:
         if cell["kind"] == "learning":
             key = ("learning", cell["algo"], cell["scenario"], bool(cell["current"]))
         elif cell["kind"] == "tuning":
-            key = ("tuning", cell["algo"], cell["scenario"])
+            key = ("tuning", cell["algo"], cell["scenario"], summary.protocol_of(cell))
         else:
             continue
         found.setdefault(key, []).append(float(cell["wall_seconds"]))
@@ -184,10 +185,12 @@ def wall_times(cells: Sequence[Mapping[str, Any]]) -> dict[tuple, list[float]]:
 def estimate_seconds(step: Step, walls: Mapping[tuple, list[float]]) -> float | None:
     """How long ``step`` should take: the median wall time of the finished learning cells of
     its algorithm and scenario (with its current, else with the other), plus that of its
-    algorithm's tuning cells there when it tunes; ``None`` where none has finished."""
+    algorithm's tuning cells there under the current tuning protocol when it tunes; ``None``
+    where none has finished."""
     learning = (walls.get(("learning", step.algo, step.scenario, step.current))
                 or walls.get(("learning", step.algo, step.scenario, not step.current)))
-    tuning = walls.get(("tuning", step.algo, step.scenario)) if step.tunes else []
+    tuning = walls.get(("tuning", step.algo, step.scenario, current_protocol())) \
+        if step.tunes else []
     if not learning or tuning is None:
         return None
     return statistics.median(learning) + (statistics.median(tuning) if tuning else 0.0)
