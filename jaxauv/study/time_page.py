@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from jaxauv.evaluation.curves import json_array
+from jaxauv.study.cells import best_auv_of
 from jaxauv.study.markdown import (
     GENERATED,
     LABELS,
@@ -44,7 +45,8 @@ def cell_label(cell: Mapping[str, Any]) -> str:
     name = LABELS.get(cell["algo"], cell.get("algo_label", cell["algo"]))
     if is_peer(cell):
         return name
-    return f"{name}, {recipe_name(cell) or 'budget ' + cell['budget']}"
+    privileged = " (best AUV by previous-step reward)" if best_auv_of(cell) == "previous" else ""
+    return f"{name}{privileged}, {recipe_name(cell) or 'budget ' + cell['budget']}"
 
 
 def condition_key(cell: Mapping[str, Any]) -> tuple:
