@@ -99,3 +99,25 @@ def test_the_tuning_loop_follows_the_optimum_past_the_grid_and_records_every_rou
     assert record["axes"]["lr"] == [0.001, 0.003, 0.009, 0.027]
     assert len(record["scores"]) == 8 + 3 + 1
     assert all(len(score["seeds"]) == 4 for score in record["scores"])
+
+
+def test_a_tuning_summary_counts_the_time_of_every_stage(tmp_path):
+    import json
+
+    from jaxauv.study import summary
+
+    cfg = tune.tuning_config("maddpg", "4v2", False, "smoke")
+    dirs = [tmp_path / "tuning", tmp_path / "extension-1"]
+    for run_dir, wall, rss in zip(dirs, (100.0, 40.5), (3 * 2**30, 5 * 2**30), strict=True):
+        run_dir.mkdir()
+        (run_dir / "config.json").write_text(json.dumps(cfg.to_dict()))
+        (run_dir / "provenance.json").write_text(json.dumps(
+            {"command": "jaxauv tune", "commit": "abc", "machine": {}, "date": "2000-01-01",
+             "wall_seconds": wall, "peak_rss_bytes": rss}))
+    record = {"protocol": 2, "grid": [], "scores": [], "selected": {}, "axes": {},
+              "extensions": [], "axis_status": {}, "tuning_seeds": [100, 101, 102, 103],
+              "report_seeds": list(range(8))}
+    cell = summary.tuning_summary(record, dirs)
+    assert cell["wall_seconds"] == 140.5 and cell["peak_rss_bytes"] == 5 * 2**30
+    assert cell["name"] == "tuning_maddpg_4v2_current-off_shaped_smoke_protocol-2"
+    assert cell["protocol"] == 2 and cell["axis_status"] == {}
