@@ -183,10 +183,11 @@ def train_command(args: TrainArgs) -> None:
 @dataclasses.dataclass(frozen=True)
 class TuneArgs:
     """Tune an algorithm on its grid (jaxauv/data/tuning_grids.json, the same size for every
-    algorithm) on the tuning seeds, select by steady-state accuracy, retrain the selected
-    configuration on the report seeds and evaluate it there (with the scripted and random
-    controllers on the same keys). Writes OUT/tuning.json, OUT/tuning/ and OUT/report/ (run
-    directories) and the summaries."""
+    algorithm) on the tuning seeds, select by steady-state accuracy, grow an axis whose selected
+    value lies on its edge one step past it (the edge rule, at most twice per axis) and select
+    again, retrain the selected configuration on the report seeds and evaluate it there (with
+    the scripted and random controllers on the same keys). Writes OUT/tuning.json, OUT/tuning/,
+    OUT/extension-<round>/ and OUT/report/ (run directories) and the summaries."""
 
     algo: Literal[ALGORITHMS] = "dsbm"
     """algorithm"""
