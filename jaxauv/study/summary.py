@@ -341,7 +341,7 @@ def tuning_summary(record: Mapping[str, Any], run_dirs: Sequence[str | Path]) ->
     provs = [json.loads((d / "provenance.json").read_text()) if (d / "provenance.json").exists()
              else {name: None for name in COMMON_FIELDS[2:]} for d in run_dirs]
     prov = dict(provs[0])
-    for name, combine in (("wall_seconds", sum), ("peak_rss_bytes", max)):
+    for name, combine in (("wall_seconds", lambda v: round(sum(v), 1)), ("peak_rss_bytes", max)):
         values = [p.get(name) for p in provs]
         prov[name] = None if None in values else combine(values)
     reward, budget_name = reward_label(cfg.precision_weight), budget_of(cfg)
