@@ -136,7 +136,7 @@ def _synthetic_cell(name: str, seconds: list, transitions: list) -> dict:
     common = {"kind": "time_to_accuracy", "name": name, "command": "cmd", "commit": "0" * 40,
               "machine": {}, "date": "d", "wall_seconds": 1.0, "peak_rss_bytes": 1,
               "algo": "dsbm", "scenario": "4v2", "current": False, "reward": "shaped",
-              "budget": "custom", "layout": {}, "config": {}}
+              "budget": "custom", "layout": {"best_auv": "measured"}, "config": {}}
     curve = {"transitions": [100, 200], "seconds": [5.0, 30.0], "updates": [1, 2],
              "accuracy": [[0.5, 0.9], [0.9, 0.95]], "scripted_accuracy": [0.9, 0.9]}
     return {**common, "seeds": [0, 1], "fraction": 0.95, "threshold": [0.855, 0.855],

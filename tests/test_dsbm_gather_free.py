@@ -16,7 +16,8 @@ from jaxauv.config import budget
 from jaxauv.hierarchy import critic_mask
 
 B, N, D, A = 16, 5, 4, 7
-SMOKE = budget("smoke", algo="dsbm").algo
+# synthetic observations without a layout: the best AUV ranked by the previous step's rewards
+SMOKE = dataclasses.replace(budget("smoke", algo="dsbm").algo, best_auv="previous")
 
 
 def reference_values(cfg, params, obs, actions, sel, own_actions=None):
