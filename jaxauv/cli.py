@@ -218,13 +218,12 @@ class TuneArgs:
     """show progress bars"""
 
     def run_dir(self) -> Path:
-        from jaxauv.study.summary import condition_name, protocol_suffix
+        from jaxauv.study.summary import condition_name, with_protocol
         from jaxauv.study.tune import current_protocol
 
         reward = reward_label(self.precision_weight)
         name = condition_name(self.algo, self.scenario, self.current == "on", reward, self.budget)
-        protocol = protocol_suffix(current_protocol())
-        return self.out or Path("runs") / "tune" / "_".join(p for p in (name, protocol) if p)
+        return self.out or Path("runs") / "tune" / with_protocol(name, current_protocol())
 
 
 def tune_command(args: TuneArgs) -> None:

@@ -55,8 +55,12 @@ def test_a_sweep_of_configurations_trains_exactly_those_points_on_every_seed():
     assert TrainConfig.from_dict(cfg.to_dict()) == cfg  # config.json round trip
     with pytest.raises(ValueError, match="instead of the lr, tau and knobs axes"):
         SweepConfig(lr=(0.001,), configurations=points).validate()
-    with pytest.raises(ValueError, match="tau must be finite and in"):
+    with pytest.raises(ValueError, match=r"tau.*every value must be in \(0, 1\]"):
         SweepConfig(configurations=((("tau", 2.0),),)).validate()
+    with pytest.raises(ValueError, match="lr.*every value must be > 0"):
+        SweepConfig(configurations=((("lr", 0.0),),)).validate()
+    with pytest.raises(ValueError, match="every value must be finite"):
+        SweepConfig(configurations=((("logit_reg", float("nan")),),)).validate()
     with pytest.raises(ValueError, match="sweeps"):  # a knob DSBM does not tune
         dataclasses.replace(cfg, sweep=SweepConfig(
             configurations=((("clip_eps", 0.3),),))).validate()

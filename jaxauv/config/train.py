@@ -63,12 +63,16 @@ class SweepConfig:
         if not (isinstance(self.seed, int) and not isinstance(self.seed, bool)
                 and self.seed >= 0):
             fail("SweepConfig", "seed", self.seed, "must be an integer >= 0")
+        # an axis's values and the listed configurations' values of it, checked alike
+        values = {name: (*getattr(self, name), *(v for point in self.configurations
+                                                 for n, v in point if n == name))
+                  for name in ("lr", "tau")}
         for name in ("lr", "tau"):
-            for value in getattr(self, name):
+            for value in values[name]:
                 if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
-                    fail("SweepConfig", name, getattr(self, name), "every value must be > 0")
-        if any(t > 1 for t in self.tau):
-            fail("SweepConfig", "tau", self.tau, "every value must be in (0, 1]")
+                    fail("SweepConfig", name, values[name], "every value must be > 0")
+        if any(t > 1 for t in values["tau"]):
+            fail("SweepConfig", "tau", values["tau"], "every value must be in (0, 1]")
         names = [name for name, _ in self.knobs]
         if len(set(names)) != len(names):
             fail("SweepConfig", "knobs", names, "each knob may appear once")
@@ -83,12 +87,8 @@ class SweepConfig:
             names = [name for name, _ in point]
             if not names or len(set(names)) != len(names):
                 fail("SweepConfig", "configurations", point, "name each value once, at least one")
-            for name, value in point:
-                bound = "(0, 1]" if name == "tau" else "> 0" if name == "lr" else None
-                if not (isinstance(value, int | float) and math.isfinite(value)) or (
-                        bound and not (0 < value <= (1 if name == "tau" else math.inf))):
-                    fail("SweepConfig", "configurations", point,
-                         f"{name} must be finite" + (f" and in {bound}" if bound else ""))
+            if not all(isinstance(v, int | float) and math.isfinite(v) for _, v in point):
+                fail("SweepConfig", "configurations", point, "every value must be finite")
         return self
 
 

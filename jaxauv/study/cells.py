@@ -65,8 +65,8 @@ def mean_of(values: Iterable[float | None]) -> float:
 
 def best_auv_of(cell: Mapping[str, Any]) -> str | None:
     """What ranked the best AUV of a DSBM cell (``AlgoConfig.best_auv``; ``None`` for the other
-    algorithms, and for DSBM without attention). Cells whose layout does not record it ran the rule their config names, else
-    ``"previous"``, the default when they were written."""
+    algorithms, and for DSBM without attention). Cells whose layout does not record it ran the
+    rule their config names, else ``"previous"``, the default when they were written."""
     if cell["algo"] != "dsbm" or cell.get("config", {}).get("algo.attention") is False:
         return None  # without attention no AUV is ranked
     return (cell["layout"].get("best_auv") or cell.get("config", {}).get("algo.best_auv")

@@ -24,7 +24,7 @@ def current_statistics(cells: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
     """``task -> statistics`` of the committed statistics summary, for the tasks whose cells are
     as they were when it was computed."""
     stats = next((c for c in cells if c["kind"] == "statistics"), None)
-    return marl_stats.current_tasks(stats, [c for c in cells if c["kind"] != "statistics"])
+    return marl_stats.current_tasks(stats, cells)
 
 
 def figure_name(task: str, kind: str) -> str:

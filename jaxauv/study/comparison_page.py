@@ -99,7 +99,8 @@ def comparison_section(pairs: Sequence[tuple[Mapping, Mapping]], base: str,
               "critic steps / samples per update", "layout", "selected configuration"]
     rows = [[label, interval(r["accuracy"], 100), hold_text(r),
              interval(r["distance_error_m"]), interval(r["arrival_step"], fmt=".0f"),
-             update_text(r), layout_text(r["layout"], best_auv_of(r)), config_text(config, r["algo"])]
+             update_text(r), layout_text(r["layout"], best_auv_of(r)),
+             config_text(config, r["algo"])]
             for label, r, config in [
                 *((LABELS.get(r["algo"], r["algo"]), r, t["selected"]) for t, r in pairs),
                 *((algo_label(c), c, c["config"]) for c in encoders)]]
@@ -260,7 +261,8 @@ def ablation_section(pairs: Sequence[tuple[Mapping, Mapping]], cells: Sequence[M
     tuned = {r["algo"]: r for _, r in pairs}
     rows = [[label, interval(row["accuracy"], 100), paired_change(row, reference),
              paired_change(row, tuned.get(GAP_BASE)), interval(row["distance_error_m"]),
-             update_text(row), layout_text(row["layout"], best_auv_of(row)), config_text(row["config"], row["algo"])]
+             update_text(row), layout_text(row["layout"], best_auv_of(row)),
+             config_text(row["config"], row["algo"])]
             for label, row, reference in ablation_rows(pairs, cells)]
     figure = comparison_figure_name(pairs[0][1], "ablations")
     lines = ["### Cross-ablations", "",

@@ -74,8 +74,7 @@ def main() -> None:
         source = summary.condition_name(algo, args.tuned_on or args.scenario, False, reward,
                                         args.budget)
         protocol = tune.current_protocol()
-        tuning_cell = "_".join(p for p in (f"tuning_{source}",
-                                           summary.protocol_suffix(protocol)) if p)
+        tuning_cell = summary.with_protocol(f"tuning_{source}", protocol)
         tuning = tune.tuning_config(algo, args.scenario, False, args.budget, args.precision_weight)
         paths = [args.tuned / source / "tuning.json", args.tuned / f"{tuning_cell}.json"]
         found = [p for p in paths if p.exists()]
@@ -85,7 +84,7 @@ def main() -> None:
         selected = tune.load_selection(found[0], tuning)["selected"]
         cfg = tune.report_config(tuning, selected)
         cfg = ablation.apply(cfg)
-        out = args.out / "_".join(p for p in (cell, summary.protocol_suffix(protocol), name) if p)
+        out = args.out / f"{summary.with_protocol(cell, protocol)}_{name}"
         if not (out / "evaluation.json").exists():  # a finished ablation is only summarised
             training.run(cfg, out=out, resume=(out / "config.json").exists())
         for learning in summary.learning_summaries(out, label=f"ablation-{name}",

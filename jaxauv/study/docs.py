@@ -269,14 +269,13 @@ def _with_block(path: Path, begin: str, end: str, content: str) -> str:
 
 # ------------------------------------------------------------------------------ pages
 def pages(cells: Sequence[Mapping[str, Any]], root: Path = ROOT) -> dict[Path, str]:
-    """Every generated file's path and content (the marl-eval export, the README with its at-a-glance block,
-    ``docs/training.md`` with its budget table)."""
+    """Every generated file's path and content (the marl-eval export, the README with its
+    at-a-glance block, ``docs/training.md`` with its budget table)."""
     readme, training = root / "README.md", root / "docs" / "training.md"
     generated = {readme: _with_block(readme, GLANCE_BEGIN, GLANCE_END, glance_table(cells))}
     if training.exists():
         generated[training] = _with_block(training, BUDGET_BEGIN, BUDGET_END, budget_table())
-    return {root / export.EXPORT_PATH: export.export_text(
-                [c for c in cells if c["kind"] != "statistics"]),
+    return {root / export.EXPORT_PATH: export.export_text(cells),
             root / "docs" / "results.md": results_page(cells),
             root / "docs" / "comparison.md": comparison_page(cells),
             root / "docs" / "resilience.md": resilience_page(cells),

@@ -43,9 +43,8 @@ EXPORT_PATH = Path("results") / "marl_eval" / "comparison.json"
 def task_of(cell: Mapping[str, Any]) -> str:
     """The marl-eval task of a cell: its condition."""
     current = "on" if cell["current"] else "off"
-    parts = [cell["scenario"], f"current-{current}", cell["reward"], cell["budget"],
-             summary.protocol_suffix(summary.protocol_of(cell))]
-    return "_".join(p for p in parts if p)
+    condition = "_".join([cell["scenario"], f"current-{current}", cell["reward"], cell["budget"]])
+    return summary.with_protocol(condition, summary.protocol_of(cell))
 
 
 def algorithm_of(cell: Mapping[str, Any]) -> str | None:
@@ -96,21 +95,26 @@ def complete_metrics(cells: Sequence[Mapping[str, Any]], with_curve: bool) -> li
                 complete(point) for point in c["curve"].get(name) or [None])) for c in cells)]
 
 
-def export(cells: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
-    """Every cell of the comparison's table among ``cells`` in marl-eval's layout."""
-    tasks: dict[str, list[tuple[str, Mapping[str, Any]]]] = {}
+def table_cells(cells: Sequence[Mapping[str, Any]]) -> dict[str, dict[str, Mapping[str, Any]]]:
+    """``task -> {algorithm: cell}`` of the comparison's table among ``cells``, both sorted."""
+    tasks: dict[str, dict[str, Mapping[str, Any]]] = {}
     for cell in cells:
         algorithm = algorithm_of(cell)
         if algorithm is not None:
-            tasks.setdefault(task_of(cell), []).append((algorithm, cell))
+            tasks.setdefault(task_of(cell), {})[algorithm] = cell
+    return {task: dict(sorted(found.items())) for task, found in sorted(tasks.items())}
+
+
+def export(cells: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+    """Every cell of the comparison's table among ``cells`` in marl-eval's layout."""
     out: dict[str, Any] = {}
-    for task, entries in sorted(tasks.items()):
-        points = {len(c["curve"]["transitions"]) if "curve" in c else 0 for _, c in entries}
+    for task, found in table_cells(cells).items():
+        points = {len(c["curve"]["transitions"]) if "curve" in c else 0 for c in found.values()}
         with_curve = len(points) == 1 and 0 not in points
-        metrics = complete_metrics([cell for _, cell in entries], with_curve)
+        metrics = complete_metrics(list(found.values()), with_curve)
         out[task] = {algorithm: {f"seed_{s}": run_of(cell, k, metrics, with_curve)
                                  for k, s in enumerate(cell["seeds"])}
-                     for algorithm, cell in sorted(entries, key=lambda e: e[0])}
+                     for algorithm, cell in found.items()}
     return {ENVIRONMENT: out}
 
 

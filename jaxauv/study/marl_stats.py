@@ -130,11 +130,7 @@ def statistics(cells: Sequence[Mapping[str, Any]], reps: Mapping[str, int] = REP
     same_setup = previous is not None and previous.get("reps") == dict(reps) \
         and previous.get("seed") == SEED
     done = previous["tasks"] if same_setup else {}
-    by_task: dict[str, dict[str, Mapping[str, Any]]] = {}
-    for cell in cells:
-        algorithm = export.algorithm_of(cell)
-        if algorithm is not None:
-            by_task.setdefault(export.task_of(cell), {})[algorithm] = cell
+    by_task = export.table_cells(cells)
     tasks = {}
     for task, algorithms in data[export.ENVIRONMENT].items():
         started, digest = time.perf_counter(), inputs_digest(algorithms)
@@ -182,9 +178,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--export", type=Path, default=export.EXPORT_PATH,
                         help="the marl-eval JSON file to write (default: %(default)s)")
     args = parser.parse_args(argv)
-    everything = summary.load_all(args.summary_dir)
-    cells = [c for c in everything if c["kind"] != "statistics"]
-    previous = next((c for c in everything if c["name"] == NAME), None)
+    cells = summary.load_all(args.summary_dir)
+    previous = next((c for c in cells if c["name"] == NAME), None)
     print(f"wrote {export.write(cells, args.export)}")
     cell = statistics_summary(cells, command_line(), progress=True, previous=previous)
     print(f"wrote {summary.write(cell, args.summary_dir)}")

@@ -103,13 +103,14 @@ def tuning_step(runs: Path, summary_dir: Path, budget: str, cpu_devices: int, al
                 scenario: str, current: bool, reward: str) -> Step:
     """One ``jaxauv tune``: tuning in a scenario without current, else retraining the selection
     of that scenario without current (under the current tuning protocol)."""
+    protocol = current_protocol()
     name = summary.condition_name(algo, scenario, current, reward, budget)
-    protocol = summary.protocol_suffix(current_protocol())
-    out = runs / "tune" / "_".join(p for p in (name, protocol) if p)
+    out = runs / "tune" / summary.with_protocol(name, protocol)
     tunes = not current
-    source = summary.cell_name("tuning", algo, scenario, False, reward, budget, protocol)
-    report = summary.cell_name("learning", algo, scenario, current, reward, budget,
-                               "_".join(p for p in (protocol, "tuned") if p))
+    source = summary.with_protocol(
+        summary.cell_name("tuning", algo, scenario, False, reward, budget), protocol)
+    report = summary.with_protocol(
+        summary.cell_name("learning", algo, scenario, current, reward, budget), protocol) + "_tuned"
     options = {"algo": algo, "scenario": scenario, "current": "on" if current else "off",
                "budget": budget, "out": out, "summary_dir": summary_dir,
                "cpu_devices": cpu_devices, "progress": False,
@@ -125,9 +126,9 @@ def cross_ablation_step(runs: Path, summary_dir: Path, budget: str, cpu_devices:
                         scenario: str, ablation: str) -> Step:
     """One cross-ablation from the 4v2 selection, shaped reward."""
     algo = CROSS_ABLATIONS[ablation].trained_algo
-    name = "_".join(p for p in (summary.condition_name(algo, scenario, False, reward_label(None),
-                                                       budget),
-                                summary.protocol_suffix(current_protocol())) if p)
+    name = summary.with_protocol(
+        summary.condition_name(algo, scenario, False, reward_label(None), budget),
+        current_protocol())
     options = {"scenario": scenario, "tuned_on": TUNED_ON, "budget": budget,
                "tuned": summary_dir, "only": ablation, "out": runs / "ablations",
                "summary_dir": summary_dir, "cpu_devices": cpu_devices}

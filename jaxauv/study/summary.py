@@ -155,6 +155,11 @@ def protocol_suffix(protocol: int | None) -> str:
     return f"protocol-{protocol}" if protocol and protocol > 1 else ""
 
 
+def with_protocol(name: str, protocol: int | None) -> str:
+    """``name`` with :func:`protocol_suffix` appended (a run directory's or a cell's)."""
+    return "_".join(p for p in (name, protocol_suffix(protocol)) if p)
+
+
 def protocol_of(cell: Mapping[str, Any]) -> int:
     """The tuning protocol a cell was selected under (1 for cells recorded before protocols had
     numbers)."""
