@@ -25,7 +25,8 @@ evaluated and plotted, not continued (``--keep-buffers`` keeps them). Then ``mak
 
     python experiments/comparison.py [--stages tune 12v4 ablations current encoders
         current_paper]
-        [--algos dsbm ...] [--budget small] [--cpu-devices 2] [--dry-run]
+        [--algos dsbm ...] [--scenarios 4v2 12v4] [--budget small] [--cpu-devices 2]
+        [--dry-run]
 """
 
 from __future__ import annotations
@@ -38,6 +39,7 @@ from jaxauv.study import summary
 from jaxauv.study.plans import run_plan
 from jaxauv.study.protocols import (
     COMPARISON_ALGORITHMS,
+    COMPARISON_SCENARIOS,
     COMPARISON_STAGES,
     comparison_plan,
     estimate_seconds,
@@ -52,6 +54,9 @@ def main() -> None:
                         choices=COMPARISON_STAGES)
     parser.add_argument("--algos", nargs="+", default=list(COMPARISON_ALGORITHMS),
                         choices=COMPARISON_ALGORITHMS)
+    parser.add_argument("--scenarios", nargs="+", default=list(COMPARISON_SCENARIOS),
+                        choices=COMPARISON_SCENARIOS,
+                        help="the scenarios' runs only (each scenario's part is complete alone)")
     parser.add_argument("--budget", default="small", choices=("smoke", "fast", "small", "paper"))
     parser.add_argument("--cpu-devices", type=int, default=1)
     parser.add_argument("--runs", type=Path, default=Path("runs"),
@@ -62,7 +67,7 @@ def main() -> None:
     parser.add_argument("--dry-run", action="store_true", help="print the commands only")
     args = parser.parse_args()
     steps = comparison_plan(args.stages, args.algos, args.budget, args.cpu_devices, args.runs,
-                            args.summary_dir)
+                            args.summary_dir, args.scenarios)
     todo = [step for step in steps if not step.finished]
     walls = wall_times(summary.load_all(args.summary_dir) if args.summary_dir.exists() else [])
     estimates = [estimate_seconds(step, walls) for step in todo]

@@ -64,6 +64,24 @@ def test_the_plan_tunes_each_scenario_first_and_retrains_its_own_selection(tmp_p
     assert {_flag(c, "--scenario") for c in paper} == {"4v2", "12v4"}
 
 
+def test_one_scenarios_part_is_complete_alone_and_a_wrong_name_is_refused(tmp_path):
+    import pytest
+
+    whole = _plan(tmp_path)
+    small = _plan(tmp_path, scenarios=["4v2"])
+    large = _plan(tmp_path, scenarios=["12v4"])
+    assert {r.scenario for r in small} == {"4v2"} and {r.scenario for r in large} == {"12v4"}
+    assert len(small) + len(large) == len(whole)
+    assert [r.argv() for r in small] == [r.argv() for r in whole if r.scenario == "4v2"]
+    # every selection a 4v2 retraining reads is a tuning of the 4v2 part itself
+    made = {str(r.done[0]).replace("learning_", "tuning_").replace("_tuned", "")
+            for r in small if r.tunes}
+    read = {_flag(r.argv(), "--selected-from") for r in small if "tune" in r.argv()} - {None}
+    assert read and read <= made
+    with pytest.raises(ValueError, match="6v3"):
+        _plan(tmp_path, scenarios=["4v2", "6v3"])
+
+
 def out_of(command: list[str]) -> Path:
     return Path(_flag(command, "--out"))
 

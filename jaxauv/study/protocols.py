@@ -95,6 +95,8 @@ def paper_plan(out: Path, budget: str, seeds: int, summary_dir: Path, scenarios:
 #: the comparison's algorithms, in the order its runs take them
 COMPARISON_ALGORITHMS = ("dsbm", "maac", "matd3", "maddpg", "mappo", "maddpg_sac", "masac")
 COMPARISON_STAGES = ("tune", "12v4", "ablations", "current", "encoders", "current_paper")
+#: the comparison's scenarios: the one it tunes on first, then the large one
+COMPARISON_SCENARIOS = ("4v2", "12v4")
 #: where the cross-ablations take their selections from
 TUNED_ON = "4v2"
 
@@ -139,8 +141,17 @@ def cross_ablation_step(runs: Path, summary_dir: Path, budget: str, cpu_devices:
 
 
 def comparison_plan(stages: Sequence[str], algos: Sequence[str], budget: str, cpu_devices: int,
-                    runs: Path, summary_dir: Path) -> list[Step]:
-    """Every run of the chosen stages, in stage order (a selection before its retraining)."""
+                    runs: Path, summary_dir: Path,
+                    scenarios: Sequence[str] = COMPARISON_SCENARIOS) -> list[Step]:
+    """Every run of the chosen stages in the chosen scenarios, in stage order (a selection
+    before its retraining). A retraining with current reads its own scenario's selection
+    without current, so ``scenarios=("4v2",)`` is complete on its own; the 12v4
+    cross-ablations start from the 4v2 selections (:data:`TUNED_ON`)."""
+    unknown = sorted(set(scenarios) - set(COMPARISON_SCENARIOS))
+    if unknown:
+        raise ValueError(f"not a scenario of the comparison: {', '.join(unknown)} "
+                         f"(choose from {', '.join(COMPARISON_SCENARIOS)})")
+
     def tuning(algo, scenario, current, reward):
         return tuning_step(runs, summary_dir, budget, cpu_devices, algo, scenario, current,
                            reward)
@@ -155,13 +166,13 @@ def comparison_plan(stages: Sequence[str], algos: Sequence[str], budget: str, cp
             names = [a for a in CROSS_ABLATIONS
                      if (a in ENCODER_ABLATIONS) == (stage == "encoders")]
             steps += [cross_ablation_step(runs, summary_dir, budget, cpu_devices, scenario, name)
-                      for scenario in (TUNED_ON, "12v4") for name in names
+                      for scenario in COMPARISON_SCENARIOS for name in names
                       if CROSS_ABLATIONS[name].base in algos]
         elif stage in ("current", "current_paper"):
             reward = "shaped" if stage == "current" else "paper"
             steps += [tuning(algo, scenario, True, reward)
-                      for scenario in (TUNED_ON, "12v4") for algo in algos]
-    return steps
+                      for scenario in COMPARISON_SCENARIOS for algo in algos]
+    return [step for step in steps if step.scenario in scenarios]
 
 
 def wall_times(cells: Sequence[Mapping[str, Any]]) -> dict[tuple, list[float]]:
