@@ -429,7 +429,7 @@ def test_cells_of_a_later_tuning_protocol_get_their_own_section_and_ranking():
               "name": "learning_maddpg_4v2_protocol-2_tuned", "tuning": "tuning_maddpg_p2"}
     tunings = [_tuning(c) for c in first] + [
         {**_tuning(second), "name": "tuning_maddpg_p2", "protocol": 2,
-         "tuning_seeds": [100, 101, 102, 103]}]
+         "tuning_seeds": [100, 101, 102, 103], "selected": {"lr": 0.001}}]
     page = docs.comparison_page([summary.validate(c) for c in (*first, second, *tunings)])
     later = page[page.index("## 4v2, current off, shaped reward, budget small, tuning protocol 2"):]
     earlier = page[page.index("## 4v2, current off, shaped reward, budget small\n"):
@@ -438,4 +438,9 @@ def test_cells_of_a_later_tuning_protocol_get_their_own_section_and_ranking():
     assert "DSBM (90.0) > MADDPG (30.0)" in earlier and "70.0" not in earlier
     assert "MADDPG (70.0)" in later and "DSBM (90.0)" not in later
     assert "Not run in this condition yet, so not ranked: DSBM (" in later
+    # a report that does not name its tuning pairs with the tuning of its own protocol: the
+    # earlier section shows protocol 1's selection and seeds, not protocol 2's
+    assert "selected on tuning seeds [100, 101]" in earlier and "102" not in earlier
+    assert "| MADDPG | 30.0" in earlier and "| lr 0.003 |" in earlier
+    assert "lr 0.001 |" not in earlier.split("Tuning:")[0]
     assert "## Tuning protocols" in page and "4 tuning seeds" in page

@@ -50,16 +50,19 @@ def tuned_pairs(cells: Sequence[Mapping[str, Any]]) -> dict[tuple, list[tuple[di
     """``condition key -> [(tuning cell, its report's learning cell), ...]``: every algorithm
     tuned by ``jaxauv tune`` whose report has been summarised, grouped by the report's
     condition. A report names its tuning cell (``tuning``; one retrained in another condition
-    names that condition's); older reports without the name pair by their coordinates."""
-    coords = ("algo", "scenario", "current", "reward", "budget")
+    names that condition's); older reports without the name pair by their coordinates and
+    tuning protocol."""
+    def coords(cell: Mapping[str, Any]) -> tuple:
+        return (*(cell[k] for k in ("algo", "scenario", "current", "reward", "budget")),
+                summary.protocol_of(cell))
+
     tunings = {c["name"]: c for c in cells if c["kind"] == "tuning"}
-    by_coords = {tuple(c[k] for k in coords): c for c in tunings.values()}
+    by_coords = {coords(c): c for c in tunings.values()}
     groups: dict[tuple, list] = {}
     for report in cells:
         if report["kind"] != "learning" or not report["name"].endswith("_tuned"):
             continue
-        tuning = tunings.get(report.get("tuning", ""),
-                             by_coords.get(tuple(report[k] for k in coords)))
+        tuning = tunings.get(report.get("tuning", ""), by_coords.get(coords(report)))
         if tuning is not None:
             groups.setdefault(group_key(report), []).append((tuning, report))
     return {k: sorted(v, key=lambda pair: -mean_of(pair[1]["accuracy"]))
