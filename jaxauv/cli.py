@@ -187,7 +187,8 @@ class TuneArgs:
     value lies on its edge one step past it (the edge rule, at most twice per axis) and select
     again, retrain the selected configuration on the report seeds and evaluate it there (with
     the scripted and random controllers on the same keys). Writes OUT/tuning.json, OUT/tuning/,
-    OUT/extension-<round>/ and OUT/report/ (run directories) and the summaries."""
+    OUT/extension-<round>/ and OUT/report/ (run directories; a stage too large for memory in
+    parts, OUT/<stage>-part-<k>/) and the summaries."""
 
     algo: Literal[ALGORITHMS] = "dsbm"
     """algorithm"""
@@ -214,6 +215,10 @@ class TuneArgs:
     reward and budget in another condition: retrain its selection here (e.g. 12v4 from 4v2)"""
     cpu_devices: int = 1
     """CPU devices to shard the members over"""
+    max_members: int | None = None
+    """most members in one program: a tuning or extension stage with more runs as consecutive
+    parts of whole configurations, OUT/<stage>-part-<k>/ (default: as many as fit in 60% of
+    this machine's memory; a member's result agrees to float32 round-off)"""
     progress: bool = True
     """show progress bars"""
 
@@ -235,7 +240,7 @@ def tune_command(args: TuneArgs) -> None:
                        precision_weight=args.precision_weight,
                        summary_dir=args.summary_dir or out / "summary",
                        resume=args.resume, progress=args.progress,
-                       selected_from=args.selected_from)
+                       selected_from=args.selected_from, max_members=args.max_members)
     if "tuned_on" in record:
         print(f"\nselection tuned on {record['tuned_on']} ({args.selected_from})")
     print(f"\n{args.algo} {args.scenario} current={args.current} reward={record['reward']}: "

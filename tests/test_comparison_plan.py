@@ -7,6 +7,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import pytest
+
 from jaxauv.config import ALGORITHMS, reward_label
 from jaxauv.study import protocols
 from jaxauv.study.ablations import CROSS_ABLATIONS, ENCODER_ABLATIONS
@@ -65,7 +67,6 @@ def test_the_plan_tunes_each_scenario_first_and_retrains_its_own_selection(tmp_p
 
 
 def test_one_scenarios_part_is_complete_alone_and_a_wrong_name_is_refused(tmp_path):
-    import pytest
 
     whole = _plan(tmp_path)
     small = _plan(tmp_path, scenarios=["4v2"])
@@ -90,7 +91,7 @@ def test_finished_runs_are_skipped_and_an_interrupted_one_resumes(tmp_path):
     plan = dict(stages=["12v4"], algos=["maddpg"])
     run = _plan(tmp_path, **plan)[0]
     command, done = run.argv(), run.done[0]
-    assert run.directories == (out_of(command) / "tuning", out_of(command) / "report")
+    assert run.directories == (out_of(command),)  # its stages and parts are released
     assert "--resume" not in command
     out = Path(_flag(command, "--out"))
     out.mkdir(parents=True)
@@ -137,8 +138,13 @@ def test_a_runs_estimate_is_the_median_wall_time_of_finished_cells_like_it(tmp_p
         tmp_path, algos=["maddpg"], stages=["tune", "12v4", "current"])}
     # 12v4 with current: no finished cell with current, so those without: median 1000 s
     assert protocols.estimate_seconds(plan["12v4", True, False], walls) == 1000.0
-    # 12v4 without current tunes there, and no 12v4 tuning has finished: no estimate
-    assert protocols.estimate_seconds(plan["12v4", False, True], walls) is None
+    # 12v4 without current tunes there, and no 12v4 tuning has finished: its report's time
+    # scaled by 4v2's tuning-to-report ratio, 1000 s x (1 + 500 / 300)
+    assert protocols.estimate_seconds(plan["12v4", False, True], walls) == pytest.approx(
+        1000.0 * (1 + 500.0 / 300.0))
+    # with no tuning anywhere under the current protocol: no estimate
+    assert protocols.estimate_seconds(plan["12v4", False, True], {
+        key: value for key, value in walls.items() if key[0] == "learning"}) is None
     # a tuning run adds its tuning cell's wall time to its report's
     assert protocols.estimate_seconds(plan["4v2", False, True], walls) == 800.0
     assert protocols.estimate_seconds(plan["4v2", False, True], {}) is None
@@ -155,7 +161,6 @@ def test_option_words_write_each_kind_of_value():
 
 
 def test_the_runner_skips_done_steps_and_stops_a_task_at_its_first_failure(tmp_path):
-    import pytest
 
     from jaxauv.study.plans import run_plan
 
@@ -177,3 +182,25 @@ def test_the_runner_skips_done_steps_and_stops_a_task_at_its_first_failure(tmp_p
     assert not (tmp_path / "f").exists()
     assert len(run_plan([(writes("g", 1),), (writes("h"),)], workers=2)) == 1
     assert (tmp_path / "h").exists()
+
+
+def test_what_the_rest_of_the_comparison_would_take_counts_the_runs_without_a_cell():
+    """With one 4v2 MADDPG tuning committed (report 300 s, tuning 500 s) the plan has every
+    other run left; only MADDPG's 4v2 runs have estimates: its paper-reward tuning 800 s, its
+    two retrainings with current 300 s each, and each 4v2 cross-ablation MADDPG trains 300 s."""
+    tuned = {"kind": "learning", "name": "learning_maddpg_4v2_current-off_shaped_small_protocol-2"
+             "_tuned", "algo": "maddpg", "scenario": "4v2", "current": False,
+             "wall_seconds": 300.0}
+    tuning = {"kind": "tuning", "name": "tuning_maddpg_4v2_current-off_shaped_small_protocol-2",
+              "algo": "maddpg", "scenario": "4v2", "current": False, "wall_seconds": 500.0,
+              "protocol": 2}
+    left, total, seconds, unknown = protocols.remaining_cost([tuned, tuning], "small")
+    scenarios, algorithms = 2, 7
+    ablations = sum(name not in ENCODER_ABLATIONS for name in CROSS_ABLATIONS)
+    encoders = len(ENCODER_ABLATIONS)
+    # tunings under two rewards, retrainings with current under two rewards, per scenario
+    assert total == scenarios * (4 * algorithms + ablations + encoders)
+    assert left == total - 1
+    by_maddpg = sum(ablation.trained_algo == "maddpg" for ablation in CROSS_ABLATIONS.values())
+    assert seconds == 800.0 + 2 * 300.0 + by_maddpg * 300.0
+    assert unknown == left - 3 - by_maddpg

@@ -125,3 +125,84 @@ def test_a_tuning_summary_counts_the_time_of_every_stage(tmp_path):
     assert cell["wall_seconds"] == 140.5 and cell["peak_rss_bytes"] == 5 * 2**30
     assert cell["name"] == "tuning_maddpg_4v2_current-off_shaped_smoke_protocol-2"
     assert cell["protocol"] == 2 and cell["axis_status"] == {}
+
+
+def _log_distance_stage(optimum, stages):
+    """A stand-in for training: each member's accuracy falls with the log-distance of its
+    hyperparameters from ``optimum`` (so a member's score depends on it alone)."""
+    def fake_stage(cfg, run_dir, resume, progress):
+        members, _, _ = sweep_members(cfg)
+        stages.append((run_dir.name, len(members)))
+        accuracy = np.ones(len(members)) - 0.01 * (members.seed - 100)
+        for name, best in optimum.items():
+            values = members.knobs[name] if name in members.knobs else getattr(members, name)
+            accuracy -= 0.1 * np.abs(np.log10(values) - np.log10(best))
+        return members, {"accuracy": accuracy, "error": 1.0 - accuracy}
+
+    return fake_stage
+
+
+def test_a_stage_larger_than_max_members_runs_in_parts_with_the_same_scores(
+        tmp_path, monkeypatch):
+    """8 grid configurations x 4 tuning seeds under a cap of 8 members: 4 parts of 2 whole
+    configurations; the first round's 3 configurations (12 members) in parts of 2 and 1; the
+    second round's one configuration (4 members) whole. The record is the one-program record."""
+    optimum = {"lr": 0.05, "tau": 0.003, "logit_reg": 0.003}
+    cfg = tune.tuning_config("dsbm", "4v2", False, "smoke")
+    spec = tune.load_grids()
+    whole, parts = [], []
+    monkeypatch.setattr(tune, "_run_stage", _log_distance_stage(optimum, whole))
+    one, _ = tune.tune_on_grid(cfg, spec, tmp_path / "a", False, False, max_members=64)
+    monkeypatch.setattr(tune, "_run_stage", _log_distance_stage(optimum, parts))
+    split, run_dirs = tune.tune_on_grid(cfg, spec, tmp_path / "b", False, False, max_members=8)
+    assert whole == [("tuning", 32), ("extension-1", 12), ("extension-2", 4)]
+    assert parts == [("tuning-part-1", 8), ("tuning-part-2", 8), ("tuning-part-3", 8),
+                     ("tuning-part-4", 8), ("extension-1-part-1", 8),
+                     ("extension-1-part-2", 4), ("extension-2", 4)]
+    assert [d.name for d in run_dirs] == [name for name, _ in parts]
+    assert split["programs"] == [{"run": name, "members": m} for name, m in parts]
+    assert {k: v for k, v in split.items() if k != "programs"} == \
+        {k: v for k, v in one.items() if k != "programs"}
+    # every grid configuration ran exactly once, on every tuning seed
+    configs = [tuple(sorted(s["config"].items())) for s in split["scores"]]
+    assert len(configs) == len(set(configs)) == 8 + 3 + 1
+    assert all(s["seeds"] == [100, 101, 102, 103] for s in split["scores"])
+    with pytest.raises(ValueError, match="max_members must be >= 1"):
+        tune.grid_groups(cfg, 0)
+    # a cap below one configuration's seeds still runs whole configurations
+    assert [g.num_members for g in tune.grid_groups(cfg, 3)] == [4] * 8
+
+
+def test_a_sweeps_state_is_sized_from_its_shapes_and_refused_when_it_cannot_fit(monkeypatch):
+    import jax
+    import jax.numpy as jnp
+
+    from jaxauv import training
+    from jaxauv.config import budget
+    from jaxauv.env.observation import obs_dim
+    from jaxauv.training import memory, runner
+
+    assert memory.tree_bytes({"a": jnp.zeros((3, 4), jnp.float32),
+                              "b": jax.ShapeDtypeStruct((2,), jnp.int8)}) == 3 * 4 * 4 + 2
+    memory.check_fits(100, 1, available=100)
+    with pytest.raises(ValueError, match=r"0\.0 GiB .*3 members.*--max-members"):
+        memory.check_fits(101, 3, available=100)
+    one = budget("smoke", algo="maddpg", sweep=SweepConfig(seeds=1))
+    two = dataclasses.replace(one, sweep=SweepConfig(seeds=2))
+    per_member = memory.sweep_state_bytes(one)
+    assert memory.sweep_state_bytes(two) == 2 * per_member
+    # at least the replay buffer's observations (4v2: 4 AUVs, float32), at most twice them
+    observations = one.algo.buffer_size * 4 * obs_dim(4, 2) * 4
+    assert observations <= per_member <= 2 * observations
+    # a tuning program takes the members whose state fits in the share of memory
+    assert tune.members_that_fit(two, available=int(5.5 * per_member / 0.6)) == 5
+    assert tune.members_that_fit(two, available=1) == 1
+    # a run is refused before anything compiles
+
+    def no_compile(*args, **kwargs):
+        raise AssertionError("compiled before checking its memory")
+
+    monkeypatch.setattr(runner, "compiled_functions", no_compile)
+    monkeypatch.setattr(memory, "physical_memory_bytes", lambda: per_member)
+    with pytest.raises(ValueError, match="more than this machine's"):
+        training.run(two, progress=False)

@@ -317,10 +317,15 @@ def comparison_figures(cells: Sequence[Mapping[str, Any]], directory: Path) -> l
     return out
 
 
-def unrun_conditions(groups: Iterable[Sequence[tuple[Mapping, Mapping]]]) -> list[str]:
+def unrun_conditions(groups: Iterable[Sequence[tuple[Mapping, Mapping]]],
+                     cells: Sequence[Mapping[str, Any]]) -> list[str]:
     """A line naming the conditions of the comparison's table (``summary.COMPARISON_CONDITIONS``)
     without a tuned report in any budget and tuning protocol that has one, so that a missing
-    section reads as not run rather than left out."""
+    section reads as not run rather than left out; under the current protocol, with what the
+    rest of ``make comparison`` would take (:func:`jaxauv.study.protocols.remaining_cost`)."""
+    from jaxauv.study.protocols import remaining_cost
+    from jaxauv.study.tune import current_protocol
+
     present: dict[tuple[str, int], set] = {}
     for pairs in groups:
         for _, report in pairs:
@@ -331,10 +336,20 @@ def unrun_conditions(groups: Iterable[Sequence[tuple[Mapping, Mapping]]]) -> lis
         missing = [condition({"scenario": s, "current": c, "reward": r, "budget": budget_name,
                               "protocol": protocol})
                    for s, c, r in summary.COMPARISON_CONDITIONS if (s, c, r) not in seen]
-        if missing:
-            lines += [f"Conditions of the comparison with no cell committed yet, so without a "
-                      f"section: {'; '.join(missing)} (`make comparison` runs them in order).",
-                      ""]
+        if not missing:
+            continue
+        line = (f"Conditions of the comparison with no cell committed yet, so without a "
+                f"section: {'; '.join(missing)} (`make comparison` runs them in order).")
+        if protocol == current_protocol():
+            left, total, seconds, unknown = remaining_cost(cells, budget_name)
+            line += (f" What the rest would take: {left} of the comparison's {total} runs, "
+                     f"about {seconds / 3600:.0f} h by the wall times of the committed cells "
+                     f"on their machines"
+                     + (f" ({unknown} runs without an estimate)" if unknown else "")
+                     + "; a tuning in a scenario where its algorithm has none yet counts as "
+                       "its report's time scaled by its tuning-to-report ratio in the other "
+                       "scenario.")
+        lines += [line, ""]
     return lines
 
 
@@ -389,7 +404,7 @@ def comparison_page(cells: Sequence[Mapping[str, Any]]) -> str:
     lines += protocol_section()
     if not groups:
         lines += ["No tuned comparison has been committed yet.", ""]
-    lines += unrun_conditions(groups.values())
+    lines += unrun_conditions(groups.values(), cells)
     # every algorithm tuned anywhere belongs in every condition's table
     compared = [a for a in LABELS if any(c["kind"] == "tuning" and c["algo"] == a for c in cells)]
     statistics = current_statistics(cells)

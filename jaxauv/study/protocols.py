@@ -120,7 +120,7 @@ def tuning_step(runs: Path, summary_dir: Path, budget: str, cpu_devices: int, al
                "selected_from": None if tunes else summary_dir / f"{source}.json",
                "resume": out.exists() or None}
     return Step(JAXAUV + ("tune",), options, (summary_dir / f"{report}.json",),
-                directories=(out / "tuning", out / "report"), algo=algo, scenario=scenario,
+                directories=(out,), algo=algo, scenario=scenario,
                 current=current, tunes=tunes)
 
 
@@ -196,24 +196,51 @@ def wall_times(cells: Sequence[Mapping[str, Any]]) -> dict[tuple, list[float]]:
 
 def estimate_seconds(step: Step, walls: Mapping[tuple, list[float]]) -> float | None:
     """How long ``step`` should take: the median wall time of the finished learning cells of
-    its algorithm and scenario (with its current, else with the other), plus that of its
-    algorithm's tuning cells there under the current tuning protocol when it tunes; ``None``
-    where none has finished."""
-    learning = (walls.get(("learning", step.algo, step.scenario, step.current))
-                or walls.get(("learning", step.algo, step.scenario, not step.current)))
-    tuning = walls.get(("tuning", step.algo, step.scenario, current_protocol())) \
-        if step.tunes else []
-    if not learning or tuning is None:
-        return None
-    return statistics.median(learning) + (statistics.median(tuning) if tuning else 0.0)
+    its algorithm and scenario (with its current, else with the other), plus, when it tunes,
+    the median of its algorithm's tuning cells there under the current tuning protocol. A
+    scenario where the algorithm has no such tuning yet takes the ratio of tuning to learning
+    time from the other scenarios it was tuned in (a tuning trains a fixed number of members
+    of the same budget, so its cost scales with a report's). ``None`` where neither is known."""
+    def median_of(key: tuple) -> float | None:
+        return statistics.median(walls[key]) if walls.get(key) else None
+
+    learning = (median_of(("learning", step.algo, step.scenario, step.current))
+                or median_of(("learning", step.algo, step.scenario, not step.current)))
+    if learning is None or not step.tunes:
+        return learning
+    protocol = current_protocol()
+    tuning = median_of(("tuning", step.algo, step.scenario, protocol))
+    if tuning is not None:
+        return learning + tuning
+    ratios = [statistics.median(seconds) / report
+              for (kind, algo, scenario, tuned_under), seconds in walls.items()
+              if kind == "tuning" and algo == step.algo and tuned_under == protocol
+              and (report := median_of(("learning", algo, scenario, False)))]
+    return learning * (1 + statistics.median(ratios)) if ratios else None
 
 
-def release_buffers(run_dir: Path) -> int:
-    """Free a finished run's checkpointed experience (bytes freed; 0 if it has none)."""
+def remaining_cost(cells: Sequence[Mapping[str, Any]], budget: str
+                   ) -> tuple[int, int, float, int]:
+    """What the comparison's plan at ``budget`` still needs, judged from ``cells`` (a step is
+    done when a cell of its output's name is among them): ``(runs left, runs in all, seconds
+    of the runs left that have an estimate, runs left without one)``, the estimates by
+    :func:`estimate_seconds` from the cells' wall times."""
+    names = {cell.get("name") for cell in cells}
+    steps = comparison_plan(COMPARISON_STAGES, COMPARISON_ALGORITHMS, budget, 1, Path("runs"),
+                            summary.SUMMARY_DIR)
+    todo = [step for step in steps if not all(path.stem in names for path in step.done)]
+    walls = wall_times(cells)
+    estimates = [estimate_seconds(step, walls) for step in todo]
+    known = [e for e in estimates if e is not None]
+    return len(todo), len(steps), float(sum(known)), len(estimates) - len(known)
+
+
+def release_buffers(folder: Path) -> int:
+    """Free the checkpointed experience of the finished runs in ``folder`` (a run directory, or
+    a tuning's directory of stages and parts; bytes freed, 0 if none has any)."""
     from jaxauv.training import checkpoint
-    from jaxauv.training.run_dir import EXPERIENCE
+    from jaxauv.training.run_dir import EXPERIENCE, run_directories
 
-    if not (run_dir / "checkpoints").exists():
-        return 0
-    return checkpoint.release(run_dir / "checkpoints",
-                              [("carry", "algo", name) for name in EXPERIENCE])
+    return sum(checkpoint.release(run_dir / "checkpoints",
+                                  [("carry", "algo", name) for name in EXPERIENCE])
+               for run_dir in run_directories(folder) if (run_dir / "checkpoints").exists())

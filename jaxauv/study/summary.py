@@ -76,7 +76,7 @@ TIME_TO_ACCURACY_FIELDS = ("seeds", "fraction", "threshold", "transitions", "sec
 #: what a tuning summary holds besides its coordinates
 TUNING_FIELDS = ("grid", "scores", "selected", "tuning_seeds", "report_seeds")
 #: what a tuning under protocol 2 adds (:mod:`jaxauv.study.tune`); older cells lack them
-OPTIONAL_TUNING_FIELDS = ("protocol", "axes", "extensions", "axis_status")
+OPTIONAL_TUNING_FIELDS = ("protocol", "axes", "extensions", "axis_status", "programs")
 #: the reference policies every learning cell carries beside the learned one
 REFERENCES = ("scripted", "random")
 #: the rewards a cell is trained under: the shaped one and the paper's (``--precision 0``)

@@ -13,6 +13,15 @@ tuning run (tuning protocol 2, ``docs/comparison.md``) is:
    an axis that may still grow, the selection with that axis one step past its edge runs on the
    tuning seeds (one program per round, ``DIR/extension-<round>``), and selection repeats over
    every configuration scored.
+
+   A stage whose members' state (replay buffers, :mod:`jaxauv.training.memory`) would take more
+   than :data:`jaxauv.training.memory.TUNING_MEMORY_SHARE` of this machine's memory, or more
+   members than ``max_members``, runs as consecutive programs of whole configurations
+   (``DIR/tuning-part-<k>``, ``DIR/extension-<round>-part-<k>``; ``programs`` records them).
+   A member trains the same program from the same key whatever its companions
+   (:func:`jaxauv.training.trainer.sweep_members`); only XLA's fusion of the batch differs, so
+   its result agrees with the one-program run to float32 round-off, which a long run may
+   amplify as any change of program does.
 3. **Report**: the selected configuration retrained on the report seeds, evaluated on their
    keys, with the scripted and random controllers on the same keys. The tuning and report seeds
    are disjoint, and so are their evaluation keys (:func:`jaxauv.evaluation.metrics.evaluation_key` of the
@@ -22,7 +31,8 @@ tuning run (tuning protocol 2, ``docs/comparison.md``) is:
 included), ``extensions`` (each round: the selection it grew from, the grown axes' new values,
 the configurations it ran), ``axis_status`` (:data:`jaxauv.study.edge_rule.STATUSES`),
 ``scores`` (every configuration's per-seed accuracies, mean and 95% interval), ``selected``,
-``tuning_seeds`` and ``report_seeds``; the report's learning summary and a ``tuning`` summary
+``tuning_seeds``, ``programs`` (each program's run directory and member count) and
+``report_seeds``; the report's learning summary and a ``tuning`` summary
 go to the summary directory (``results/summary``).
 """
 
@@ -42,7 +52,9 @@ from jaxauv import training
 from jaxauv.config import TUNABLE_KNOBS, SweepConfig, TrainConfig, budget, budget_of, reward_label
 from jaxauv.evaluation.metrics import t_interval
 from jaxauv.study import edge_rule, summary
+from jaxauv.training import memory
 from jaxauv.training import run_dir as results
+from jaxauv.training.trainer import sweep_members
 
 #: the stages of a tuning run (edge extensions, ``extension-<round>``, run between them)
 STAGES = ("tuning", "report")
@@ -119,6 +131,32 @@ def report_config(tuning: TrainConfig, selected: Mapping[str, float]) -> TrainCo
                                sweep=SweepConfig(seeds=len(seeds), seed=seeds[0])).validate()
 
 
+def grid_groups(cfg: TrainConfig, max_members: int) -> list[TrainConfig]:
+    """``cfg``'s sweep as programs of at most ``max_members`` members each: ``[cfg]`` where it
+    fits, else consecutive runs of its configurations (in the members' order, every one on all
+    of ``cfg``'s seeds; at least one configuration per program)."""
+    if max_members < 1:
+        raise ValueError(f"max_members must be >= 1, got {max_members}")
+    if cfg.num_members <= max_members:
+        return [cfg]
+    members, _, _ = sweep_members(cfg)
+    seeds = cfg.sweep.seeds
+    points = [{name: float(f"{value:.6g}") for name, value in members.configuration(k).items()}
+              for k in range(0, len(members), seeds)]
+    per_program = max(1, max_members // seeds)
+    return [extension_config(cfg, points[i:i + per_program])
+            for i in range(0, len(points), per_program)]
+
+
+def members_that_fit(cfg: TrainConfig, available: int | None = None) -> int:
+    """How many of ``cfg``'s members one program may hold: those whose state takes at most
+    :data:`jaxauv.training.memory.TUNING_MEMORY_SHARE` of ``available`` bytes (default: this
+    machine's memory), at least one."""
+    available = memory.physical_memory_bytes() if available is None else available
+    per_member = memory.sweep_state_bytes(cfg) / cfg.num_members
+    return max(1, int(memory.TUNING_MEMORY_SHARE * available // per_member))
+
+
 def score_configurations(members, evaluation: Mapping[str, np.ndarray]
                          ) -> list[dict[str, Any]]:
     """Each configuration of a finished tuning sweep with its tuning seeds' accuracies (and
@@ -153,12 +191,15 @@ def select(scores: list[dict[str, Any]]) -> dict[str, float]:
 def tune(algo: str, scenario: str, current: bool, budget_name: str, out: str | Path,
          precision_weight: float | None = None, summary_dir: str | Path | None = None,
          resume: bool = False, progress: bool = True, selected_from: str | Path | None = None,
-         **overrides: Any) -> dict[str, Any]:
+         max_members: int | None = None, **overrides: Any) -> dict[str, Any]:
     """Tune ``algo`` on its grid, select on the tuning seeds, retrain and evaluate the selected
     configuration on the report seeds; write ``out/tuning.json`` (and, with ``summary_dir``,
     the report's learning summary and the tuning summary). Each stage's run directory is
     ``out/tuning`` and ``out/report``; ``resume`` continues them from their checkpoints (a
     finished stage is read back, not rerun).
+
+    ``max_members`` caps the members of one program (default: as many as fit this machine's
+    memory, :func:`members_that_fit`); a tuning or extension stage with more runs in parts.
 
     ``selected_from`` (the ``tuning.json`` of the same algorithm, reward and budget in another
     condition, e.g. 4v2 without current) skips the tuning stage: its selection is retrained on
@@ -169,7 +210,7 @@ def tune(algo: str, scenario: str, current: bool, budget_name: str, out: str | P
     cfg = tuning_config(algo, scenario, current, budget_name, precision_weight, **overrides)
     stage_dirs = [out / "tuning"]
     if selected_from is None:
-        source, stage_dirs = tune_on_grid(cfg, spec, out, resume, progress)
+        source, stage_dirs = tune_on_grid(cfg, spec, out, resume, progress, max_members)
     else:
         source = load_selection(selected_from, cfg)
     report_members, report_evaluation = _run_stage(report_config(cfg, source["selected"]),
@@ -195,12 +236,27 @@ def tune(algo: str, scenario: str, current: bool, budget_name: str, out: str | P
 
 
 def tune_on_grid(cfg: TrainConfig, spec: Mapping[str, Any], out: Path, resume: bool,
-                 progress: bool) -> tuple[dict[str, Any], list[Path]]:
+                 progress: bool, max_members: int | None = None
+                 ) -> tuple[dict[str, Any], list[Path]]:
     """The tuning stage and its edge extensions: ``(the record's tuning fields, the stages' run
-    directories)``."""
+    directories)``; a stage of more than ``max_members`` members (default
+    :func:`members_that_fit`) runs in parts (:func:`grid_groups`)."""
     grid = spec["grids"][cfg.algo.name]
-    run_dirs = [out / "tuning"]
-    scores = score_configurations(*_run_stage(cfg, run_dirs[0], resume, progress))
+    cap = members_that_fit(cfg) if max_members is None else max_members
+
+    def scored(stage_cfg: TrainConfig, run_dir: Path) -> list[dict[str, Any]]:
+        groups = grid_groups(stage_cfg, cap)
+        dirs = [run_dir] if len(groups) == 1 else [
+            run_dir.with_name(f"{run_dir.name}-part-{k + 1}") for k in range(len(groups))]
+        run_dirs.extend(dirs)
+        programs.extend({"run": d.name, "members": group.num_members}
+                        for group, d in zip(groups, dirs, strict=True))
+        return [score for group, d in zip(groups, dirs, strict=True)
+                for score in score_configurations(*_run_stage(group, d, resume, progress))]
+
+    run_dirs: list[Path] = []
+    programs: list[dict[str, Any]] = []
+    scores = scored(cfg, out / "tuning")
     axes = {name: [edge_rule.rounded(v) for v in values] for name, values in grid.items()}
     grown = dict.fromkeys(axes, 0)
     limit = spec["edge_rule"]["max_extensions"]
@@ -215,9 +271,7 @@ def tune_on_grid(cfg: TrainConfig, spec: Mapping[str, Any], out: Path, resume: b
         if not new:
             break
         added = edge_rule.points({name: selected[name] for name in axes}, new)
-        run_dirs.append(out / f"extension-{len(rounds) + 1}")
-        scores += score_configurations(*_run_stage(extension_config(cfg, added), run_dirs[-1],
-                                                   resume, progress))
+        scores += scored(extension_config(cfg, added), out / f"extension-{len(rounds) + 1}")
         for name, value in new.items():
             axes[name].append(value)
             grown[name] += 1
@@ -228,7 +282,7 @@ def tune_on_grid(cfg: TrainConfig, spec: Mapping[str, Any], out: Path, resume: b
               "extensions": rounds,
               "axis_status": edge_rule.statuses(axes, selected, grown, limit, valid),
               "scores": scores, "selected": selected,
-              "tuning_seeds": seeds_of(spec["tuning_seeds"])}
+              "tuning_seeds": seeds_of(spec["tuning_seeds"]), "programs": programs}
     return record, run_dirs
 
 

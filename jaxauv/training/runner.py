@@ -19,7 +19,7 @@ from jaxauv.config import SMOKE_NOTE, TrainConfig, budget_of
 from jaxauv.env.observation import POSITION_SCALE
 from jaxauv.evaluation.curves import Curve, describe, score_episodes
 from jaxauv.evaluation.metrics import evaluation_key, format_interval, steady_state
-from jaxauv.training import distributed, provenance
+from jaxauv.training import distributed, memory, provenance
 from jaxauv.training.trainer import (
     EVALUATION_SCORES,
     METRICS,
@@ -162,6 +162,8 @@ def run(cfg: TrainConfig, out: str | Path | None = None, resume: bool = False,
     # (a sweep's replay buffers are most of its memory; two copies may not fit)
     template = jax.tree.map(lambda x: jax.ShapeDtypeStruct(x.shape, x.dtype, sharding=place),
                             jax.eval_shape(fns.init, keys, hp))
+    if jax.default_backend() == "cpu":  # each process holds its share of the members
+        memory.check_fits(memory.tree_bytes(template) // jax.process_count(), m)
     tick = time.perf_counter()
     chunk_fn, curve_fn = compiled_functions(fns, template, hp, eval_keys, cfg.curve_envs > 0)
     compile_seconds = time.perf_counter() - tick
