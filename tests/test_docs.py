@@ -444,3 +444,7 @@ def test_cells_of_a_later_tuning_protocol_get_their_own_section_and_ranking():
     assert "| MADDPG | 30.0" in earlier and "| lr 0.003 |" in earlier
     assert "lr 0.001 |" not in earlier.split("Tuning:")[0]
     assert "## Tuning protocols" in page and "4 tuning seeds" in page
+    # the README's glance gives each protocol its own, named column
+    header = docs.glance_table([summary.validate(c) for c in (*first, second)]).splitlines()[0]
+    assert header.count("4v2, current off, shaped reward, budget small (") == 1
+    assert header.count("4v2, current off, shaped reward, budget small, tuning protocol 2 (") == 1

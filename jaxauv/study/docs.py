@@ -141,8 +141,7 @@ def glance_table(cells: Sequence[Mapping[str, Any]]) -> str:
     for column, group in enumerate(groups):
         first = group[0]
         counts = {len(c["seeds"]) for c in group}
-        name = (f"{first['scenario']}, current {'on' if first['current'] else 'off'}, "
-                f"{first['reward']} reward, budget {first['budget']}")
+        name = condition(first)  # names a later tuning protocol: its column is apart
         # the seed count goes in the header when every cell of the condition has the same
         header.append(name + (f" ({next(iter(counts))} seeds)" if len(counts) == 1 else ""))
         for cell in group:
