@@ -43,6 +43,7 @@ from jaxauv.study.protocols import (
     COMPARISON_STAGES,
     comparison_plan,
     estimate_seconds,
+    plan_cost,
     release_buffers,
     wall_times,
 )
@@ -70,11 +71,9 @@ def main() -> None:
                             args.summary_dir, args.scenarios)
     todo = [step for step in steps if not step.finished]
     walls = wall_times(summary.load_all(args.summary_dir) if args.summary_dir.exists() else [])
-    estimates = [estimate_seconds(step, walls) for step in todo]
-    known = [e for e in estimates if e is not None]
-    unknown = len(estimates) - len(known)
+    seconds, unknown = plan_cost(todo, walls)
     print(f"{len(steps) - len(todo)} of {len(steps)} runs already done; {len(todo)} to run, "
-          f"about {sum(known) / 3600:.1f} h by the wall times of finished cells like them"
+          f"about {seconds / 3600:.1f} h by the wall times of finished cells like them"
           + (f" ({unknown} without an estimate)" if unknown else ""))
     start = time.perf_counter()
 

@@ -67,7 +67,6 @@ def test_the_plan_tunes_each_scenario_first_and_retrains_its_own_selection(tmp_p
 
 
 def test_one_scenarios_part_is_complete_alone_and_a_wrong_name_is_refused(tmp_path):
-
     whole = _plan(tmp_path)
     small = _plan(tmp_path, scenarios=["4v2"])
     large = _plan(tmp_path, scenarios=["12v4"])
@@ -161,7 +160,6 @@ def test_option_words_write_each_kind_of_value():
 
 
 def test_the_runner_skips_done_steps_and_stops_a_task_at_its_first_failure(tmp_path):
-
     from jaxauv.study.plans import run_plan
 
     def writes(name: str, code: int = 0) -> Step:
@@ -204,3 +202,22 @@ def test_what_the_rest_of_the_comparison_would_take_counts_the_runs_without_a_ce
     by_maddpg = sum(ablation.trained_algo == "maddpg" for ablation in CROSS_ABLATIONS.values())
     assert seconds == 800.0 + 2 * 300.0 + by_maddpg * 300.0
     assert unknown == left - 3 - by_maddpg
+
+
+def test_a_finished_tunings_buffers_are_released_in_every_stage_and_part(tmp_path, monkeypatch):
+    from jaxauv.training import checkpoint
+
+    released = []
+    monkeypatch.setattr(checkpoint, "release",
+                        lambda directory, prefixes: released.append(directory.parent.name) or 7)
+    for name, checkpointed in (("tuning-part-1", True), ("tuning-part-2", True),
+                               ("extension-1", True), ("report", True), ("summary", False),
+                               ("extension-2", False)):
+        (tmp_path / name).mkdir()
+        if name != "summary":  # a summary folder is no run directory
+            (tmp_path / name / "config.json").write_text("{}")
+        if checkpointed:
+            (tmp_path / name / "checkpoints").mkdir()
+    assert protocols.release_buffers(tmp_path) == 4 * 7
+    assert sorted(released) == ["extension-1", "report", "tuning-part-1", "tuning-part-2"]
+    assert protocols.release_buffers(tmp_path / "missing") == 0

@@ -66,6 +66,26 @@ def test_a_sweep_of_configurations_trains_exactly_those_points_on_every_seed():
             configurations=((("clip_eps", 0.3),),))).validate()
 
 
+#: where the stand-in for training puts its best hyperparameters
+OPTIMUM = {"lr": 0.05, "tau": 0.003, "logit_reg": 0.003}
+
+
+def _log_distance_stage(optimum, stages):
+    """A stand-in for training that records ``(run directory name, config)`` of each stage:
+    each member's accuracy falls with the log-distance of its hyperparameters from
+    ``optimum`` (so a member's score depends on it alone)."""
+    def fake_stage(cfg, run_dir, resume, progress):
+        members, _, _ = sweep_members(cfg)
+        stages.append((run_dir.name, cfg))
+        accuracy = np.ones(len(members))
+        for name, best in optimum.items():
+            values = members.knobs[name] if name in members.knobs else getattr(members, name)
+            accuracy -= 0.1 * np.abs(np.log10(values) - np.log10(best))
+        return members, {"accuracy": accuracy, "error": 1.0 - accuracy}
+
+    return fake_stage
+
+
 def test_the_tuning_loop_follows_the_optimum_past_the_grid_and_records_every_round(
         tmp_path, monkeypatch):
     """Accuracy falls with the log-distance from lr 0.05, tau 0.003 and logit_reg 0.003: by
@@ -73,26 +93,15 @@ def test_the_tuning_loop_follows_the_optimum_past_the_grid_and_records_every_rou
     0.477 decades from their optimum against 0.523); round 1 tries lr 0.009, tau 1e-4 and
     logit_reg 1e-4 and keeps lr 0.009; round 2 tries lr 0.027 and keeps it; lr has then grown
     twice (the limit), tau and logit_reg are interior."""
-    optimum = {"lr": 0.05, "tau": 0.003, "logit_reg": 0.003}
     stages = []
-
-    def fake_stage(cfg, run_dir, resume, progress):
-        members, _, _ = sweep_members(cfg)
-        stages.append((run_dir.name, cfg.sweep))
-        accuracy = np.ones(len(members))
-        for name, best in optimum.items():
-            values = members.knobs[name] if name in members.knobs else getattr(members, name)
-            accuracy -= 0.1 * np.abs(np.log10(values) - np.log10(best))
-        return members, {"accuracy": accuracy, "error": 1.0 - accuracy}
-
-    monkeypatch.setattr(tune, "_run_stage", fake_stage)
+    monkeypatch.setattr(tune, "_run_stage", _log_distance_stage(OPTIMUM, stages))
     cfg = tune.tuning_config("dsbm", "4v2", False, "smoke")
     spec = tune.load_grids()
     record, run_dirs = tune.tune_on_grid(cfg, spec, tmp_path, resume=False, progress=False)
     assert [d.name for d in run_dirs] == ["tuning", "extension-1", "extension-2"]
     assert [name for name, _ in stages] == ["tuning", "extension-1", "extension-2"]
     assert record["protocol"] == 2 and len(record["tuning_seeds"]) == 4
-    assert all(sweep.seeds == 4 for _, sweep in stages)
+    assert all(stage.sweep.seeds == 4 for _, stage in stages)
     first, second = record["extensions"]
     assert first["from"] == {"lr": 0.003, "tau": 0.001, "logit_reg": 0.001}
     assert first["grown"] == {"lr": 0.009, "tau": 0.0001, "logit_reg": 0.0001}
@@ -127,40 +136,26 @@ def test_a_tuning_summary_counts_the_time_of_every_stage(tmp_path):
     assert cell["protocol"] == 2 and cell["axis_status"] == {}
 
 
-def _log_distance_stage(optimum, stages):
-    """A stand-in for training: each member's accuracy falls with the log-distance of its
-    hyperparameters from ``optimum`` (so a member's score depends on it alone)."""
-    def fake_stage(cfg, run_dir, resume, progress):
-        members, _, _ = sweep_members(cfg)
-        stages.append((run_dir.name, len(members)))
-        accuracy = np.ones(len(members)) - 0.01 * (members.seed - 100)
-        for name, best in optimum.items():
-            values = members.knobs[name] if name in members.knobs else getattr(members, name)
-            accuracy -= 0.1 * np.abs(np.log10(values) - np.log10(best))
-        return members, {"accuracy": accuracy, "error": 1.0 - accuracy}
-
-    return fake_stage
-
-
 def test_a_stage_larger_than_max_members_runs_in_parts_with_the_same_scores(
         tmp_path, monkeypatch):
     """8 grid configurations x 4 tuning seeds under a cap of 8 members: 4 parts of 2 whole
     configurations; the first round's 3 configurations (12 members) in parts of 2 and 1; the
     second round's one configuration (4 members) whole. The record is the one-program record."""
-    optimum = {"lr": 0.05, "tau": 0.003, "logit_reg": 0.003}
     cfg = tune.tuning_config("dsbm", "4v2", False, "smoke")
     spec = tune.load_grids()
     whole, parts = [], []
-    monkeypatch.setattr(tune, "_run_stage", _log_distance_stage(optimum, whole))
+    monkeypatch.setattr(tune, "_run_stage", _log_distance_stage(OPTIMUM, whole))
     one, _ = tune.tune_on_grid(cfg, spec, tmp_path / "a", False, False, max_members=64)
-    monkeypatch.setattr(tune, "_run_stage", _log_distance_stage(optimum, parts))
+    monkeypatch.setattr(tune, "_run_stage", _log_distance_stage(OPTIMUM, parts))
     split, run_dirs = tune.tune_on_grid(cfg, spec, tmp_path / "b", False, False, max_members=8)
-    assert whole == [("tuning", 32), ("extension-1", 12), ("extension-2", 4)]
-    assert parts == [("tuning-part-1", 8), ("tuning-part-2", 8), ("tuning-part-3", 8),
+    sizes = [(name, stage.num_members) for name, stage in parts]
+    assert [(name, stage.num_members) for name, stage in whole] == [
+        ("tuning", 32), ("extension-1", 12), ("extension-2", 4)]
+    assert sizes == [("tuning-part-1", 8), ("tuning-part-2", 8), ("tuning-part-3", 8),
                      ("tuning-part-4", 8), ("extension-1-part-1", 8),
                      ("extension-1-part-2", 4), ("extension-2", 4)]
-    assert [d.name for d in run_dirs] == [name for name, _ in parts]
-    assert split["programs"] == [{"run": name, "members": m} for name, m in parts]
+    assert [d.name for d in run_dirs] == [name for name, _ in sizes]
+    assert split["programs"] == [{"run": name, "members": m} for name, m in sizes]
     assert {k: v for k, v in split.items() if k != "programs"} == \
         {k: v for k, v in one.items() if k != "programs"}
     # every grid configuration ran exactly once, on every tuning seed

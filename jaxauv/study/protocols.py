@@ -229,10 +229,15 @@ def remaining_cost(cells: Sequence[Mapping[str, Any]], budget: str
     steps = comparison_plan(COMPARISON_STAGES, COMPARISON_ALGORITHMS, budget, 1, Path("runs"),
                             summary.SUMMARY_DIR)
     todo = [step for step in steps if not all(path.stem in names for path in step.done)]
-    walls = wall_times(cells)
-    estimates = [estimate_seconds(step, walls) for step in todo]
+    return (len(todo), len(steps), *plan_cost(todo, wall_times(cells)))
+
+
+def plan_cost(steps: Sequence[Step], walls: Mapping[tuple, list[float]]) -> tuple[float, int]:
+    """``(seconds of the steps that have an estimate, steps without one)`` by
+    :func:`estimate_seconds`."""
+    estimates = [estimate_seconds(step, walls) for step in steps]
     known = [e for e in estimates if e is not None]
-    return len(todo), len(steps), float(sum(known)), len(estimates) - len(known)
+    return float(sum(known)), len(estimates) - len(known)
 
 
 def release_buffers(folder: Path) -> int:
