@@ -149,6 +149,33 @@ def test_a_runs_estimate_is_the_median_wall_time_of_finished_cells_like_it(tmp_p
     assert protocols.estimate_seconds(plan["4v2", False, True], {}) is None
 
 
+def test_reports_recorded_by_older_code_are_scaled_by_the_speed_up_measured_beside_them(tmp_path):
+    """MADDPG has a report under both protocols in each scenario: 12v4 now takes 0.4 of its
+    older time, 4v2 0.8. DSBM has only older reports, so its estimates take its scenario's
+    factor; a scenario with no such pair takes the median over every scenario's."""
+    def cell(algo, scenario, wall, protocol=None, current=False):
+        return {"kind": "learning", "algo": algo, "scenario": scenario, "current": current,
+                "wall_seconds": wall, "protocol": protocol}
+
+    walls = protocols.wall_times([
+        cell("maddpg", "12v4", 1000.0), cell("maddpg", "12v4", 400.0, protocol=2),
+        cell("maddpg", "4v2", 300.0), cell("maddpg", "4v2", 240.0, protocol=2),
+        cell("dsbm", "12v4", 1500.0), cell("dsbm", "6v3", 500.0),
+    ])
+    assert protocols.earlier_code_factor("12v4", walls) == pytest.approx(0.4)
+    assert protocols.earlier_code_factor("4v2", walls) == pytest.approx(0.8)
+    assert protocols.earlier_code_factor("6v3", walls) == pytest.approx(0.6)
+    assert protocols.earlier_code_factor("12v4", {}) == 1.0
+    # a report under the current protocol is used as it is, with current or without
+    assert protocols.report_seconds("maddpg", "12v4", True, walls) == 400.0
+    assert protocols.report_seconds("dsbm", "12v4", False, walls) == pytest.approx(600.0)
+    assert protocols.report_seconds("dsbm", "6v3", False, walls) == pytest.approx(300.0)
+    assert protocols.report_seconds("mappo", "12v4", False, walls) is None
+    retrain = {(r.scenario, r.current, r.tunes): r for r in _plan(
+        tmp_path, algos=["dsbm"], stages=["current"])}["12v4", True, False]
+    assert protocols.estimate_seconds(retrain, walls) == pytest.approx(600.0)
+
+
 def test_option_words_write_each_kind_of_value():
     from jaxauv.study.plans import option_words
 

@@ -348,7 +348,9 @@ def unrun_conditions(groups: Iterable[Sequence[tuple[Mapping, Mapping]]],
                      + (f" ({unknown} runs without an estimate)" if unknown else "")
                      + "; a tuning in a scenario where its algorithm has none yet counts as "
                        "its report's time scaled by its tuning-to-report ratio in the other "
-                       "scenario.")
+                       "scenario, and a report recorded only under an earlier protocol (by "
+                       "older code) is scaled by the speed-up measured in its scenario where "
+                       "an algorithm has reports under both.")
         lines += [line, ""]
     return lines
 

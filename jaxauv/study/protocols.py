@@ -176,16 +176,17 @@ def comparison_plan(stages: Sequence[str], algos: Sequence[str], budget: str, cp
 
 
 def wall_times(cells: Sequence[Mapping[str, Any]]) -> dict[tuple, list[float]]:
-    """The wall seconds of finished cells: ``("learning", algo, scenario, current)`` and
-    ``("tuning", algo, scenario, protocol)`` -> every such cell's (a tuning's cost depends on
-    its protocol's seeds and rounds). Resumed cells are left out (their wall time covers the
-    resumed chunks only)."""
+    """The wall seconds of finished cells: ``("learning", algo, scenario, current, protocol)``
+    and ``("tuning", algo, scenario, protocol)`` -> every such cell's (a tuning's cost depends
+    on its protocol's seeds and rounds; a report's on the code that ran it, which the protocol
+    dates). Resumed cells are left out (their wall time covers the resumed chunks only)."""
     found: dict[tuple, list[float]] = {}
     for cell in cells:
         if cell.get("wall_seconds") is None or cell.get("resumed_at_chunk"):
             continue
         if cell["kind"] == "learning":
-            key = ("learning", cell["algo"], cell["scenario"], bool(cell["current"]))
+            key = ("learning", cell["algo"], cell["scenario"], bool(cell["current"]),
+                   summary.protocol_of(cell))
         elif cell["kind"] == "tuning":
             key = ("tuning", cell["algo"], cell["scenario"], summary.protocol_of(cell))
         else:
@@ -194,28 +195,59 @@ def wall_times(cells: Sequence[Mapping[str, Any]]) -> dict[tuple, list[float]]:
     return found
 
 
-def estimate_seconds(step: Step, walls: Mapping[tuple, list[float]]) -> float | None:
-    """How long ``step`` should take: the median wall time of the finished learning cells of
-    its algorithm and scenario (with its current, else with the other), plus, when it tunes,
-    the median of its algorithm's tuning cells there under the current tuning protocol. A
-    scenario where the algorithm has no such tuning yet takes the ratio of tuning to learning
-    time from the other scenarios it was tuned in (a tuning trains a fixed number of members
-    of the same budget, so its cost scales with a report's). ``None`` where neither is known."""
-    def median_of(key: tuple) -> float | None:
-        return statistics.median(walls[key]) if walls.get(key) else None
+def earlier_code_factor(scenario: str, walls: Mapping[tuple, list[float]]) -> float:
+    """How long a report in ``scenario`` takes under the current tuning protocol relative to one
+    recorded under an earlier protocol (by older code, whose speed-ups grew with the swarm): the
+    median, over the algorithm and current combinations of ``scenario`` with learning cells of
+    both, of the ratio of their median wall times; over every scenario's where ``scenario`` has
+    none, and 1 where no scenario has any."""
+    protocol = current_protocol()
+    ratios: dict[str, list[float]] = {}
+    for key, seconds in walls.items():
+        now = walls.get((*key[:4], protocol))
+        if key[0] == "learning" and key[4] != protocol and now:
+            ratios.setdefault(key[2], []).append(
+                statistics.median(now) / statistics.median(seconds))
+    found = ratios.get(scenario) or [r for values in ratios.values() for r in values]
+    return statistics.median(found) if found else 1.0
 
-    learning = (median_of(("learning", step.algo, step.scenario, step.current))
-                or median_of(("learning", step.algo, step.scenario, not step.current)))
+
+def report_seconds(algo: str, scenario: str, current: bool, walls: Mapping[tuple, list[float]]
+                   ) -> float | None:
+    """A report's expected wall time: the median of the finished learning cells of ``algo`` in
+    ``scenario`` with ``current`` (else with the other current) under the current tuning
+    protocol; where there are none, the median of the earlier protocols' cells scaled by
+    :func:`earlier_code_factor`. ``None`` where neither exists."""
+    protocol = current_protocol()
+    for with_current in (current, not current):
+        if now := walls.get(("learning", algo, scenario, with_current, protocol)):
+            return statistics.median(now)
+    for with_current in (current, not current):
+        earlier = [wall for (kind, *key), seconds in walls.items()
+                   if kind == "learning" and key[:3] == [algo, scenario, with_current]
+                   and key[3] != protocol for wall in seconds]
+        if earlier:
+            return statistics.median(earlier) * earlier_code_factor(scenario, walls)
+    return None
+
+
+def estimate_seconds(step: Step, walls: Mapping[tuple, list[float]]) -> float | None:
+    """How long ``step`` should take: its report's time (:func:`report_seconds`), plus, when it
+    tunes, the median of its algorithm's tuning cells in its scenario under the current tuning
+    protocol. A scenario where the algorithm has no such tuning yet takes the ratio of tuning
+    to report time from the other scenarios it was tuned in (a tuning trains a fixed number of
+    members of the same budget, so its cost scales with a report's). ``None`` where neither is
+    known."""
+    learning = report_seconds(step.algo, step.scenario, step.current, walls)
     if learning is None or not step.tunes:
         return learning
     protocol = current_protocol()
-    tuning = median_of(("tuning", step.algo, step.scenario, protocol))
-    if tuning is not None:
-        return learning + tuning
+    if tuning := walls.get(("tuning", step.algo, step.scenario, protocol)):
+        return learning + statistics.median(tuning)
     ratios = [statistics.median(seconds) / report
-              for (kind, algo, scenario, tuned_under), seconds in walls.items()
-              if kind == "tuning" and algo == step.algo and tuned_under == protocol
-              and (report := median_of(("learning", algo, scenario, False)))]
+              for (kind, algo, scenario, *tuned_under), seconds in walls.items()
+              if kind == "tuning" and algo == step.algo and tuned_under == [protocol]
+              and (report := report_seconds(algo, scenario, False, walls))]
     return learning * (1 + statistics.median(ratios)) if ratios else None
 
 
