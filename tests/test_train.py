@@ -57,6 +57,22 @@ def test_smoke_run_is_finite_and_writes_results(smoke_run):
     assert all(word in summary for word in ("learned", "scripted", "random", "accuracy %"))
 
 
+@pytest.mark.skipif(not os.path.exists("/proc/self/clear_refs"), reason="Linux /proc only")
+def test_a_runs_peak_memory_starts_from_the_memory_it_finds_not_the_processs_peak():
+    """A tuning trains many runs in one process: after a reset, a 400 MB array freed earlier
+    no longer counts in the peak."""
+    from jaxauv.training import provenance
+
+    assert provenance.reset_peak_rss()
+    before = provenance.peak_rss_bytes()
+    block = np.ones(400 * 2**20 // 8)  # written, so resident
+    high = provenance.peak_rss_bytes()
+    del block
+    assert high > before + 350 * 2**20
+    assert provenance.reset_peak_rss()
+    assert provenance.peak_rss_bytes() < high - 300 * 2**20
+
+
 def test_run_directory_gives_its_results_summary(smoke_run, tmp_path):
     """`jaxauv summarise` turns a finished run into its cell: the trainer's per-seed scores of
     the learned, scripted and random policies, and the process's provenance."""

@@ -2,7 +2,8 @@
 
 A *summary* records what a command measured and how: its ``kind`` (:data:`KINDS`), the
 ``command`` that made it, the ``commit``, the ``machine``, the ``date``, the ``wall_seconds``
-and the ``peak_rss_bytes`` of the process, the cell's coordinates (``algo``, ``scenario``,
+and the ``peak_rss_bytes`` of the run (of the process where it cannot restart: see
+:func:`jaxauv.training.provenance.reset_peak_rss`), the cell's coordinates (``algo``, ``scenario``,
 ``current``, ``reward``, ``budget``, ``layout``, ``config``) and its values, per seed.
 
 * ``learning``: ``seeds`` and, one value per seed, ``accuracy`` (steady-state tracking
@@ -201,7 +202,7 @@ def learning_summaries(run_dir: str | Path, label: str = "", tuning: str | None 
     Read from the run's own files: ``config.json``, ``metrics.npz`` (the members' seeds, lr,
     tau and ``knob_*`` columns), ``evaluation.json`` (the trainer's final evaluation of the learned, scripted and
     random policies on the same keys) and ``provenance.json`` (command, commit, machine, date,
-    wall time, peak memory of the training process; ``None`` fields where it is missing; a
+    wall time, peak memory of the run; ``None`` fields where it is missing; a
     resumed process adds ``resumed_at_chunk`` and ``chunks``: its wall time and memory cover
     the chunks from there on).
     ``label`` is appended to the names (e.g. an ablation). ``tuning``: the name of the tuning

@@ -49,9 +49,23 @@ def machine() -> dict[str, Any]:
 
 
 def peak_rss_bytes() -> int:
-    """Peak resident memory of this process so far, in bytes (``getrusage``; kB on Linux)."""
+    """Peak resident memory of this process since it started or since the last
+    :func:`reset_peak_rss`, in bytes (``getrusage``; kB on Linux)."""
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     return int(peak if sys.platform == "darwin" else peak * 1024)
+
+
+def reset_peak_rss() -> bool:
+    """Start :func:`peak_rss_bytes` afresh from the current resident memory, so that a run
+    records its own peak rather than its process's (a tuning trains many in one). Linux only
+    (``/proc/self/clear_refs``, since Linux 4.0); ``False`` where it could not be reset and the
+    peak stays the process's."""
+    try:
+        with open("/proc/self/clear_refs", "w") as handle:
+            handle.write("5")
+        return True
+    except OSError:
+        return False
 
 
 def command_line(argv: Sequence[str] | None = None, cwd: str | Path | None = None) -> str:

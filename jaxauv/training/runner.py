@@ -140,6 +140,7 @@ def run(cfg: TrainConfig, out: str | Path | None = None, resume: bool = False,
     from jaxauv.training import checkpoint
 
     started = time.perf_counter()
+    provenance.reset_peak_rss()  # this run's peak, not that of earlier runs in the process
     cfg.validate()
     out = None if out is None else Path(out)
     if resume:
