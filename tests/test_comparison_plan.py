@@ -108,6 +108,9 @@ def test_an_ablation_is_named_after_the_learner_it_trains_and_listed_with_its_so
     named = {_flag(r.argv(), "--only"): r.done[0].name for r in runs
              if _flag(r.argv(), "--scenario") == "4v2"}
     learners = {_flag(r.argv(), "--only"): r.algo for r in runs}
+    # each scenario's ablations read that scenario's selections (cross_ablations' default)
+    assert {_flag(r.argv(), "--scenario") for r in runs} == {"4v2", "12v4"}
+    assert all("--tuned-on" not in r.argv() for r in runs)
     assert learners["maddpg-mean-field-critic"] == "dsbm" and learners["maddpg-dsr"] == "maddpg"
     assert named["maddpg-mean-field-critic"] == (
         "learning_dsbm_4v2_current-off_shaped_small_protocol-2_ablation-maddpg-mean-field-critic"

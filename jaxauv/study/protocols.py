@@ -97,7 +97,7 @@ COMPARISON_ALGORITHMS = ("dsbm", "maac", "matd3", "maddpg", "mappo", "maddpg_sac
 COMPARISON_STAGES = ("tune", "12v4", "ablations", "current", "encoders", "current_paper")
 #: the comparison's scenarios: the one it tunes on first, then the large one
 COMPARISON_SCENARIOS = ("4v2", "12v4")
-#: where the cross-ablations take their selections from
+#: the scenario the first stage tunes on
 TUNED_ON = "4v2"
 
 
@@ -126,12 +126,13 @@ def tuning_step(runs: Path, summary_dir: Path, budget: str, cpu_devices: int, al
 
 def cross_ablation_step(runs: Path, summary_dir: Path, budget: str, cpu_devices: int,
                         scenario: str, ablation: str) -> Step:
-    """One cross-ablation from the 4v2 selection, shaped reward."""
+    """One cross-ablation from its base algorithm's selection in ``scenario``, shaped reward
+    (so that it differs from that algorithm's tuned row in the ablated part only)."""
     algo = CROSS_ABLATIONS[ablation].trained_algo
     name = summary.with_protocol(
         summary.condition_name(algo, scenario, False, reward_label(None), budget),
         current_protocol())
-    options = {"scenario": scenario, "tuned_on": TUNED_ON, "budget": budget,
+    options = {"scenario": scenario, "budget": budget,
                "tuned": summary_dir, "only": ablation, "out": runs / "ablations",
                "summary_dir": summary_dir, "cpu_devices": cpu_devices}
     return Step(("-m", "jaxauv.study.cross_ablations"), options,
@@ -144,9 +145,8 @@ def comparison_plan(stages: Sequence[str], algos: Sequence[str], budget: str, cp
                     runs: Path, summary_dir: Path,
                     scenarios: Sequence[str] = COMPARISON_SCENARIOS) -> list[Step]:
     """Every run of the chosen stages in the chosen scenarios, in stage order (a selection
-    before its retraining). A retraining with current reads its own scenario's selection
-    without current, so ``scenarios=("4v2",)`` is complete on its own; the 12v4
-    cross-ablations start from the 4v2 selections (:data:`TUNED_ON`)."""
+    before its retraining). A retraining with current and a cross-ablation read their own
+    scenario's selection without current, so each scenario's part is complete on its own."""
     unknown = sorted(set(scenarios) - set(COMPARISON_SCENARIOS))
     if unknown:
         raise ValueError(f"not a scenario of the comparison: {', '.join(unknown)} "
