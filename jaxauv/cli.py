@@ -65,6 +65,10 @@ class RunOptions:
     """run directory (default runs/<algo>_<scenario>_current-<on|off>_<budget>)"""
     resume: bool = False
     """continue the run in --out from its latest checkpoint (same config required)"""
+    checkpoint_minutes: float = 5.0
+    """checkpoint after the last chunk and after any chunk that ends this many minutes or more
+    after the previous checkpoint (0: after every chunk); a killed run resumes from the last
+    and repeats the chunks since, with the same result"""
     lr: tuple[float, ...] = ()
     """learning rates to sweep (default: the algorithm's own, jaxauv.config.algo_config(ALGO).lr:
     3e-3 for the off-policy methods, 7e-4 for MAPPO)"""
@@ -161,7 +165,10 @@ def train_command(args: TrainArgs) -> None:
 
     cfg = args.config()
     out = args.run_dir()
-    results = training.run(cfg, out=out, resume=args.resume, progress=args.progress)
+    if args.checkpoint_minutes < 0:
+        raise SystemExit(f"--checkpoint-minutes must be 0 or more, got {args.checkpoint_minutes}")
+    results = training.run(cfg, out=out, resume=args.resume, progress=args.progress,
+                           checkpoint_seconds=60 * args.checkpoint_minutes)
     if not distributed.is_writer():
         return
     print(f"\n{cfg.algo.name} {cfg.scenario} current={args.current} budget={args.budget}: "

@@ -104,6 +104,24 @@ def test_same_key_same_result(smoke_run):
     assert not np.array_equal(res.metrics["episode_return"][0], res.metrics["episode_return"][1])
 
 
+def test_checkpoints_are_minutes_apart_and_the_last_chunk_run_always_has_one(tmp_path,
+                                                                             monkeypatch):
+    from jaxauv.training import checkpoint
+
+    steps: list[int] = []
+    monkeypatch.setattr(checkpoint, "save", lambda directory, step, *_: steps.append(step))
+    assert CFG.chunks >= 2
+    training.run(CFG, out=tmp_path / "spaced", progress=False, checkpoint_seconds=1e9)
+    assert steps == [CFG.chunks]
+    steps.clear()
+    training.run(CFG, out=tmp_path / "stopped", progress=False, stop_after=1,
+                 checkpoint_seconds=1e9)
+    assert steps == [1]  # where a stopped run ends, so that it can resume from there
+    steps.clear()
+    training.run(CFG, out=tmp_path / "every", progress=False, checkpoint_seconds=0)
+    assert steps == list(range(1, CFG.chunks + 1))
+
+
 def test_resume_is_bit_identical(smoke_run, tmp_path, monkeypatch):
     _, full = smoke_run
     partial = training.run(CFG, out=tmp_path, progress=False, stop_after=1)

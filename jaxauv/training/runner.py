@@ -1,5 +1,5 @@
 """Running a sweep chunk by chunk on the host: compile apart, progress, curve points, checkpoints
-after every chunk, resume, and the run directory's files (:mod:`jaxauv.training.run_dir` reads
+minutes apart, resume, and the run directory's files (:mod:`jaxauv.training.run_dir` reads
 them back).
 """
 
@@ -63,6 +63,10 @@ class Results:
     curve: Curve | None = None
 
 
+#: the default spacing of a run's checkpoints, in seconds of wall time (see :func:`run`)
+CHECKPOINT_SECONDS = 300.0
+
+
 def check_resume(cfg: TrainConfig, out: Path) -> None:
     """Raise ``ValueError`` naming the fields where ``out/config.json`` differs from ``cfg``
     (a config of another format version is compared as written, so the message names it)."""
@@ -117,7 +121,8 @@ def _restore_curve(curve: Curve, arrays: dict[str, np.ndarray]) -> None:
 
 def run(cfg: TrainConfig, out: str | Path | None = None, resume: bool = False,
         progress: bool = True, stop_after: int | None = None,
-        checkpoints: bool = True) -> Results:
+        checkpoints: bool = True,
+        checkpoint_seconds: float = CHECKPOINT_SECONDS) -> Results:
     """Train all sweep members of ``cfg``, chunk by chunk.
 
     The chunk function (and the curve's evaluation) are compiled first, timed apart; after
@@ -131,9 +136,13 @@ def run(cfg: TrainConfig, out: str | Path | None = None, resume: bool = False,
         resume: continue from the latest checkpoint in ``out`` (its config must equal ``cfg``).
         progress: show a tqdm bar (env-steps/s, latest mean return, curve accuracy).
         stop_after: stop after this many chunks (to simulate a killed run in tests).
-        checkpoints: with ``out``, checkpoint after every chunk (``False``: write the results
-            only, for measurements that will not be resumed or evaluated again; saving a
-            sweep's replay buffers takes seconds a chunk).
+        checkpoints: with ``out``, checkpoint after the last chunk and after any chunk that
+            ends ``checkpoint_seconds`` or more after the previous checkpoint (``False``: write
+            the results only, for measurements that will not be resumed or evaluated again).
+        checkpoint_seconds: the spacing of checkpoints within a run (0: after every chunk).
+            A sweep's replay buffers take seconds to write (a 12v4 sweep's are gigabytes),
+            so a spacing of minutes keeps that off the wall time; a killed run resumes from
+            the last one and repeats the chunks since, with the same result.
     """
     from tqdm.auto import tqdm
 
@@ -196,6 +205,7 @@ def run(cfg: TrainConfig, out: str | Path | None = None, resume: bool = False,
                desc=f"{cfg.algo.name} {cfg.scenario}")
     end = cfg.chunks if stop_after is None else min(cfg.chunks, start + stop_after)
     warned = False
+    saved_at = time.perf_counter()
     for index in range(start, end):
         tick = time.perf_counter()
         carry, chunk_metrics = chunk_fn(carry, hp)
@@ -222,9 +232,11 @@ def run(cfg: TrainConfig, out: str | Path | None = None, resume: bool = False,
             scores = score_episodes(episodes["distance"], episodes["alive"], preset)
             curve.record(index, scores, seconds, eval_seconds)
             postfix["acc"] = f"{100 * np.nanmean(scores['accuracy']):.0f}%"
-        if out is not None and checkpoints:
+        if out is not None and checkpoints and (
+                index + 1 == end or time.perf_counter() - saved_at >= checkpoint_seconds):
             checkpoint.save(out / "checkpoints", index + 1, carry,
                             {**metrics, **(_curve_arrays(curve) if curve else {})})
+            saved_at = time.perf_counter()
         bar.set_postfix(postfix)
         bar.update(1)
     bar.close()
