@@ -231,6 +231,33 @@ def test_comparison_ranks_tuned_reports_and_marks_the_selection():
         summary.validate({**tunings[0], "report_seeds": [100]})
 
 
+def test_what_the_rest_would_take_shows_while_runs_are_left_after_every_condition_has_one():
+    """Every condition of the table has a protocol-2 report, but the plan's other runs (other
+    algorithms, ablations, encoder rows) are left: no condition is named as missing, and the
+    cost line counts every run but the one committed MADDPG tuning."""
+    from jaxauv.study.protocols import CROSS_ABLATIONS
+
+    tuning = {"kind": "tuning", "name": "tuning_maddpg_4v2_current-off_shaped_small_protocol-2",
+              "algo": "maddpg", "scenario": "4v2", "current": False, "wall_seconds": 500.0,
+              "protocol": 2}
+    tuned = {"kind": "learning", "name": "learning_maddpg_4v2_current-off_shaped_small"
+             "_protocol-2_tuned", "algo": "maddpg", "scenario": "4v2", "current": False,
+             "wall_seconds": 300.0, "budget": "small", "reward": "shaped", "protocol": 2}
+    reports = [{**tuned, "scenario": s, "current": c, "reward": r}
+               for s, c, r in summary.COMPARISON_CONDITIONS]
+    lines = comparison_page.unfinished_conditions([[(tuning, r) for r in reports]],
+                                                  [tuned, tuning])
+    assert not any(line.startswith("Conditions of") for line in lines)
+    # per scenario: 7 algorithms x (two tunings, two retrainings with current), every ablation
+    total = 2 * (4 * 7 + len(CROSS_ABLATIONS))
+    rest = next(line for line in lines if line.startswith("What the rest"))
+    assert f"at budget small would take: {total - 1} of its {total} runs" in rest
+    # the same reports under an earlier protocol: nothing is estimated for it
+    earlier = [{**r, "protocol": 1} for r in reports]
+    assert comparison_page.unfinished_conditions([[(tuning, r) for r in earlier]],
+                                                 [tuned, tuning]) == []
+
+
 def test_ablations_are_labelled_paired_with_their_tuned_row_and_kept_off_the_glance():
     tuned = _tuned_4v2("maddpg", [0.6, 0.7, 0.8])
     ablation = _cell("maddpg", [0.3, 0.5, 0.5],

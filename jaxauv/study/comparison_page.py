@@ -317,12 +317,14 @@ def comparison_figures(cells: Sequence[Mapping[str, Any]], directory: Path) -> l
     return out
 
 
-def unrun_conditions(groups: Iterable[Sequence[tuple[Mapping, Mapping]]],
-                     cells: Sequence[Mapping[str, Any]]) -> list[str]:
-    """A line naming the conditions of the comparison's table (``summary.COMPARISON_CONDITIONS``)
-    without a tuned report in any budget and tuning protocol that has one, so that a missing
-    section reads as not run rather than left out; under the current protocol, with what the
-    rest of ``make comparison`` would take (:func:`jaxauv.study.protocols.remaining_cost`)."""
+def unfinished_conditions(groups: Iterable[Sequence[tuple[Mapping, Mapping]]],
+                          cells: Sequence[Mapping[str, Any]]) -> list[str]:
+    """Lines on what of the comparison is not committed yet, per budget and tuning protocol that
+    has a tuned report: the conditions of its table (``summary.COMPARISON_CONDITIONS``) without
+    one, so that a missing section reads as not run rather than left out; and, under the current
+    protocol while any run of ``make comparison`` is left (a condition may have a section and
+    still lack algorithms, ablations or encoder rows), what the rest would take
+    (:func:`jaxauv.study.protocols.remaining_cost`)."""
     from jaxauv.study.protocols import remaining_cost
     from jaxauv.study.tune import current_protocol
 
@@ -336,22 +338,23 @@ def unrun_conditions(groups: Iterable[Sequence[tuple[Mapping, Mapping]]],
         missing = [condition({"scenario": s, "current": c, "reward": r, "budget": budget_name,
                               "protocol": protocol})
                    for s, c, r in summary.COMPARISON_CONDITIONS if (s, c, r) not in seen]
-        if not missing:
+        if missing:
+            lines += [f"Conditions of the comparison with no cell committed yet, so without a "
+                      f"section: {'; '.join(missing)} (`make comparison` runs them in order).",
+                      ""]
+        if protocol != current_protocol():
             continue
-        line = (f"Conditions of the comparison with no cell committed yet, so without a "
-                f"section: {'; '.join(missing)} (`make comparison` runs them in order).")
-        if protocol == current_protocol():
-            left, total, seconds, unknown = remaining_cost(cells, budget_name)
-            line += (f" What the rest would take: {left} of the comparison's {total} runs, "
-                     f"about {seconds / 3600:.0f} h by the wall times of the committed cells "
-                     f"on their machines"
-                     + (f" ({unknown} runs without an estimate)" if unknown else "")
-                     + "; a tuning in a scenario where its algorithm has none yet counts as "
-                       "its report's time scaled by its tuning-to-report ratio in the other "
-                       "scenario, and a report recorded only under an earlier protocol (by "
-                       "older code) is scaled by the speed-up measured in its scenario where "
-                       "an algorithm has reports under both.")
-        lines += [line, ""]
+        left, total, seconds, unknown = remaining_cost(cells, budget_name)
+        if left:
+            lines += [f"What the rest of the comparison at budget {budget_name} would take: "
+                      f"{left} of its {total} runs, about {seconds / 3600:.0f} h by the wall "
+                      f"times of the committed cells on their machines"
+                      + (f" ({unknown} runs without an estimate)" if unknown else "")
+                      + "; a tuning in a scenario where its algorithm has none yet counts as "
+                        "its report's time scaled by its tuning-to-report ratio in the other "
+                        "scenario, and a report recorded only under an earlier protocol (by "
+                        "older code) is scaled by the speed-up measured in its scenario where "
+                        "an algorithm has reports under both.", ""]
     return lines
 
 
@@ -406,7 +409,7 @@ def comparison_page(cells: Sequence[Mapping[str, Any]]) -> str:
     lines += protocol_section()
     if not groups:
         lines += ["No tuned comparison has been committed yet.", ""]
-    lines += unrun_conditions(groups.values(), cells)
+    lines += unfinished_conditions(groups.values(), cells)
     # every algorithm tuned anywhere belongs in every condition's table
     compared = [a for a in LABELS if any(c["kind"] == "tuning" and c["algo"] == a for c in cells)]
     statistics = current_statistics(cells)
