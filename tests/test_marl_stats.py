@@ -103,3 +103,17 @@ def test_only_tasks_whose_cells_are_unchanged_are_shown(cells):
     assert marl_stats.current_tasks(stats, changed) == {}
     lines = community_page.community_section(changed[0], {})
     assert "`make export` computes them" in "\n".join(lines)
+
+
+def test_the_bootstraps_repeat_exactly_and_leave_numpys_global_generator_as_it_was(cells):
+    np.random.seed(123)
+    expected_next = np.random.random()
+    np.random.seed(123)
+    first = marl_stats.statistics(cells, reps=FEW)
+    assert np.random.random() == expected_next  # the global state was given back
+    np.random.seed(7)  # a different global state before the second run
+    again = marl_stats.statistics(cells, reps=FEW)
+    assert again == first
+    task = first["tasks"]["4v2_current-off_shaped_small"]
+    low, high = task["iqm"]["maddpg"][1:]
+    assert low < high  # the interval is a bootstrap's, not a point

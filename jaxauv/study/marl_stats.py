@@ -11,7 +11,9 @@ matrices, rliable (Agarwal et al. 2021) computes from them, per task (a conditio
 - learning curves, where every cell of the task carries a curve of the same points: the IQM
   over the seeds at every point, with bootstrap intervals, against transitions and wall time.
 
-The bootstraps are seeded (:data:`SEED`), so the same cells give the same numbers. They are
+The bootstraps are seeded (:data:`SEED`), so the same cells give the same numbers in any
+process (:func:`seeded_global_numpy`: rliable's stratified bootstraps draw their resampling
+indices from NumPy's global generator, whatever ``random_state`` they are given). They are
 slow (minutes for the whole comparison), so they run in ``make export``, which writes them as a
 ``statistics`` summary (``results/summary/statistics_comparison.json``) beside the export, and
 bootstraps again only the tasks whose cells changed; ``make docs`` renders the tasks whose
@@ -23,12 +25,12 @@ cells are as they were when it ran.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import copy
 import hashlib
 import json
 import time
-import warnings
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -40,6 +42,9 @@ from jaxauv.study import export, summary
 REPS = {"iqm": 2000, "improvement": 500, "profile": 500, "curve": 200}
 #: the bootstraps' seed
 SEED = 0
+#: how the seed reaches the bootstraps (a statistics summary records it; one written another
+#: way is bootstrapped again)
+SEEDING = "numpy-global-per-estimate"
 #: the accuracy thresholds of the performance profiles
 TAUS = tuple(float(t) for t in np.linspace(0.0, 1.0, 51))
 #: the statistics summary's name
@@ -56,6 +61,20 @@ def _libraries():
             "installs both (marl-eval without its pinned dependencies: "
             "`pip install --no-deps id-marl-eval==0.0.4`)") from None
     return data_processing_utils, library, metrics
+
+
+@contextlib.contextmanager
+def seeded_global_numpy(seed: int) -> Iterator[None]:
+    """Run the block with NumPy's global generator seeded by ``seed``, and give it back its
+    state afterwards. rliable 1.2's ``StratifiedBootstrap`` and ``StratifiedIndependentBootstrap``
+    resample with ``np.random.choice`` and ignore the ``random_state`` they pass to arch, so
+    only the global generator's state makes their intervals reproducible."""
+    saved = np.random.get_state()
+    np.random.seed(seed)
+    try:
+        yield
+    finally:
+        np.random.set_state(saved)
 
 
 def inputs_digest(data: Mapping[str, Any]) -> str:
@@ -92,10 +111,8 @@ def task_statistics(task: str, algorithms: Mapping[str, Any], cells: Mapping[str
     names = sorted(final)
 
     def estimates(scores, func, kind):
-        with warnings.catch_warnings():  # rliable seeds arch's bootstrap the older way
-            warnings.filterwarnings("ignore", "random_state is deprecated", FutureWarning)
-            return library.get_interval_estimates(scores, func, reps=reps[kind],
-                                                  random_state=np.random.RandomState(SEED))
+        with seeded_global_numpy(SEED):
+            return library.get_interval_estimates(scores, func, reps=reps[kind])
 
     point, ci = estimates(final, lambda s: np.array([metrics.aggregate_iqm(s)]), "iqm")
     out: dict[str, Any] = {"algorithms": names, "seeds": int(final[names[0]].shape[0]),
@@ -124,11 +141,11 @@ def statistics(cells: Sequence[Mapping[str, Any]], reps: Mapping[str, int] = REP
                ) -> dict[str, Any]:
     """``{"inputs": digest of the export, "reps", "seed", "tasks": {task: statistics}}`` of the
     comparison's cells among ``cells``; each task records the digest of its own export
-    (``inputs``). A task of a ``previous`` statistics summary with the same digest, reps and
-    seed is reused rather than bootstrapped again."""
+    (``inputs``). A task of a ``previous`` statistics summary with the same digest, reps, seed
+    and seeding is reused rather than bootstrapped again."""
     data = export.export(cells)
     same_setup = previous is not None and previous.get("reps") == dict(reps) \
-        and previous.get("seed") == SEED
+        and previous.get("seed") == SEED and previous.get("seeding") == SEEDING
     done = previous["tasks"] if same_setup else {}
     by_task = export.table_cells(cells)
     tasks = {}
@@ -142,7 +159,8 @@ def statistics(cells: Sequence[Mapping[str, Any]], reps: Mapping[str, int] = REP
         if progress:
             print(f"{task}: {len(algorithms)} algorithms, "
                   f"{time.perf_counter() - started:.0f} s", flush=True)
-    return {"inputs": inputs_digest(data), "reps": dict(reps), "seed": SEED, "tasks": tasks}
+    return {"inputs": inputs_digest(data), "reps": dict(reps), "seed": SEED, "seeding": SEEDING,
+            "tasks": tasks}
 
 
 def statistics_summary(cells: Sequence[Mapping[str, Any]], command: str,
