@@ -139,10 +139,10 @@ def task_statistics(task: str, algorithms: Mapping[str, Any], cells: Mapping[str
 def statistics(cells: Sequence[Mapping[str, Any]], reps: Mapping[str, int] = REPS,
                progress: bool = False, previous: Mapping[str, Any] | None = None
                ) -> dict[str, Any]:
-    """``{"inputs": digest of the export, "reps", "seed", "tasks": {task: statistics}}`` of the
-    comparison's cells among ``cells``; each task records the digest of its own export
-    (``inputs``). A task of a ``previous`` statistics summary with the same digest, reps, seed
-    and seeding is reused rather than bootstrapped again."""
+    """``{"inputs": digest of the export, "reps", "seed", "seeding", "tasks": {task:
+    statistics}}`` of the comparison's cells among ``cells``; each task records the digest of
+    its own export (``inputs``). A task of a ``previous`` statistics summary with the same
+    digest, reps, seed and seeding is reused rather than bootstrapped again."""
     data = export.export(cells)
     same_setup = previous is not None and previous.get("reps") == dict(reps) \
         and previous.get("seed") == SEED and previous.get("seeding") == SEEDING
