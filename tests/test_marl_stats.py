@@ -117,3 +117,15 @@ def test_the_bootstraps_repeat_exactly_and_leave_numpys_global_generator_as_it_w
     task = first["tasks"]["4v2_current-off_shaped_small"]
     low, high = task["iqm"]["maddpg"][1:]
     assert low < high  # the interval is a bootstrap's, not a point
+
+
+def test_an_interval_does_not_depend_on_the_other_rows_of_its_task(cells):
+    # dsbm sorts first: without it, every other row's draws would come first in a shared stream
+    without = [c for c in cells if c["algo"] != "dsbm"]
+    full = marl_stats.statistics(cells, reps=FEW)["tasks"]["4v2_current-off_shaped_small"]
+    fewer = marl_stats.statistics(without, reps=FEW)["tasks"]["4v2_current-off_shaped_small"]
+    assert set(fewer["iqm"]) == set(full["iqm"]) - {"dsbm"}
+    for name, interval in fewer["iqm"].items():
+        assert interval == full["iqm"][name]
+    for pair, interval in fewer["improvement"].items():
+        assert interval == full["improvement"][pair]

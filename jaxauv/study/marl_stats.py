@@ -13,7 +13,9 @@ matrices, rliable (Agarwal et al. 2021) computes from them, per task (a conditio
 
 The bootstraps are seeded (:data:`SEED`), so the same cells give the same numbers in any
 process (:func:`seeded_global_numpy`: rliable's stratified bootstraps draw their resampling
-indices from NumPy's global generator, whatever ``random_state`` they are given). They are
+indices from NumPy's global generator, whatever ``random_state`` they are given), and each
+algorithm's (or pair's) estimate is seeded on its own, so it does not depend on the other rows
+of its task. They are
 slow (minutes for the whole comparison), so they run in ``make export``, which writes them as a
 ``statistics`` summary (``results/summary/statistics_comparison.json``) beside the export, and
 bootstraps again only the tasks whose cells changed; ``make docs`` renders the tasks whose
@@ -42,9 +44,10 @@ from jaxauv.study import export, summary
 REPS = {"iqm": 2000, "improvement": 500, "profile": 500, "curve": 200}
 #: the bootstraps' seed
 SEED = 0
-#: how the seed reaches the bootstraps (a statistics summary records it; one written another
-#: way is bootstrapped again)
-SEEDING = "numpy-global-per-estimate"
+#: how the seed reaches the bootstraps: the global generator seeded for each algorithm's (or
+#: pair's) estimate (a statistics summary records it; one written another way is bootstrapped
+#: again)
+SEEDING = "numpy-global-per-entry"
 #: the accuracy thresholds of the performance profiles
 TAUS = tuple(float(t) for t in np.linspace(0.0, 1.0, 51))
 #: the statistics summary's name
@@ -111,8 +114,15 @@ def task_statistics(task: str, algorithms: Mapping[str, Any], cells: Mapping[str
     names = sorted(final)
 
     def estimates(scores, func, kind):
-        with seeded_global_numpy(SEED):
-            return library.get_interval_estimates(scores, func, reps=reps[kind])
+        # one seeded bootstrap per entry: rliable draws the entries of one call in sequence
+        # from the global generator, so a shared draw would tie a row's interval to the rows
+        # (and their order) beside it
+        point, ci = {}, {}
+        for name, score in scores.items():
+            with seeded_global_numpy(SEED):
+                p, c = library.get_interval_estimates({name: score}, func, reps=reps[kind])
+            point[name], ci[name] = p[name], c[name]
+        return point, ci
 
     point, ci = estimates(final, lambda s: np.array([metrics.aggregate_iqm(s)]), "iqm")
     out: dict[str, Any] = {"algorithms": names, "seeds": int(final[names[0]].shape[0]),
