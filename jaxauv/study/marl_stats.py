@@ -15,11 +15,10 @@ The bootstraps are seeded (:data:`SEED`), so the same cells give the same number
 process (:func:`seeded_global_numpy`: rliable's stratified bootstraps draw their resampling
 indices from NumPy's global generator, whatever ``random_state`` they are given), and each
 algorithm's (or pair's) estimate is seeded on its own, so it does not depend on the other rows
-of its task. They are
-slow (minutes for the whole comparison), so they run in ``make export``, which writes them as a
-``statistics`` summary (``results/summary/statistics_comparison.json``) beside the export, and
-bootstraps again only the tasks whose cells changed; ``make docs`` renders the tasks whose
-cells are as they were when it ran.
+of its task. They are slow (minutes for the whole comparison), so they run in ``make export``,
+which writes them as a ``statistics`` summary (``results/summary/statistics_comparison.json``)
+beside the export, and bootstraps again only the tasks whose cells changed; ``make docs``
+renders the tasks whose cells are as they were when it ran.
 
     python -m jaxauv.study.marl_stats [--summary-dir results/summary] [--export FILE]
 """
