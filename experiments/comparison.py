@@ -19,9 +19,11 @@ result exists is skipped, and one that was interrupted continues from its checkp
 whole comparison can be stopped and started again. Each run is printed with the time it should
 take: the median wall time of the finished cells of the same algorithm and scenario (tuning
 included for a tuning run; resumed cells, whose wall time covers only part of a run, left
-out). When a cell finishes, the replay buffers of its checkpoints are released
-(:func:`jaxauv.training.checkpoint.release`; gigabytes for an 8-seed 12v4 cell): the runs can still be
-evaluated and plotted, not continued (``--keep-buffers`` keeps them). Then ``make docs``.
+out), less the wall time of the stages a resumed tuning has already finished. When a cell
+finishes, the replay buffers of its checkpoints are released
+(:func:`jaxauv.training.checkpoint.release`; gigabytes for an 8-seed 12v4 cell): the runs can
+still be evaluated and plotted, not continued (``--keep-buffers`` keeps them). Then ``make
+docs``.
 
     python experiments/comparison.py [--stages tune 12v4 ablations current encoders
         current_paper]
@@ -42,9 +44,9 @@ from jaxauv.study.protocols import (
     COMPARISON_SCENARIOS,
     COMPARISON_STAGES,
     comparison_plan,
-    estimate_seconds,
     plan_cost,
     release_buffers,
+    seconds_left,
     wall_times,
 )
 
@@ -71,14 +73,14 @@ def main() -> None:
                             args.summary_dir, args.scenarios)
     todo = [step for step in steps if not step.finished]
     walls = wall_times(summary.load_all(args.summary_dir) if args.summary_dir.exists() else [])
-    seconds, unknown = plan_cost(todo, walls)
+    seconds, unknown = plan_cost(todo, walls, seconds_left)
     print(f"{len(steps) - len(todo)} of {len(steps)} runs already done; {len(todo)} to run, "
           f"about {seconds / 3600:.1f} h by the wall times of finished cells like them"
           + (f" ({unknown} without an estimate)" if unknown else ""))
     start = time.perf_counter()
 
     def before(index: int, count: int, task) -> None:
-        estimate = estimate_seconds(task[0], walls)
+        estimate = seconds_left(task[0], walls)
         expected = "?" if estimate is None else f"{estimate / 60:.0f}"
         print(f"[{index + 1}/{count}, {(time.perf_counter() - start) / 60:.0f} min, this one "
               f"about {expected} min] {task[0].shown()}", flush=True)

@@ -179,6 +179,40 @@ def test_reports_recorded_by_older_code_are_scaled_by_the_speed_up_measured_besi
     assert protocols.estimate_seconds(retrain, walls) == pytest.approx(600.0)
 
 
+def test_a_resumed_tuning_counts_its_finished_stages_as_spent(tmp_path):
+    """A 4v2 MADDPG tuning is estimated at 800 s (report 300 s + tuning 500 s). With a grid
+    part finished in 350 s, 450 s are left; with stages of 700 s finished, its report's 300 s
+    still is. Unfinished stages (no summary.txt) and a step not started count nothing."""
+    import json
+
+    walls = protocols.wall_times([
+        {"kind": "learning", "algo": "maddpg", "scenario": "4v2", "current": False,
+         "wall_seconds": 300.0},
+        {"kind": "tuning", "algo": "maddpg", "scenario": "4v2", "current": False,
+         "wall_seconds": 500.0, "protocol": 2},
+    ])
+    step = _plan(tmp_path, algos=["maddpg"], stages=["tune"])[0]
+    assert protocols.seconds_left(step, walls) == 800.0
+
+    def stage(name: str, wall: float, finished: bool = True) -> None:
+        run_dir = step.directories[0] / name
+        run_dir.mkdir(parents=True)
+        (run_dir / "config.json").write_text("{}")
+        (run_dir / "provenance.json").write_text(json.dumps({"wall_seconds": wall}))
+        if finished:
+            (run_dir / "summary.txt").write_text("done")
+
+    stage("tuning-part-2", 900.0, finished=False)
+    assert protocols.finished_stage_seconds(step) == 0.0
+    stage("tuning-part-1", 350.0)
+    assert protocols.finished_stage_seconds(step) == 350.0
+    assert protocols.seconds_left(step, walls) == pytest.approx(450.0)
+    assert protocols.plan_cost([step], walls, protocols.seconds_left) == (pytest.approx(450.0), 0)
+    assert protocols.plan_cost([step], walls) == (800.0, 0)  # the estimate alone
+    stage("extension-1", 350.0)
+    assert protocols.seconds_left(step, walls) == pytest.approx(300.0)
+
+
 def test_option_words_write_each_kind_of_value():
     from jaxauv.study.plans import option_words
 

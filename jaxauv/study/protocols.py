@@ -4,9 +4,10 @@ comparison knows of how long its runs take and what it frees after each."""
 
 from __future__ import annotations
 
+import json
 import os
 import statistics
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -251,6 +252,34 @@ def estimate_seconds(step: Step, walls: Mapping[tuple, list[float]]) -> float | 
     return learning * (1 + statistics.median(ratios)) if ratios else None
 
 
+def finished_stage_seconds(step: Step) -> float:
+    """The wall seconds already spent on ``step``'s finished stages: the ``wall_seconds`` in the
+    ``provenance.json`` of every run directory of its directories that has its ``summary.txt``
+    (a tuning resumed after its grid parts or extensions; 0 for a step not started)."""
+    from jaxauv.training.run_dir import run_directories
+
+    spent = 0.0
+    for folder in step.directories:
+        for run_dir in run_directories(folder):
+            provenance = run_dir / "provenance.json"
+            if (run_dir / "summary.txt").exists() and provenance.exists():
+                spent += float(json.loads(provenance.read_text()).get("wall_seconds") or 0.0)
+    return spent
+
+
+def seconds_left(step: Step, walls: Mapping[tuple, list[float]]) -> float | None:
+    """:func:`estimate_seconds` less :func:`finished_stage_seconds`: what a step resumed after
+    finished stages still needs. Not below its report's time when it tunes (a tuning's report
+    is its last stage, so a step that is not done still has it to run); ``None`` where there is
+    no estimate."""
+    estimate = estimate_seconds(step, walls)
+    spent = finished_stage_seconds(step)
+    if estimate is None or not spent:
+        return estimate
+    report = report_seconds(step.algo, step.scenario, step.current, walls) if step.tunes else None
+    return max(estimate - spent, report or 0.0)
+
+
 def remaining_cost(cells: Sequence[Mapping[str, Any]], budget: str
                    ) -> tuple[int, int, float, int]:
     """What the comparison's plan at ``budget`` still needs, judged from ``cells`` (a step is
@@ -264,10 +293,12 @@ def remaining_cost(cells: Sequence[Mapping[str, Any]], budget: str
     return (len(todo), len(steps), *plan_cost(todo, wall_times(cells)))
 
 
-def plan_cost(steps: Sequence[Step], walls: Mapping[tuple, list[float]]) -> tuple[float, int]:
-    """``(seconds of the steps that have an estimate, steps without one)`` by
-    :func:`estimate_seconds`."""
-    estimates = [estimate_seconds(step, walls) for step in steps]
+def plan_cost(steps: Sequence[Step], walls: Mapping[tuple, list[float]],
+              estimate: Callable[[Step, Mapping[tuple, list[float]]], float | None]
+              = estimate_seconds) -> tuple[float, int]:
+    """``(seconds of the steps that have an estimate, steps without one)`` by ``estimate``
+    (:func:`estimate_seconds`, or :func:`seconds_left` to count finished stages as spent)."""
+    estimates = [estimate(step, walls) for step in steps]
     known = [e for e in estimates if e is not None]
     return float(sum(known)), len(estimates) - len(known)
 
